@@ -1,0 +1,422 @@
+//! Every tunable of the learner in one serde-(de)serialisable structure.
+//!
+//! The paper publishes none of its parameters. Every default below is our choice; each is
+//! documented with the reason, and `docs/PARAMETERS.md` records the study behind them.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// How membership degrees are combined into one matching score.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TNorm {
+    /// Zadeh's minimum: the score is the worst-matching part. Default, the classic FCS choice.
+    Min,
+    /// Algebraic product: every part lowers the score.
+    Product,
+}
+
+impl TNorm {
+    /// Combines two degrees in [0, 1].
+    #[inline]
+    pub fn apply(self, a: f32, b: f32) -> f32 {
+        match self {
+            TNorm::Min => a.min(b),
+            TNorm::Product => a * b,
+        }
+    }
+}
+
+/// How the reward of an episode is shared among the rules activated in it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum CreditFunction {
+    /// The paper's rule: every activated rule gets `sum_t r_t / |E|`, `|E|` the number of
+    /// distinct rules activated in the episode.
+    Equal,
+    /// Classic geometric profit sharing: the rule fired `k` steps before the episode's end gets
+    /// `sum_t r_t * ratio^k` per firing. With `ratio <= 1/(L+1)` (L the number of rules that
+    /// can compete in a state) it satisfies Miyazaki's rationality theorem.
+    Geometric {
+        /// Decay per step back from the end of the episode, in (0, 1].
+        ratio: f64,
+    },
+}
+
+/// What inference does when no rule matches the perception at all (every score is 0).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoMatchPolicy {
+    /// Covering, the usual LCS answer: the weakest unprotected rule is replaced by a rule built
+    /// around the current perception with a random action, and that rule fires.
+    Cover,
+    /// The rule with the highest strength fires (lowest index on ties); nothing is created.
+    Strongest,
+}
+
+/// Shapes of the fuzzy numbers and initialisation of the rule base.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RuleBaseConfig {
+    /// Number of rules; fixed for the life of the learner, so rule indices are stable.
+    pub rule_count: usize,
+    /// Half-width of the IR triangles on the normalised reading in [0, 1].
+    pub ir_half_width: f32,
+    /// Probability that an IR gene is the don't-care symbol at initialisation and in covering.
+    pub dont_care_prob: f64,
+    /// Half-width of the camera pyramid along the image column axis (image width = 1).
+    pub pyramid_half_width_u: f32,
+    /// Half-width of the camera pyramid along the image row axis (image height = 1).
+    pub pyramid_half_width_v: f32,
+    /// Half-width of the colour triangle in the L-infinity RGB distance (channels in [0, 1]).
+    pub colour_half_width: f32,
+    /// Strength of every rule at initialisation and of covering rules.
+    pub initial_strength: f64,
+}
+
+impl Default for RuleBaseConfig {
+    fn default() -> Self {
+        Self {
+            rule_count: 100,
+            ir_half_width: 0.3,
+            dont_care_prob: 0.7,
+            pyramid_half_width_u: 0.2,
+            pyramid_half_width_v: 0.3,
+            colour_half_width: 0.35,
+            initial_strength: 10.0,
+        }
+    }
+}
+
+/// Matching and action selection.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MatchingConfig {
+    /// T-norm combining the seven condition parts (and, inside the pyramid, position and colour).
+    pub t_norm: TNorm,
+    /// What happens when every rule scores 0.
+    pub no_match: NoMatchPolicy,
+}
+
+impl Default for MatchingConfig {
+    fn default() -> Self {
+        Self {
+            t_norm: TNorm::Min,
+            no_match: NoMatchPolicy::Cover,
+        }
+    }
+}
+
+/// Profit sharing at the end of each episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProfitSharingConfig {
+    /// The credit function A(i, E); the paper's equal share by default.
+    pub credit: CreditFunction,
+}
+
+impl Default for ProfitSharingConfig {
+    fn default() -> Self {
+        Self {
+            credit: CreditFunction::Equal,
+        }
+    }
+}
+
+/// The genetic search over rules in the classifier module.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RuleGaConfig {
+    /// The GA block of Fig. 2 runs every this many decision steps.
+    pub interval: u64,
+    /// Offspring created (and weakest unprotected rules replaced) per GA run.
+    pub offspring: usize,
+    /// Probability that two parents are recombined (uniform crossover per gene).
+    pub crossover_prob: f64,
+    /// Probability that each gene of an offspring is mutated.
+    pub mutation_prob: f64,
+    /// Standard deviation of a mutation's Gaussian step on a gene (genes live in [0, 1] or
+    /// [-1, 1]).
+    pub mutation_sd: f32,
+}
+
+impl Default for RuleGaConfig {
+    fn default() -> Self {
+        Self {
+            interval: 50,
+            offspring: 2,
+            crossover_prob: 0.8,
+            mutation_prob: 0.1,
+            mutation_sd: 0.15,
+        }
+    }
+}
+
+/// The Symbol-Level GA over sequences of rule indices.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SlgaConfig {
+    /// Off gives the plain FCS baseline on the same engine: no extraction, no bias, no SLGA.
+    pub enabled: bool,
+    /// Individuals in the population.
+    pub population: usize,
+    /// Chromosome length (rule indices per individual).
+    pub length: usize,
+    /// gamma in F(j) = gamma * N_m + sum of strengths.
+    pub gamma: f64,
+    /// Probability of 2-point crossover per pair.
+    pub crossover_prob: f64,
+    /// Probability of mutating each allele to a random rule index.
+    pub mutation_prob: f64,
+    /// Length of the observed sequence of activated rules that extraction matches against.
+    pub window: usize,
+    /// Number of the fittest individuals whose rules are protected from the rule GA (bias).
+    pub bias_individuals: usize,
+}
+
+impl Default for SlgaConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            population: 20,
+            length: 3,
+            gamma: 5.0,
+            crossover_prob: 0.8,
+            mutation_prob: 0.05,
+            window: 300,
+            bias_individuals: 3,
+        }
+    }
+}
+
+/// The whole learner configuration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct CfcsConfig {
+    /// Rule base shape and initialisation.
+    pub rules: RuleBaseConfig,
+    /// Matching and action selection.
+    pub matching: MatchingConfig,
+    /// Profit sharing.
+    pub profit_sharing: ProfitSharingConfig,
+    /// Genetic search over rules.
+    pub rule_ga: RuleGaConfig,
+    /// Symbol-Level GA.
+    pub slga: SlgaConfig,
+}
+
+/// A configuration value outside its domain.
+#[derive(Debug, Error, PartialEq)]
+#[error("invalid configuration: {field} = {value}: {reason}")]
+pub struct ConfigError {
+    /// Dotted path of the offending field.
+    pub field: &'static str,
+    /// The value, printed.
+    pub value: String,
+    /// What the domain is.
+    pub reason: &'static str,
+}
+
+fn check(
+    ok: bool,
+    field: &'static str,
+    value: impl ToString,
+    reason: &'static str,
+) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError {
+            field,
+            value: value.to_string(),
+            reason,
+        })
+    }
+}
+
+fn prob(p: f64) -> bool {
+    (0.0..=1.0).contains(&p)
+}
+
+fn width(w: f32) -> bool {
+    w.is_finite() && w > 0.0
+}
+
+impl CfcsConfig {
+    /// The plain FCS baseline: the same configuration with the SLGA switched off.
+    pub fn fcs(mut self) -> Self {
+        self.slga.enabled = false;
+        self
+    }
+
+    /// Checks every field's domain. The learner refuses a configuration that fails it.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let r = &self.rules;
+        check(
+            r.rule_count >= 2,
+            "rules.rule_count",
+            r.rule_count,
+            "at least 2",
+        )?;
+        check(
+            width(r.ir_half_width),
+            "rules.ir_half_width",
+            r.ir_half_width,
+            "finite and > 0",
+        )?;
+        check(
+            prob(r.dont_care_prob),
+            "rules.dont_care_prob",
+            r.dont_care_prob,
+            "in [0, 1]",
+        )?;
+        check(
+            width(r.pyramid_half_width_u),
+            "rules.pyramid_half_width_u",
+            r.pyramid_half_width_u,
+            "finite and > 0",
+        )?;
+        check(
+            width(r.pyramid_half_width_v),
+            "rules.pyramid_half_width_v",
+            r.pyramid_half_width_v,
+            "finite and > 0",
+        )?;
+        check(
+            width(r.colour_half_width),
+            "rules.colour_half_width",
+            r.colour_half_width,
+            "finite and > 0",
+        )?;
+        check(
+            r.initial_strength.is_finite(),
+            "rules.initial_strength",
+            r.initial_strength,
+            "finite",
+        )?;
+        if let CreditFunction::Geometric { ratio } = self.profit_sharing.credit {
+            check(
+                ratio > 0.0 && ratio <= 1.0,
+                "profit_sharing.credit.ratio",
+                ratio,
+                "in (0, 1]",
+            )?;
+        }
+        let g = &self.rule_ga;
+        check(
+            g.interval >= 1,
+            "rule_ga.interval",
+            g.interval,
+            "at least 1",
+        )?;
+        check(
+            g.offspring <= r.rule_count,
+            "rule_ga.offspring",
+            g.offspring,
+            "at most rules.rule_count",
+        )?;
+        check(
+            prob(g.crossover_prob),
+            "rule_ga.crossover_prob",
+            g.crossover_prob,
+            "in [0, 1]",
+        )?;
+        check(
+            prob(g.mutation_prob),
+            "rule_ga.mutation_prob",
+            g.mutation_prob,
+            "in [0, 1]",
+        )?;
+        check(
+            g.mutation_sd.is_finite() && g.mutation_sd >= 0.0,
+            "rule_ga.mutation_sd",
+            g.mutation_sd,
+            "finite and >= 0",
+        )?;
+        let s = &self.slga;
+        check(
+            s.population >= 2,
+            "slga.population",
+            s.population,
+            "at least 2",
+        )?;
+        check(s.length >= 1, "slga.length", s.length, "at least 1")?;
+        check(
+            s.gamma.is_finite() && s.gamma >= 0.0,
+            "slga.gamma",
+            s.gamma,
+            "finite and >= 0",
+        )?;
+        check(
+            prob(s.crossover_prob),
+            "slga.crossover_prob",
+            s.crossover_prob,
+            "in [0, 1]",
+        )?;
+        check(
+            prob(s.mutation_prob),
+            "slga.mutation_prob",
+            s.mutation_prob,
+            "in [0, 1]",
+        )?;
+        check(
+            s.window >= s.length,
+            "slga.window",
+            s.window,
+            "at least slga.length",
+        )?;
+        check(
+            s.bias_individuals <= s.population,
+            "slga.bias_individuals",
+            s.bias_individuals,
+            "at most slga.population",
+        )?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_round_trip() {
+        let c = CfcsConfig::default();
+        c.validate().unwrap();
+        let json = serde_json::to_string(&c).unwrap();
+        let back: CfcsConfig = serde_json::from_str(&json).unwrap();
+        assert_eq!(c, back);
+    }
+
+    #[test]
+    fn partial_file_takes_defaults() {
+        let c: CfcsConfig = serde_json::from_str(r#"{"slga": {"gamma": 2.5}}"#).unwrap();
+        assert_eq!(c.slga.gamma, 2.5);
+        assert_eq!(c.rules, RuleBaseConfig::default());
+    }
+
+    #[test]
+    fn unknown_field_is_refused() {
+        assert!(serde_json::from_str::<CfcsConfig>(r#"{"slga": {"gama": 2.5}}"#).is_err());
+    }
+
+    #[test]
+    fn bad_values_are_refused_with_field_name() {
+        let mut c = CfcsConfig::default();
+        c.rule_ga.mutation_prob = 1.5;
+        assert_eq!(c.validate().unwrap_err().field, "rule_ga.mutation_prob");
+        let mut c = CfcsConfig::default();
+        c.rules.ir_half_width = f32::NAN;
+        assert_eq!(c.validate().unwrap_err().field, "rules.ir_half_width");
+        let mut c = CfcsConfig::default();
+        c.profit_sharing.credit = CreditFunction::Geometric { ratio: 0.0 };
+        assert!(c.validate().is_err());
+    }
+
+    #[test]
+    fn fcs_switches_slga_off_only() {
+        let c = CfcsConfig::default().fcs();
+        assert!(!c.slga.enabled);
+        assert_eq!(c.rules, RuleBaseConfig::default());
+    }
+}

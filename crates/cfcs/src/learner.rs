@@ -1,0 +1,422 @@
+//! The control loop of the paper's Fig. 2, one perception at a time:
+//!
+//! ```text
+//! Perception; Matching; ActionSelectionFromMatchedRules;     -> Learner::decide
+//! ReinforcementForClassifierModule;                          -> Learner::reward / end_episode
+//! if Count mod GA.Interval = 0 then begin                    -> inside decide, after selection
+//!   EvaluateIndividualsInSLGA;                               -> Slga::evaluate   (extraction)
+//!   GeneticSearchOfRulesInClassifierModule;                  -> rule_ga          (bias)
+//!   EvolutionOfSLGA;                                         -> Slga::evolve     (regulation)
+//! end
+//! ```
+//!
+//! With `slga.enabled = false` the same loop runs without the SLGA: the plain FCS baseline.
+//! All randomness comes from the learner's own seeded RNG, which is part of its saved state.
+
+use std::collections::VecDeque;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::config::{CfcsConfig, ConfigError, NoMatchPolicy};
+use crate::explain::{Explanation, MatchedRule, Sequence};
+use crate::matching::{MatchDegree, Matcher};
+use crate::perception::Perception;
+use crate::profit_sharing::{EpisodeRecord, EpisodeReport};
+use crate::rule::{Action, Rule};
+use crate::rule_base::{RuleBase, RuleFile, RuleFileError};
+use crate::rule_ga::{genetic_search, weakest_unprotected};
+use crate::slga::Slga;
+
+/// The RNG of the learner: ChaCha8, seeded, serialisable, identical on every platform.
+pub type CfcsRng = ChaCha8Rng;
+
+/// Running counts, part of the saved state.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counters {
+    /// Decisions taken (the paper's Count).
+    pub steps: u64,
+    /// Episodes ended.
+    pub episodes: u64,
+    /// Runs of the GA block.
+    pub ga_runs: u64,
+    /// Rules created by covering.
+    pub covers: u64,
+    /// Rules replaced by the rule GA.
+    pub replacements: u64,
+    /// Rewards refused because they were NaN or infinite.
+    pub rejected_rewards: u64,
+    /// SLGA alleles repaired by regulation.
+    pub regulated_alleles: u64,
+}
+
+/// The outcome of one decision.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Decision {
+    /// Index of the fired rule.
+    pub rule: usize,
+    /// The wheel command, normalised to [-1, 1].
+    pub action: Action,
+    /// The fired rule's degrees (all zero when it fired without matching).
+    pub degree: MatchDegree,
+    /// Whether the fired rule was created by covering at this step.
+    pub covered: bool,
+    /// Whether the fired rule is protected by the SLGA.
+    pub biased: bool,
+}
+
+/// The whole learner state; what [`Learner::save_json`] writes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct State {
+    config: CfcsConfig,
+    rules: RuleBase,
+    slga: Slga,
+    rng: CfcsRng,
+    counters: Counters,
+    episode: EpisodeRecord,
+    observed: VecDeque<usize>,
+    biased: Vec<bool>,
+    next_uid: u64,
+    learning: bool,
+}
+
+/// A saved state that cannot be loaded.
+#[derive(Debug, Error)]
+pub enum StateError {
+    /// Not a learner state.
+    #[error("learner state is not valid JSON of the expected shape: {0}")]
+    Parse(#[from] serde_json::Error),
+    /// Its configuration is out of range.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Its parts disagree (sizes, alleles, invalid genes).
+    #[error("learner state is inconsistent: {0}")]
+    Inconsistent(&'static str),
+}
+
+/// The coevolutionary fuzzy classifier system (or the plain FCS when the SLGA is off).
+#[derive(Clone, Debug)]
+pub struct Learner {
+    s: State,
+    matcher: Matcher,
+}
+
+impl PartialEq for Learner {
+    fn eq(&self, other: &Self) -> bool {
+        self.s == other.s
+    }
+}
+
+impl Learner {
+    /// A new learner with a random rule base and SLGA population, all drawn from `rng`.
+    pub fn new(config: CfcsConfig, mut rng: CfcsRng) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let n = config.rules.rule_count;
+        let rules = RuleBase::new(
+            (0..n)
+                .map(|i| Rule::random(&mut rng, &config.rules, i as u64, 0))
+                .collect(),
+        );
+        let slga = Slga::random(&config.slga, n, &mut rng);
+        let matcher = Matcher::new(&config);
+        Ok(Self {
+            s: State {
+                config,
+                rules,
+                slga,
+                rng,
+                counters: Counters::default(),
+                episode: EpisodeRecord::default(),
+                observed: VecDeque::new(),
+                biased: vec![false; n],
+                next_uid: n as u64,
+                learning: true,
+            },
+            matcher,
+        })
+    }
+
+    /// A new learner seeded with `seed`.
+    pub fn from_seed(config: CfcsConfig, seed: u64) -> Result<Self, ConfigError> {
+        Self::new(config, CfcsRng::seed_from_u64(seed))
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &CfcsConfig {
+        &self.s.config
+    }
+
+    /// The rule base.
+    pub fn rules(&self) -> &RuleBase {
+        &self.s.rules
+    }
+
+    /// The SLGA population (present but idle when the SLGA is off).
+    pub fn slga(&self) -> &Slga {
+        &self.s.slga
+    }
+
+    /// Counters.
+    pub fn counters(&self) -> &Counters {
+        &self.s.counters
+    }
+
+    /// Bias mask over the rule base: true for rules the SLGA currently protects.
+    pub fn biased(&self) -> &[bool] {
+        &self.s.biased
+    }
+
+    /// Whether learning is on.
+    pub fn learning(&self) -> bool {
+        self.s.learning
+    }
+
+    /// Learning off: the learner only acts (no covering, no GA, no profit sharing, no
+    /// extraction); the rule base stays exactly as loaded.
+    pub fn set_learning(&mut self, on: bool) {
+        self.s.learning = on;
+    }
+
+    /// Perception, matching and action selection; then, every GA interval, the GA block.
+    pub fn decide(&mut self, p: &Perception) -> Decision {
+        self.step(p, false).0
+    }
+
+    /// As [`Learner::decide`], with an explanation computed before the GA block can change the
+    /// rule base.
+    pub fn decide_explained(&mut self, p: &Perception) -> (Decision, Explanation) {
+        let (d, e) = self.step(p, true);
+        (d, e.expect("explanation requested"))
+    }
+
+    fn step(&mut self, p: &Perception, explain: bool) -> (Decision, Option<Explanation>) {
+        self.s.counters.steps += 1;
+        let (rule, degree, covered) = match self.matcher.best_match(&self.s.rules, p) {
+            Some((i, d)) => (i, d, false),
+            None => self.no_match(p),
+        };
+        let decision = Decision {
+            rule,
+            action: self.s.rules[rule].action,
+            degree,
+            covered,
+            biased: self.s.biased[rule],
+        };
+        let explanation = explain.then(|| self.explanation(p, &decision));
+        if self.s.learning {
+            let r = self.s.rules.get_mut(rule);
+            r.stats.activations += 1;
+            let uid = r.stats.uid;
+            self.s.episode.fire(rule, uid);
+            if self.s.config.slga.enabled {
+                if self.s.observed.len() == self.s.config.slga.window {
+                    self.s.observed.pop_front();
+                }
+                self.s.observed.push_back(rule);
+            }
+            if self.s.counters.steps % self.s.config.rule_ga.interval == 0 {
+                self.ga_block();
+            }
+        }
+        (decision, explanation)
+    }
+
+    /// No rule matches: covering (when learning) or the strongest rule.
+    fn no_match(&mut self, p: &Perception) -> (usize, MatchDegree, bool) {
+        if self.s.learning && self.s.config.matching.no_match == NoMatchPolicy::Cover {
+            if let Some(&victim) = weakest_unprotected(&self.s.rules, &self.s.biased, 1).first() {
+                self.s.next_uid += 1;
+                let strength = self.s.rules.mean_strength();
+                let rule = Rule::covering(
+                    &mut self.s.rng,
+                    &self.s.config.rules,
+                    p,
+                    strength,
+                    self.s.next_uid,
+                    self.s.counters.steps,
+                );
+                self.s.rules.replace(victim, rule);
+                self.s.counters.covers += 1;
+                let degree = self.matcher.degree(&self.s.rules[victim], p);
+                return (victim, degree, true);
+            }
+        }
+        let strongest = (0..self.s.rules.len())
+            .max_by(|&a, &b| {
+                self.s.rules[a]
+                    .strength
+                    .total_cmp(&self.s.rules[b].strength)
+                    .then(b.cmp(&a))
+            })
+            .expect("rule base is never empty");
+        (strongest, MatchDegree::default(), false)
+    }
+
+    /// The GA block of Fig. 2.
+    fn ga_block(&mut self) {
+        let s = &mut self.s;
+        s.counters.ga_runs += 1;
+        let n = s.rules.len();
+        if s.config.slga.enabled {
+            s.slga
+                .evaluate(s.observed.make_contiguous(), &s.rules, s.config.slga.gamma);
+            s.biased = s.slga.biased_rules(s.config.slga.bias_individuals, n);
+        }
+        let replaced = genetic_search(
+            &mut s.rules,
+            &s.biased,
+            &s.config.rule_ga,
+            &s.config.rules,
+            &mut s.rng,
+            &mut s.next_uid,
+            s.counters.steps,
+        );
+        s.counters.replacements += replaced.len() as u64;
+        if s.config.slga.enabled {
+            s.slga.evolve(&s.config.slga, n, &mut s.rng);
+            s.counters.regulated_alleles += s.slga.regulate(n) as u64;
+        }
+    }
+
+    /// Adds the reward for the last decision. NaN and infinite rewards are refused (counted)
+    /// and the method returns false.
+    pub fn reward(&mut self, r: f64) -> bool {
+        if !r.is_finite() {
+            self.s.counters.rejected_rewards += 1;
+            return false;
+        }
+        if self.s.learning {
+            self.s.episode.reward(r);
+        }
+        true
+    }
+
+    /// Ends the episode: profit sharing over the rules activated in it.
+    pub fn end_episode(&mut self) -> EpisodeReport {
+        self.s.counters.episodes += 1;
+        let credit = self.s.config.profit_sharing.credit;
+        self.s.episode.distribute(&mut self.s.rules, credit)
+    }
+
+    /// Explanation of a decision against the current rule base.
+    fn explanation(&mut self, p: &Perception, d: &Decision) -> Explanation {
+        let degrees = self.matcher.all(&self.s.rules, p);
+        let mut matched: Vec<MatchedRule> = degrees
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| m.total > 0.0)
+            .map(|(index, &degree)| MatchedRule {
+                index,
+                degree,
+                strength: self.s.rules[index].strength,
+                biased: self.s.biased[index],
+            })
+            .collect();
+        matched.sort_by(|a, b| {
+            b.degree
+                .total
+                .total_cmp(&a.degree.total)
+                .then(b.strength.total_cmp(&a.strength))
+                .then(a.index.cmp(&b.index))
+        });
+        let best_sequences = if self.s.config.slga.enabled {
+            self.s
+                .slga
+                .best(self.s.config.slga.bias_individuals)
+                .into_iter()
+                .map(|j| {
+                    let ind = &self.s.slga.population[j];
+                    Sequence {
+                        genes: ind.genes.clone(),
+                        fitness: ind.fitness,
+                        matches: ind.matches,
+                    }
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Explanation {
+            step: self.s.counters.steps,
+            fired: d.rule,
+            action: d.action,
+            covered: d.covered,
+            matched,
+            biased: (0..self.s.biased.len())
+                .filter(|&i| self.s.biased[i])
+                .collect(),
+            best_sequences,
+        }
+    }
+
+    /// Draws from the learner's RNG (for callers that must share its stream, e.g. tests).
+    pub fn rng(&mut self) -> &mut impl Rng {
+        &mut self.s.rng
+    }
+
+    /// The exact state as JSON: configuration, rules, SLGA, RNG, counters, episode in progress.
+    /// A learner loaded from it continues bit-identically.
+    pub fn save_json(&self) -> String {
+        serde_json::to_string(&self.s)
+            .expect("learner state always serialises (strengths are finite)")
+    }
+
+    /// Loads a state written by [`Learner::save_json`], checking its consistency.
+    pub fn load_json(json: &str) -> Result<Self, StateError> {
+        let s: State = serde_json::from_str(json)?;
+        s.config.validate()?;
+        let n = s.config.rules.rule_count;
+        if s.rules.len() != n || s.biased.len() != n {
+            return Err(StateError::Inconsistent(
+                "rule base size differs from rules.rule_count",
+            ));
+        }
+        if !s.rules.rules().iter().all(Rule::is_valid) {
+            return Err(StateError::Inconsistent(
+                "a rule has a gene outside its domain",
+            ));
+        }
+        if !s.slga.alleles_valid(n) || s.observed.iter().any(|&i| i >= n) {
+            return Err(StateError::Inconsistent(
+                "an SLGA allele or observed rule is out of range",
+            ));
+        }
+        if s.episode.fired.iter().any(|&(i, _)| i >= n) {
+            return Err(StateError::Inconsistent(
+                "the episode names a rule out of range",
+            ));
+        }
+        let matcher = Matcher::new(&s.config);
+        Ok(Self { s, matcher })
+    }
+
+    /// Imports a rule file: its rules take indices `0..k` (fresh ids and statistics, the
+    /// configured initial strength where the file gives none); the others stay.
+    pub fn import_rules(&mut self, file: &RuleFile) -> Result<(), RuleFileError> {
+        let capacity = self.s.rules.len();
+        if file.rules.len() > capacity {
+            return Err(RuleFileError::TooMany {
+                got: file.rules.len(),
+                capacity,
+            });
+        }
+        for (i, e) in file.rules.iter().enumerate() {
+            let strength = e.strength.unwrap_or(self.s.config.rules.initial_strength);
+            let rule = Rule::new(
+                e.condition(),
+                e.action,
+                strength,
+                self.s.next_uid + 1,
+                self.s.counters.steps,
+            );
+            if !rule.is_valid() {
+                return Err(RuleFileError::InvalidRule(i));
+            }
+            self.s.next_uid += 1;
+            self.s.rules.replace(i, rule);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,251 @@
+//! The inference engine's matching: the score of every rule against a perception, and the
+//! best-matching rule whose action is carried out (paper, section 2.2: "selecting the
+//! supported action value of rule with the best matching score").
+//!
+//! The matching score of a rule is the t-norm of its seven condition degrees: six IR triangles
+//! (don't care = 1) and the camera pyramid. Ties on the score go to the stronger rule, then to
+//! the lower index, so that selection is deterministic without drawing random numbers. When
+//! every score is 0, no rule matches and [`best_match`](Matcher::best_match) returns `None`;
+//! the learner then applies its [`NoMatchPolicy`](crate::config::NoMatchPolicy).
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{CfcsConfig, TNorm};
+use crate::perception::Perception;
+use crate::pyramid::{PyramidScratch, PyramidShape};
+use crate::rule::Rule;
+use crate::rule_base::RuleBase;
+
+/// How well one rule matches one perception.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MatchDegree {
+    /// T-norm of the six IR degrees.
+    pub ir: f32,
+    /// Degree of the camera pyramid.
+    pub camera: f32,
+    /// The matching score, `T(ir, camera)`.
+    pub total: f32,
+}
+
+impl MatchDegree {
+    /// The paper's Fig. 8 classification of a fired rule: a "photo rule" when its camera part
+    /// matched at least as well as its IR part, an "IR rule" otherwise.
+    pub fn is_photo(&self) -> bool {
+        self.camera >= self.ir
+    }
+}
+
+/// The matching machinery: fuzzy shapes and reusable buffers.
+#[derive(Clone, Debug)]
+pub struct Matcher {
+    shape: PyramidShape,
+    ir_half_width: f32,
+    t_norm: TNorm,
+    scratch: PyramidScratch,
+}
+
+impl Matcher {
+    /// A matcher for a configuration.
+    pub fn new(cfg: &CfcsConfig) -> Self {
+        Self {
+            shape: PyramidShape {
+                half_u: cfg.rules.pyramid_half_width_u,
+                half_v: cfg.rules.pyramid_half_width_v,
+                half_colour: cfg.rules.colour_half_width,
+                t_norm: cfg.matching.t_norm,
+            },
+            ir_half_width: cfg.rules.ir_half_width,
+            t_norm: cfg.matching.t_norm,
+            scratch: PyramidScratch::default(),
+        }
+    }
+
+    /// T-norm of the six IR degrees of `rule`.
+    #[inline]
+    pub fn ir_degree(&self, rule: &Rule, p: &Perception) -> f32 {
+        rule.condition
+            .ir
+            .iter()
+            .zip(p.ir())
+            .fold(1.0, |acc, (g, &x)| {
+                self.t_norm.apply(acc, g.membership(x, self.ir_half_width))
+            })
+    }
+
+    /// The exact degrees of one rule.
+    pub fn degree(&mut self, rule: &Rule, p: &Perception) -> MatchDegree {
+        let ir = self.ir_degree(rule, p);
+        let camera = rule
+            .condition
+            .camera
+            .degree_above(p, &self.shape, 0.0, &mut self.scratch);
+        MatchDegree {
+            ir,
+            camera,
+            total: self.t_norm.apply(ir, camera),
+        }
+    }
+
+    /// The exact degrees of every rule, in index order (for explanations; slower than
+    /// [`Matcher::best_match`]).
+    pub fn all(&mut self, rules: &RuleBase, p: &Perception) -> Vec<MatchDegree> {
+        rules.rules().iter().map(|r| self.degree(r, p)).collect()
+    }
+
+    /// The best-matching rule and its degrees, or `None` when every score is 0.
+    ///
+    /// Branch and bound: a rule's score cannot exceed its IR degree, so the camera part is only
+    /// computed for rules whose IR degree can still reach the best score, and then only above
+    /// the floor that score implies. The result equals the arg-max of [`Matcher::all`] under the
+    /// tie rule (property-tested).
+    pub fn best_match(&mut self, rules: &RuleBase, p: &Perception) -> Option<(usize, MatchDegree)> {
+        let mut best: Option<(usize, MatchDegree)> = None;
+        let mut best_total = 0.0f32;
+        for (i, rule) in rules.rules().iter().enumerate() {
+            let ir = self.ir_degree(rule, p);
+            if ir <= 0.0 || ir < best_total {
+                continue;
+            }
+            let floor = match self.t_norm {
+                TNorm::Min => best_total,
+                // A hair below the exact quotient so that rounding never hides a tie.
+                TNorm::Product => best_total / ir * (1.0 - 1e-6),
+            };
+            let camera =
+                rule.condition
+                    .camera
+                    .degree_above(p, &self.shape, floor, &mut self.scratch);
+            let total = self.t_norm.apply(ir, camera);
+            if total <= 0.0 {
+                continue;
+            }
+            let better = match best {
+                None => true,
+                Some((j, _)) => {
+                    total > best_total || (total == best_total && rule.strength > rules[j].strength)
+                }
+            };
+            if better {
+                best = Some((i, MatchDegree { ir, camera, total }));
+                best_total = total;
+            }
+        }
+        best
+    }
+}
+
+/// The arg-max of a full list of degrees under the tie rule (score, then strength, then lower
+/// index); the reference [`Matcher::best_match`] is tested against.
+pub fn best_of(degrees: &[MatchDegree], rules: &RuleBase) -> Option<usize> {
+    let mut best: Option<usize> = None;
+    for (i, d) in degrees.iter().enumerate() {
+        if d.total <= 0.0 {
+            continue;
+        }
+        best = match best {
+            Some(j)
+                if degrees[j].total > d.total
+                    || (degrees[j].total == d.total && rules[j].strength >= rules[i].strength) =>
+            {
+                Some(j)
+            }
+            _ => Some(i),
+        };
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fuzzy::IrGene;
+    use crate::perception::Image;
+    use crate::pyramid::Pyramid;
+    use crate::rule::{Action, Condition};
+
+    fn rule(ir: [IrGene; 6], colour: [f32; 3], strength: f64) -> Rule {
+        Rule::new(
+            Condition {
+                ir,
+                camera: Pyramid {
+                    u: 0.5,
+                    v: 0.5,
+                    colour,
+                },
+            },
+            Action {
+                left: 1.0,
+                right: 1.0,
+            },
+            strength,
+            0,
+            0,
+        )
+    }
+
+    fn grey_perception(ir: [f32; 6]) -> Perception {
+        let img = Image::from_rgb(8, 8, vec![128; 8 * 8 * 3]).unwrap();
+        Perception::new(ir, img).unwrap()
+    }
+
+    const DC: [IrGene; 6] = [IrGene::DontCare; 6];
+    const GREY: [f32; 3] = [128.0 / 255.0; 3];
+
+    #[test]
+    fn best_rule_wins() {
+        let mut m = Matcher::new(&CfcsConfig::default());
+        let mut ir = DC;
+        ir[2] = IrGene::At(0.9);
+        let rules = RuleBase::new(vec![
+            rule(DC, [0.0; 3], 1.0),
+            rule(ir, GREY, 1.0),
+            rule(DC, GREY, 1.0),
+        ]);
+        let p = grey_perception([0.0, 0.0, 0.8, 0.0, 0.0, 0.0]);
+        let (i, d) = m.best_match(&rules, &p).unwrap();
+        // Rule 1's IR degree (1 - 0.1 / 0.3) is below the camera degree every grey rule has
+        // (pixel centres of an 8x8 image lie 1/16 off the apex: 1 - 0.0625 / 0.2).
+        assert_eq!(i, 2, "{d:?}");
+        assert_eq!(d.total, 0.6875);
+    }
+
+    #[test]
+    fn ties_go_to_strength_then_lower_index() {
+        let mut m = Matcher::new(&CfcsConfig::default());
+        let p = grey_perception([0.0; 6]);
+        let rules = RuleBase::new(vec![
+            rule(DC, GREY, 1.0),
+            rule(DC, GREY, 5.0),
+            rule(DC, GREY, 5.0),
+        ]);
+        assert_eq!(m.best_match(&rules, &p).unwrap().0, 1);
+        assert_eq!(best_of(&m.all(&rules, &p), &rules), Some(1));
+    }
+
+    #[test]
+    fn nothing_matches_gives_none() {
+        let mut m = Matcher::new(&CfcsConfig::default());
+        let p = grey_perception([0.0; 6]);
+        let mut ir = DC;
+        ir[0] = IrGene::At(1.0);
+        let rules = RuleBase::new(vec![rule(DC, [1.0, 0.0, 0.0], 1.0), rule(ir, GREY, 1.0)]);
+        assert_eq!(m.best_match(&rules, &p), None);
+        assert_eq!(best_of(&m.all(&rules, &p), &rules), None);
+    }
+
+    #[test]
+    fn photo_or_ir_rule() {
+        assert!(MatchDegree {
+            ir: 0.5,
+            camera: 0.7,
+            total: 0.5
+        }
+        .is_photo());
+        assert!(!MatchDegree {
+            ir: 0.9,
+            camera: 0.7,
+            total: 0.7
+        }
+        .is_photo());
+    }
+}

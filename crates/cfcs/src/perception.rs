@@ -1,0 +1,256 @@
+//! What the learner perceives in one step: the six front IR readings and an RGB image.
+//!
+//! Readings are normalised: an IR value is in [0, 1] (raw / 1023 on a Khepera), image
+//! coordinates are in [0, 1] on both axes, colour channels in [0, 1]. Rules are therefore
+//! independent of sensor scale and image resolution.
+
+use thiserror::Error;
+
+/// Number of IR sensors the condition part reads (the Khepera's six front sensors).
+pub const IR_SENSORS: usize = 6;
+
+/// Edge of the square pixel tiles of [`ImageSummary`].
+pub const TILE: usize = 8;
+
+/// An 8-bit RGB image, row-major, (0, 0) top-left, three bytes per pixel (ROS `rgb8`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Image {
+    width: usize,
+    height: usize,
+    rgb: Vec<u8>,
+}
+
+/// Why a perception was refused.
+#[derive(Debug, Error, PartialEq)]
+pub enum PerceptionError {
+    /// The pixel buffer does not hold width * height * 3 bytes.
+    #[error("image buffer has {got} bytes, {width}x{height} rgb8 needs {expected}")]
+    BadImageSize {
+        /// Columns.
+        width: usize,
+        /// Rows.
+        height: usize,
+        /// Bytes required.
+        expected: usize,
+        /// Bytes given.
+        got: usize,
+    },
+    /// An image with no pixels.
+    #[error("image has no pixels ({width}x{height})")]
+    EmptyImage {
+        /// Columns.
+        width: usize,
+        /// Rows.
+        height: usize,
+    },
+    /// An IR reading that is NaN or infinite.
+    #[error("IR reading {index} is not finite ({value})")]
+    NonFiniteIr {
+        /// Sensor index.
+        index: usize,
+        /// The value.
+        value: f32,
+    },
+}
+
+impl Image {
+    /// Wraps an rgb8 buffer, checking its size.
+    pub fn from_rgb(width: usize, height: usize, rgb: Vec<u8>) -> Result<Self, PerceptionError> {
+        if width == 0 || height == 0 {
+            return Err(PerceptionError::EmptyImage { width, height });
+        }
+        let expected = width * height * 3;
+        if rgb.len() != expected {
+            return Err(PerceptionError::BadImageSize {
+                width,
+                height,
+                expected,
+                got: rgb.len(),
+            });
+        }
+        Ok(Self { width, height, rgb })
+    }
+
+    /// A black image.
+    pub fn black(width: usize, height: usize) -> Self {
+        assert!(width > 0 && height > 0, "image must have pixels");
+        Self {
+            width,
+            height,
+            rgb: vec![0; width * height * 3],
+        }
+    }
+
+    /// Columns.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Rows.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// The rgb8 bytes.
+    pub fn rgb(&self) -> &[u8] {
+        &self.rgb
+    }
+
+    /// The rgb8 bytes, for renderers that draw in place.
+    pub fn rgb_mut(&mut self) -> &mut [u8] {
+        &mut self.rgb
+    }
+
+    /// The pixel at column `x`, row `y`.
+    pub fn pixel(&self, x: usize, y: usize) -> [u8; 3] {
+        let i = (y * self.width + x) * 3;
+        [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
+    }
+
+    /// Sets the pixel at column `x`, row `y`.
+    pub fn set_pixel(&mut self, x: usize, y: usize, c: [u8; 3]) {
+        let i = (y * self.width + x) * 3;
+        self.rgb[i..i + 3].copy_from_slice(&c);
+    }
+}
+
+/// Per-tile colour bounding boxes of an image, computed once per perception and shared by all
+/// rules: they let the pyramid matching skip every tile that cannot beat the best degree found
+/// so far, which keeps it exact without a full image scan per rule.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImageSummary {
+    /// Tiles along x.
+    pub tiles_x: usize,
+    /// Tiles along y.
+    pub tiles_y: usize,
+    /// Per tile (row-major), the channel-wise minimum and maximum, as 0..=255 values.
+    pub boxes: Vec<([f32; 3], [f32; 3])>,
+}
+
+impl ImageSummary {
+    /// Summarises `image` in tiles of [`TILE`] pixels.
+    pub fn of(image: &Image) -> Self {
+        let tiles_x = image.width.div_ceil(TILE);
+        let tiles_y = image.height.div_ceil(TILE);
+        let mut lo = vec![[255u8; 3]; tiles_x * tiles_y];
+        let mut hi = vec![[0u8; 3]; tiles_x * tiles_y];
+        for y in 0..image.height {
+            let ty = y / TILE;
+            let row = &image.rgb[y * image.width * 3..(y + 1) * image.width * 3];
+            for (x, px) in row.chunks_exact(3).enumerate() {
+                let t = ty * tiles_x + x / TILE;
+                for k in 0..3 {
+                    lo[t][k] = lo[t][k].min(px[k]);
+                    hi[t][k] = hi[t][k].max(px[k]);
+                }
+            }
+        }
+        let boxes = lo
+            .iter()
+            .zip(&hi)
+            .map(|(l, h)| (l.map(f32::from), h.map(f32::from)))
+            .collect();
+        Self {
+            tiles_x,
+            tiles_y,
+            boxes,
+        }
+    }
+}
+
+/// One step's input to the learner: six IR readings in [0, 1] and a camera image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Perception {
+    ir: [f32; IR_SENSORS],
+    image: Image,
+    summary: ImageSummary,
+}
+
+impl Perception {
+    /// Builds a perception. IR readings are clamped into [0, 1]; NaN or infinite ones are refused
+    /// (REP 117 interpretation belongs to the caller that knows the sensor).
+    pub fn new(ir: [f32; IR_SENSORS], image: Image) -> Result<Self, PerceptionError> {
+        let ir = sanitise_ir(ir)?;
+        let summary = ImageSummary::of(&image);
+        Ok(Self { ir, image, summary })
+    }
+
+    /// Replaces the readings and the image in place, reusing the buffers (the hot loop of an
+    /// in-process experiment renders straight into [`Perception::image_mut`] then calls this).
+    pub fn refresh(&mut self, ir: [f32; IR_SENSORS]) -> Result<(), PerceptionError> {
+        self.ir = sanitise_ir(ir)?;
+        self.summary = ImageSummary::of(&self.image);
+        Ok(())
+    }
+
+    /// The image, to draw into before [`Perception::refresh`].
+    pub fn image_mut(&mut self) -> &mut Image {
+        &mut self.image
+    }
+
+    /// Normalised IR readings.
+    pub fn ir(&self) -> &[f32; IR_SENSORS] {
+        &self.ir
+    }
+
+    /// The camera image.
+    pub fn image(&self) -> &Image {
+        &self.image
+    }
+
+    /// The tile summary of the image.
+    pub fn summary(&self) -> &ImageSummary {
+        &self.summary
+    }
+}
+
+fn sanitise_ir(ir: [f32; IR_SENSORS]) -> Result<[f32; IR_SENSORS], PerceptionError> {
+    let mut out = ir;
+    for (index, v) in out.iter_mut().enumerate() {
+        if !v.is_finite() {
+            return Err(PerceptionError::NonFiniteIr { index, value: *v });
+        }
+        *v = v.clamp(0.0, 1.0);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn image_size_is_checked() {
+        assert!(Image::from_rgb(80, 60, vec![0; 80 * 60 * 3]).is_ok());
+        assert!(matches!(
+            Image::from_rgb(80, 60, vec![0; 10]),
+            Err(PerceptionError::BadImageSize { .. })
+        ));
+        assert!(matches!(
+            Image::from_rgb(0, 60, vec![]),
+            Err(PerceptionError::EmptyImage { .. })
+        ));
+    }
+
+    #[test]
+    fn ir_is_clamped_and_nan_refused() {
+        let p = Perception::new([-1.0, 0.5, 2.0, 0.0, 1.0, 0.3], Image::black(4, 4)).unwrap();
+        assert_eq!(p.ir(), &[0.0, 0.5, 1.0, 0.0, 1.0, 0.3]);
+        assert!(Perception::new([f32::NAN, 0.0, 0.0, 0.0, 0.0, 0.0], Image::black(4, 4)).is_err());
+        assert!(
+            Perception::new([0.0, f32::INFINITY, 0.0, 0.0, 0.0, 0.0], Image::black(4, 4)).is_err()
+        );
+    }
+
+    #[test]
+    fn summary_boxes_bound_their_pixels() {
+        let mut img = Image::black(20, 10);
+        img.set_pixel(3, 2, [200, 10, 30]);
+        img.set_pixel(17, 9, [5, 250, 7]);
+        let s = ImageSummary::of(&img);
+        assert_eq!((s.tiles_x, s.tiles_y), (3, 2));
+        assert_eq!(s.boxes[0], ([0.0; 3], [200.0, 10.0, 30.0]));
+        assert_eq!(s.boxes[5], ([0.0; 3], [5.0, 250.0, 7.0]));
+        assert_eq!(s.boxes[1], ([0.0; 3], [0.0; 3]));
+    }
+}

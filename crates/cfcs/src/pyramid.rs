@@ -1,0 +1,347 @@
+//! The camera's pyramid fuzzy number with its colour vector (paper, section 3.1: "a pyramid
+//! fuzzy number ... appended color vector which indicates what color causes the pyramid fuzzy
+//! number to activate well ... five variables").
+//!
+//! Genes: image position `(u, v)` (column and row, both in [0, 1], (0, 0) top-left) and colour
+//! `(r, g, b)` in [0, 1]. For a pixel with centre `(x, y)` and colour `c`:
+//!
+//! * position membership, a square pyramid of fixed half-widths `wu`, `wv`:
+//!   `p(x, y) = max(0, 1 - max(|x - u| / wu, |y - v| / wv))`;
+//! * colour membership, a triangle in the L-infinity RGB distance with half-width `wc`:
+//!   `s(c) = max(0, 1 - max_k |c_k - g_k| / wc)`.
+//!
+//! The degree of the rule's camera part is the possibility that this colour appears around
+//! this position: `D = max over pixels of T(p, s)`, `T` the configured t-norm (sup-t
+//! composition). It is 1 when the exact colour sits at the exact position and falls as the
+//! nearest good-enough colour moves away or the colour drifts.
+//!
+//! Computing `D` naively costs a scan of the pyramid's support for every rule. We compute it
+//! exactly by branch and bound over the 8x8 tiles of [`ImageSummary`]: a tile's best possible
+//! value is `T(p at its nearest pixel centre, s at its colour box's nearest point)`; tiles are
+//! visited best bound first and the search stops when no remaining bound beats the best value
+//! found (or the caller's floor).
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::TNorm;
+use crate::perception::{Perception, TILE};
+
+/// The camera condition: pyramid position and colour.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Pyramid {
+    /// Column position of the apex, in [0, 1] (0 = left edge).
+    pub u: f32,
+    /// Row position of the apex, in [0, 1] (0 = top edge).
+    pub v: f32,
+    /// Colour vector, channels in [0, 1].
+    pub colour: [f32; 3],
+}
+
+/// The fixed shape shared by all pyramids of a rule base.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PyramidShape {
+    /// Half-width along columns (image width = 1).
+    pub half_u: f32,
+    /// Half-width along rows (image height = 1).
+    pub half_v: f32,
+    /// Colour half-width, channels in [0, 1].
+    pub half_colour: f32,
+    /// Combination of position and colour membership.
+    pub t_norm: TNorm,
+}
+
+/// Reusable buffer of the tile search, so that matching allocates nothing per step.
+#[derive(Clone, Debug, Default)]
+pub struct PyramidScratch {
+    candidates: Vec<(f32, u32)>,
+}
+
+/// The pixel index range `[lo, hi]` whose centres lie strictly inside `centre +- half` on an
+/// axis of `n` pixels, or `None`.
+#[inline]
+fn support(centre: f32, half: f32, n: usize) -> Option<(usize, usize)> {
+    let nf = n as f32;
+    let lo = ((centre - half) * nf - 0.5).ceil().max(0.0);
+    let hi = ((centre + half) * nf - 0.5).floor().min(nf - 1.0);
+    (lo <= hi).then_some((lo as usize, hi as usize))
+}
+
+/// Distance from `x` to the interval `[a, b]`.
+#[inline]
+fn to_interval(x: f32, a: f32, b: f32) -> f32 {
+    if x < a {
+        a - x
+    } else if x > b {
+        x - b
+    } else {
+        0.0
+    }
+}
+
+/// The genes and shape in the form the per-pixel arithmetic uses; shared by the naive and the
+/// branch-and-bound paths so that both compute bit-identical values.
+struct Prepared {
+    u: f32,
+    v: f32,
+    g255: [f32; 3],
+    inv_u: f32,
+    inv_v: f32,
+    inv_cw: f32,
+}
+
+impl Prepared {
+    #[inline]
+    fn new(p: &Pyramid, shape: &PyramidShape) -> Self {
+        Self {
+            u: p.u,
+            v: p.v,
+            g255: p.colour.map(|c| c * 255.0),
+            inv_u: 1.0 / shape.half_u,
+            inv_v: 1.0 / shape.half_v,
+            inv_cw: 1.0 / (shape.half_colour * 255.0),
+        }
+    }
+
+    /// Scaled row distance of the centre of row `y` of `h`.
+    #[inline]
+    fn dy(&self, y: usize, h: f32) -> f32 {
+        ((y as f32 + 0.5) / h - self.v).abs() * self.inv_v
+    }
+
+    /// Scaled column distance of the centre of column `x` of `w`.
+    #[inline]
+    fn dx(&self, x: usize, w: f32) -> f32 {
+        ((x as f32 + 0.5) / w - self.u).abs() * self.inv_u
+    }
+
+    /// Colour membership of an rgb8 pixel.
+    #[inline]
+    fn colour(&self, px: &[u8]) -> f32 {
+        let dc = (px[0] as f32 - self.g255[0])
+            .abs()
+            .max((px[1] as f32 - self.g255[1]).abs())
+            .max((px[2] as f32 - self.g255[2]).abs());
+        1.0 - dc * self.inv_cw
+    }
+}
+
+impl Pyramid {
+    /// Position membership of the pixel centre `(x, y)` (normalised coordinates).
+    #[inline]
+    pub fn position_membership(&self, x: f32, y: f32, shape: &PyramidShape) -> f32 {
+        let d = ((x - self.u).abs() / shape.half_u).max((y - self.v).abs() / shape.half_v);
+        (1.0 - d).max(0.0)
+    }
+
+    /// Colour membership of an rgb8 pixel.
+    #[inline]
+    pub fn colour_membership(&self, px: [u8; 3], shape: &PyramidShape) -> f32 {
+        Prepared::new(self, shape).colour(&px).max(0.0)
+    }
+
+    /// The degree by a plain scan of every pixel: the definition, kept as the test oracle and as
+    /// the baseline of the benchmark.
+    pub fn degree_naive(&self, p: &Perception, shape: &PyramidShape) -> f32 {
+        let img = p.image();
+        let (w, h) = (img.width(), img.height());
+        let pr = Prepared::new(self, shape);
+        let mut best = 0.0f32;
+        for y in 0..h {
+            let dy = pr.dy(y, h as f32);
+            for x in 0..w {
+                let pos = (1.0 - pr.dx(x, w as f32).max(dy)).max(0.0);
+                let col = pr.colour(&img.pixel(x, y)).max(0.0);
+                best = best.max(shape.t_norm.apply(pos, col));
+            }
+        }
+        best
+    }
+
+    /// The exact degree `D` if `D >= floor`; otherwise some value below `floor`. With
+    /// `floor = 0` it is always exact.
+    pub fn degree_above(
+        &self,
+        p: &Perception,
+        shape: &PyramidShape,
+        floor: f32,
+        scratch: &mut PyramidScratch,
+    ) -> f32 {
+        let img = p.image();
+        let sum = p.summary();
+        let (w, h) = (img.width(), img.height());
+        let (Some((x_lo, x_hi)), Some((y_lo, y_hi))) = (
+            support(self.u, shape.half_u, w),
+            support(self.v, shape.half_v, h),
+        ) else {
+            return 0.0;
+        };
+        let (wf, hf) = (w as f32, h as f32);
+        let pr = Prepared::new(self, shape);
+        let t = shape.t_norm;
+
+        scratch.candidates.clear();
+        for ty in y_lo / TILE..=y_hi / TILE {
+            let (r0, r1) = ((ty * TILE).max(y_lo), (ty * TILE + TILE - 1).min(y_hi));
+            let dy = to_interval(self.v, (r0 as f32 + 0.5) / hf, (r1 as f32 + 0.5) / hf) * pr.inv_v;
+            for tx in x_lo / TILE..=x_hi / TILE {
+                let (c0, c1) = ((tx * TILE).max(x_lo), (tx * TILE + TILE - 1).min(x_hi));
+                let dx =
+                    to_interval(self.u, (c0 as f32 + 0.5) / wf, (c1 as f32 + 0.5) / wf) * pr.inv_u;
+                let pos_bound = 1.0 - dx.max(dy);
+                let (lo, hi) = sum.boxes[ty * sum.tiles_x + tx];
+                let mut dc = 0.0f32;
+                for k in 0..3 {
+                    dc = dc.max(to_interval(pr.g255[k], lo[k], hi[k]));
+                }
+                let col_bound = 1.0 - dc * pr.inv_cw;
+                if pos_bound <= 0.0 || col_bound <= 0.0 {
+                    continue;
+                }
+                let bound = t.apply(pos_bound, col_bound);
+                if bound >= floor {
+                    scratch
+                        .candidates
+                        .push((bound, (ty * sum.tiles_x + tx) as u32));
+                }
+            }
+        }
+        scratch
+            .candidates
+            .sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+
+        let rgb = img.rgb();
+        let mut best = -1.0f32;
+        for &(bound, tile) in &scratch.candidates {
+            if bound <= best {
+                break;
+            }
+            let (tx, ty) = (tile as usize % sum.tiles_x, tile as usize / sum.tiles_x);
+            let (c0, c1) = ((tx * TILE).max(x_lo), (tx * TILE + TILE - 1).min(x_hi));
+            let (r0, r1) = ((ty * TILE).max(y_lo), (ty * TILE + TILE - 1).min(y_hi));
+            for y in r0..=r1 {
+                let dy = pr.dy(y, hf);
+                if 1.0 - dy <= best || 1.0 - dy < floor {
+                    continue;
+                }
+                let row = &rgb[(y * w + c0) * 3..(y * w + c1 + 1) * 3];
+                for (i, px) in row.chunks_exact(3).enumerate() {
+                    let pos = 1.0 - pr.dx(c0 + i, wf).max(dy);
+                    if pos <= best || pos < floor {
+                        continue;
+                    }
+                    let col = pr.colour(px);
+                    if col <= 0.0 {
+                        continue;
+                    }
+                    let val = t.apply(pos, col);
+                    if val > best {
+                        best = val;
+                    }
+                }
+            }
+        }
+        best.max(0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::perception::Image;
+
+    fn shape(t_norm: TNorm) -> PyramidShape {
+        PyramidShape {
+            half_u: 0.2,
+            half_v: 0.3,
+            half_colour: 0.3,
+            t_norm,
+        }
+    }
+
+    fn perception_with_blob(x: usize, y: usize, c: [u8; 3]) -> Perception {
+        let mut img = Image::black(80, 60);
+        for yy in y.saturating_sub(2)..(y + 3).min(60) {
+            for xx in x.saturating_sub(2)..(x + 3).min(80) {
+                img.set_pixel(xx, yy, c);
+            }
+        }
+        Perception::new([0.0; 6], img).unwrap()
+    }
+
+    #[test]
+    fn exact_colour_at_apex_gives_one() {
+        let p = perception_with_blob(40, 30, [255, 255, 0]);
+        let pyr = Pyramid {
+            u: 40.5 / 80.0,
+            v: 30.5 / 60.0,
+            colour: [1.0, 1.0, 0.0],
+        };
+        let mut s = PyramidScratch::default();
+        assert_eq!(pyr.degree_above(&p, &shape(TNorm::Min), 0.0, &mut s), 1.0);
+    }
+
+    #[test]
+    fn degree_falls_with_distance_and_colour() {
+        let p = perception_with_blob(40, 30, [255, 255, 0]);
+        let mut s = PyramidScratch::default();
+        let near = Pyramid {
+            u: 0.5,
+            v: 0.5,
+            colour: [1.0, 1.0, 0.0],
+        };
+        let far = Pyramid {
+            u: 0.62,
+            v: 0.5,
+            colour: [1.0, 1.0, 0.0],
+        };
+        let off = Pyramid {
+            u: 0.5,
+            v: 0.5,
+            colour: [1.0, 0.8, 0.0],
+        };
+        let sh = shape(TNorm::Min);
+        let (dn, df, doff) = (
+            near.degree_above(&p, &sh, 0.0, &mut s),
+            far.degree_above(&p, &sh, 0.0, &mut s),
+            off.degree_above(&p, &sh, 0.0, &mut s),
+        );
+        assert!(dn > df && df > 0.0, "{dn} {df}");
+        assert!(dn > doff && doff > 0.0, "{dn} {doff}");
+    }
+
+    #[test]
+    fn matches_naive_scan_on_blobs() {
+        let mut s = PyramidScratch::default();
+        for t in [TNorm::Min, TNorm::Product] {
+            let sh = shape(t);
+            let p = perception_with_blob(10, 50, [30, 200, 90]);
+            for i in 0..50 {
+                let f = i as f32 / 49.0;
+                let pyr = Pyramid {
+                    u: f,
+                    v: 1.0 - f,
+                    colour: [0.1 + 0.01 * i as f32, 0.8, 0.35],
+                };
+                assert_eq!(
+                    pyr.degree_above(&p, &sh, 0.0, &mut s),
+                    pyr.degree_naive(&p, &sh)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn floor_keeps_values_at_or_above_it_exact() {
+        let p = perception_with_blob(40, 30, [255, 255, 0]);
+        let sh = shape(TNorm::Min);
+        let pyr = Pyramid {
+            u: 0.55,
+            v: 0.5,
+            colour: [1.0, 1.0, 0.1],
+        };
+        let mut s = PyramidScratch::default();
+        let exact = pyr.degree_naive(&p, &sh);
+        assert_eq!(pyr.degree_above(&p, &sh, exact, &mut s), exact);
+        assert!(pyr.degree_above(&p, &sh, exact + 0.01, &mut s) < exact + 0.01);
+    }
+}

@@ -1,0 +1,194 @@
+//! The genetic search over rules in the classifier module ("GeneticSearchOfRulesInClassifier
+//! Module" of the paper's Fig. 2): parents drawn by roulette on strength, uniform crossover of
+//! genes, Gaussian mutation, offspring replacing the weakest rules. Rules the SLGA biases are
+//! never replaced ("preferentially survived ... such like the elitist selection").
+
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
+
+use crate::config::{RuleBaseConfig, RuleGaConfig};
+use crate::fuzzy::IrGene;
+use crate::rule::{Action, Condition, Rule};
+use crate::rule_base::RuleBase;
+use crate::slga::roulette;
+
+/// The `n` weakest rules not marked in `protected` (lowest strength, then lowest index).
+pub fn weakest_unprotected(rules: &RuleBase, protected: &[bool], n: usize) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..rules.len()).filter(|&i| !protected[i]).collect();
+    order.sort_by(|&a, &b| {
+        rules[a]
+            .strength
+            .total_cmp(&rules[b].strength)
+            .then(a.cmp(&b))
+    });
+    order.truncate(n);
+    order
+}
+
+fn perturb<R: Rng + ?Sized>(x: f32, sd: f32, lo: f32, hi: f32, rng: &mut R) -> f32 {
+    let step = Normal::new(0.0f32, sd).map_or(0.0, |n| n.sample(rng));
+    (x + step).clamp(lo, hi)
+}
+
+fn pick<T, R: Rng + ?Sized>(a: T, b: T, rng: &mut R) -> T {
+    if rng.random_bool(0.5) {
+        a
+    } else {
+        b
+    }
+}
+
+/// Uniform crossover over the genes (six IR genes, pyramid position, colour vector, two
+/// wheels), then per-gene mutation.
+fn offspring<R: Rng + ?Sized>(
+    a: &Rule,
+    b: &Rule,
+    cfg: &RuleGaConfig,
+    rb: &RuleBaseConfig,
+    rng: &mut R,
+) -> (Condition, Action) {
+    let (mut cond, mut act) = (a.condition, a.action);
+    if rng.random_bool(cfg.crossover_prob) {
+        for k in 0..cond.ir.len() {
+            cond.ir[k] = pick(a.condition.ir[k], b.condition.ir[k], rng);
+        }
+        let (pa, pb) = (a.condition.camera, b.condition.camera);
+        let pos = pick((pa.u, pa.v), (pb.u, pb.v), rng);
+        cond.camera.u = pos.0;
+        cond.camera.v = pos.1;
+        cond.camera.colour = pick(pa.colour, pb.colour, rng);
+        act.left = pick(a.action.left, b.action.left, rng);
+        act.right = pick(a.action.right, b.action.right, rng);
+    }
+    let (pm, sd) = (cfg.mutation_prob, cfg.mutation_sd);
+    for g in cond.ir.iter_mut() {
+        if rng.random_bool(pm) {
+            *g = if rng.random_bool(rb.dont_care_prob) {
+                IrGene::DontCare
+            } else {
+                match *g {
+                    IrGene::At(c) => IrGene::At(perturb(c, sd, 0.0, 1.0, rng)),
+                    IrGene::DontCare => IrGene::At(rng.random_range(0.0..=1.0)),
+                }
+            };
+        }
+    }
+    let cam = &mut cond.camera;
+    for x in [&mut cam.u, &mut cam.v] {
+        if rng.random_bool(pm) {
+            *x = perturb(*x, sd, 0.0, 1.0, rng);
+        }
+    }
+    for x in cam.colour.iter_mut() {
+        if rng.random_bool(pm) {
+            *x = perturb(*x, sd, 0.0, 1.0, rng);
+        }
+    }
+    for x in [&mut act.left, &mut act.right] {
+        if rng.random_bool(pm) {
+            *x = perturb(*x, 2.0 * sd, -1.0, 1.0, rng);
+        }
+    }
+    (cond, act)
+}
+
+/// One run of the rule GA. Creates up to `cfg.offspring` rules, each replacing one of the
+/// weakest unprotected rules in place; returns the replaced indices. `next_uid` hands out rule
+/// ids; `step` is the creation time recorded in the offspring.
+pub fn genetic_search<R: Rng + ?Sized>(
+    rules: &mut RuleBase,
+    protected: &[bool],
+    cfg: &RuleGaConfig,
+    rb: &RuleBaseConfig,
+    rng: &mut R,
+    next_uid: &mut u64,
+    step: u64,
+) -> Vec<usize> {
+    let victims = weakest_unprotected(rules, protected, cfg.offspring);
+    let strengths: Vec<f64> = rules.rules().iter().map(|r| r.strength).collect();
+    let children: Vec<Rule> = victims
+        .iter()
+        .map(|_| {
+            let (a, b) = (roulette(&strengths, rng), roulette(&strengths, rng));
+            let (cond, act) = offspring(&rules[a], &rules[b], cfg, rb, rng);
+            let strength = 0.5 * (rules[a].strength + rules[b].strength);
+            *next_uid += 1;
+            Rule::new(cond, act, strength, *next_uid, step)
+        })
+        .collect();
+    for (&v, child) in victims.iter().zip(children) {
+        rules.replace(v, child);
+    }
+    victims
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn base(rng: &mut ChaCha8Rng, n: usize) -> RuleBase {
+        let cfg = RuleBaseConfig::default();
+        RuleBase::new(
+            (0..n)
+                .map(|i| {
+                    let mut r = Rule::random(rng, &cfg, i as u64, 0);
+                    r.strength = i as f64;
+                    r
+                })
+                .collect(),
+        )
+    }
+
+    #[test]
+    fn replaces_weakest_and_spares_protected() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut rules = base(&mut rng, 10);
+        let mut protected = vec![false; 10];
+        protected[0] = true;
+        protected[2] = true;
+        let mut uid = 100;
+        let cfg = RuleGaConfig {
+            offspring: 3,
+            ..RuleGaConfig::default()
+        };
+        let replaced = genetic_search(
+            &mut rules,
+            &protected,
+            &cfg,
+            &RuleBaseConfig::default(),
+            &mut rng,
+            &mut uid,
+            7,
+        );
+        assert_eq!(replaced, vec![1, 3, 4]);
+        assert_eq!(rules.len(), 10);
+        assert_eq!(rules[0].stats.uid, 0);
+        assert_eq!(rules[2].stats.uid, 2);
+        assert_eq!(uid, 103);
+        for &i in &replaced {
+            assert!(rules[i].stats.uid > 100 && rules[i].stats.born_at == 7);
+            assert!(rules[i].is_valid());
+        }
+    }
+
+    #[test]
+    fn everything_protected_replaces_nothing() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut rules = base(&mut rng, 4);
+        let before = rules.clone();
+        let mut uid = 4;
+        let replaced = genetic_search(
+            &mut rules,
+            &[true; 4],
+            &RuleGaConfig::default(),
+            &RuleBaseConfig::default(),
+            &mut rng,
+            &mut uid,
+            0,
+        );
+        assert!(replaced.is_empty());
+        assert_eq!(rules, before);
+    }
+}

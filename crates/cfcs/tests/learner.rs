@@ -1,0 +1,321 @@
+//! Learner-level tests: the Fig. 2 loop, determinism, exact save/load, import/export, learning
+//! off, and property tests of the invariants.
+
+use cfcs::config::RuleBaseConfig;
+use cfcs::matching::{best_of, Matcher};
+use cfcs::pyramid::{Pyramid, PyramidScratch, PyramidShape};
+use cfcs::rule_base::RuleFile;
+use cfcs::{CfcsConfig, Image, Learner, Perception, Rule, RuleBase, TNorm};
+use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A perception with a random background, a few random blobs and random IR readings.
+fn random_perception(rng: &mut ChaCha8Rng) -> Perception {
+    let (w, h) = (80, 60);
+    let bg: [u8; 3] = rng.random();
+    let mut img = Image::from_rgb(w, h, bg.repeat(w * h)).unwrap();
+    for _ in 0..rng.random_range(0..4) {
+        let c: [u8; 3] = rng.random();
+        let (x0, y0) = (rng.random_range(0..w), rng.random_range(0..h));
+        for y in y0..(y0 + rng.random_range(1..15)).min(h) {
+            for x in x0..(x0 + rng.random_range(1..15)).min(w) {
+                img.set_pixel(x, y, c);
+            }
+        }
+    }
+    let ir = std::array::from_fn(|_| {
+        if rng.random_bool(0.7) {
+            0.0
+        } else {
+            rng.random()
+        }
+    });
+    Perception::new(ir, img).unwrap()
+}
+
+/// Runs `episodes` episodes of `steps` decisions with rewards drawn from the learner's own
+/// stream of perceptions (a deterministic toy world).
+fn run(learner: &mut Learner, world: &mut ChaCha8Rng, episodes: usize, steps: usize) -> Vec<usize> {
+    let mut fired = Vec::new();
+    for _ in 0..episodes {
+        for _ in 0..steps {
+            let p = random_perception(world);
+            let d = learner.decide(&p);
+            fired.push(d.rule);
+            // Reward "turn left when something is on the left".
+            let r = if d.action.right > d.action.left && p.ir()[0] > 0.0 {
+                1.0
+            } else {
+                0.0
+            };
+            learner.reward(r);
+        }
+        learner.end_episode();
+    }
+    fired
+}
+
+fn small_config() -> CfcsConfig {
+    let mut c = CfcsConfig::default();
+    c.rules.rule_count = 30;
+    c.rule_ga.interval = 7;
+    c.slga.window = 40;
+    c
+}
+
+#[test]
+fn same_seed_same_run_different_seed_different_run() {
+    let mut a = Learner::from_seed(small_config(), 1).unwrap();
+    let mut b = Learner::from_seed(small_config(), 1).unwrap();
+    let mut c = Learner::from_seed(small_config(), 2).unwrap();
+    let fa = run(&mut a, &mut ChaCha8Rng::seed_from_u64(9), 5, 40);
+    let fb = run(&mut b, &mut ChaCha8Rng::seed_from_u64(9), 5, 40);
+    let fc = run(&mut c, &mut ChaCha8Rng::seed_from_u64(9), 5, 40);
+    assert_eq!(fa, fb);
+    assert_eq!(a.save_json(), b.save_json());
+    assert_ne!(fa, fc);
+}
+
+#[test]
+fn save_and_load_mid_episode_continues_bit_identically() {
+    let mut world_a = ChaCha8Rng::seed_from_u64(4);
+    let mut a = Learner::from_seed(small_config(), 3).unwrap();
+    run(&mut a, &mut world_a, 3, 50);
+    // Stop in the middle of an episode, between a decision and its reward.
+    let p = random_perception(&mut world_a);
+    a.decide(&p);
+    let saved = a.save_json();
+    let mut world_b = world_a.clone();
+    let mut b = Learner::load_json(&saved).unwrap();
+    assert_eq!(a, b);
+    a.reward(0.5);
+    b.reward(0.5);
+    a.end_episode();
+    b.end_episode();
+    let fa = run(&mut a, &mut world_a, 4, 50);
+    let fb = run(&mut b, &mut world_b, 4, 50);
+    assert_eq!(fa, fb);
+    assert_eq!(a.save_json(), b.save_json());
+    assert!(a.counters().ga_runs > 0 && a.counters().replacements > 0);
+}
+
+#[test]
+fn inconsistent_state_is_refused() {
+    let a = Learner::from_seed(small_config(), 3).unwrap();
+    let json = a.save_json();
+    let bad = json.replacen("\"rule_count\":30", "\"rule_count\":31", 1);
+    assert!(Learner::load_json(&bad).is_err());
+    assert!(Learner::load_json("{}").is_err());
+    assert!(Learner::load_json(&json[..json.len() / 2]).is_err());
+}
+
+#[test]
+fn fcs_baseline_never_uses_the_slga() {
+    let mut l = Learner::from_seed(small_config().fcs(), 5).unwrap();
+    let before = l.slga().clone();
+    run(&mut l, &mut ChaCha8Rng::seed_from_u64(1), 5, 40);
+    assert_eq!(l.slga(), &before);
+    assert!(l.biased().iter().all(|b| !b));
+    assert!(l.counters().ga_runs > 0);
+}
+
+#[test]
+fn ccs_protects_rules_named_by_best_individuals() {
+    let mut l = Learner::from_seed(small_config(), 5).unwrap();
+    let mut world = ChaCha8Rng::seed_from_u64(1);
+    run(&mut l, &mut world, 3, 40);
+    let protected: Vec<(usize, u64)> = (0..l.rules().len())
+        .filter(|&i| l.biased()[i])
+        .map(|i| (i, l.rules()[i].stats.uid))
+        .collect();
+    assert!(!protected.is_empty());
+    // Until the next GA block re-evaluates, the biased rules must survive everything: run
+    // exactly up to (not including) the next GA step's re-evaluation, through covering too.
+    let to_next = 7 - (l.counters().steps % 7) - 1;
+    for _ in 0..to_next {
+        l.decide(&random_perception(&mut world));
+    }
+    let p = random_perception(&mut world);
+    l.decide(&p); // this step runs the GA block, whose rule GA respects the fresh bias
+    for &(i, uid) in &protected {
+        if l.biased()[i] {
+            assert_eq!(l.rules()[i].stats.uid, uid, "biased rule {i} was replaced");
+        }
+    }
+}
+
+#[test]
+fn explanation_agrees_with_decision() {
+    let mut l = Learner::from_seed(small_config(), 8).unwrap();
+    let mut world = ChaCha8Rng::seed_from_u64(2);
+    run(&mut l, &mut world, 2, 30);
+    for _ in 0..20 {
+        let p = random_perception(&mut world);
+        let (d, e) = l.decide_explained(&p);
+        assert_eq!(e.fired, d.rule);
+        assert_eq!(e.action, d.action);
+        if !d.covered {
+            assert_eq!(e.matched[0].index, d.rule);
+            assert_eq!(e.matched[0].degree, d.degree);
+        }
+        assert!(e
+            .matched
+            .windows(2)
+            .all(|w| w[0].degree.total >= w[1].degree.total));
+        assert_eq!(e.best_sequences.len(), l.config().slga.bias_individuals);
+    }
+}
+
+#[test]
+fn covering_fires_a_rule_that_matches() {
+    let mut c = small_config();
+    c.rules.dont_care_prob = 0.0;
+    c.rules.colour_half_width = 0.01;
+    let mut l = Learner::from_seed(c, 1).unwrap();
+    // A uniform image in a colour no random rule is likely to be within 0.01 of.
+    let p = Perception::new(
+        [0.3; 6],
+        Image::from_rgb(80, 60, [7, 250, 3].repeat(4800)).unwrap(),
+    )
+    .unwrap();
+    let d = l.decide(&p);
+    assert!(d.covered);
+    assert!(d.degree.total > 0.0);
+    assert_eq!(l.counters().covers, 1);
+    // The covering rule now matches, so the same perception needs no new cover.
+    let d2 = l.decide(&p);
+    assert!(!d2.covered);
+    assert_eq!(d2.rule, d.rule);
+}
+
+#[test]
+fn learning_off_leaves_the_rule_base_alone() {
+    let mut l = Learner::from_seed(small_config(), 2).unwrap();
+    l.set_learning(false);
+    let rules = l.rules().clone();
+    run(&mut l, &mut ChaCha8Rng::seed_from_u64(3), 3, 40);
+    assert_eq!(l.rules(), &rules);
+    assert_eq!(l.counters().ga_runs, 0);
+}
+
+#[test]
+fn export_import_round_trip_and_hand_written_rules() {
+    let mut a = Learner::from_seed(small_config(), 2).unwrap();
+    run(&mut a, &mut ChaCha8Rng::seed_from_u64(3), 2, 40);
+    let file = RuleFile::from_json(&a.rules().to_file().to_json()).unwrap();
+    let mut b = Learner::from_seed(small_config(), 99).unwrap();
+    b.import_rules(&file).unwrap();
+    for (ra, rb) in a.rules().rules().iter().zip(b.rules().rules()) {
+        assert_eq!(ra.condition, rb.condition);
+        assert_eq!(ra.action, rb.action);
+        assert_eq!(ra.strength, rb.strength);
+    }
+    let hand = RuleFile::from_json(
+        r##"{"format": "cfcs-rules/1", "rules": [{"ir": ["#","#","#","#","#","#"],
+        "camera": {"u": 0.5, "v": 0.5, "colour": [1.0, 1.0, 0.5]}, "action": {"left": 1.0, "right": 1.0}}]}"##,
+    )
+    .unwrap();
+    b.import_rules(&hand).unwrap();
+    assert_eq!(b.rules()[0].strength, b.config().rules.initial_strength);
+    assert_eq!(b.rules()[0].action.left, 1.0);
+    let mut tiny = Learner::from_seed(
+        {
+            let mut c = small_config();
+            c.rules.rule_count = 2;
+            c
+        },
+        1,
+    )
+    .unwrap();
+    assert!(tiny.import_rules(&file).is_err());
+}
+
+#[test]
+fn non_finite_rewards_are_refused() {
+    let mut l = Learner::from_seed(small_config(), 2).unwrap();
+    let p = random_perception(&mut ChaCha8Rng::seed_from_u64(0));
+    l.decide(&p);
+    assert!(!l.reward(f64::NAN));
+    assert!(!l.reward(f64::INFINITY));
+    assert!(l.reward(1.0));
+    let rep = l.end_episode();
+    assert_eq!(rep.reward, 1.0);
+    assert_eq!(l.counters().rejected_rewards, 2);
+}
+
+fn shape(t: TNorm) -> PyramidShape {
+    let c = RuleBaseConfig::default();
+    PyramidShape {
+        half_u: c.pyramid_half_width_u,
+        half_v: c.pyramid_half_width_v,
+        half_colour: c.colour_half_width,
+        t_norm: t,
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn memberships_are_in_unit_interval(seed in any::<u64>(), x in -2.0f32..3.0, c in 0.0f32..=1.0, w in 0.01f32..2.0) {
+        let m = cfcs::fuzzy::triangle(x, c, w);
+        prop_assert!((0.0..=1.0).contains(&m));
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let p = random_perception(&mut rng);
+        let pyr = Pyramid { u: rng.random(), v: rng.random(), colour: rng.random() };
+        let mut s = PyramidScratch::default();
+        for t in [TNorm::Min, TNorm::Product] {
+            let d = pyr.degree_above(&p, &shape(t), 0.0, &mut s);
+            prop_assert!((0.0..=1.0).contains(&d));
+            prop_assert_eq!(d, pyr.degree_naive(&p, &shape(t)));
+        }
+    }
+
+    #[test]
+    fn best_match_is_the_argmax_of_all_scores(seed in any::<u64>(), product in any::<bool>()) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut cfg = CfcsConfig::default();
+        cfg.matching.t_norm = if product { TNorm::Product } else { TNorm::Min };
+        cfg.rules.dont_care_prob = 0.8;
+        let rules = RuleBase::new((0..60).map(|i| {
+            let mut r = Rule::random(&mut rng, &cfg.rules, i, 0);
+            r.strength = rng.random_range(0..3) as f64; // many strength ties
+            r
+        }).collect());
+        let mut m = Matcher::new(&cfg);
+        for _ in 0..5 {
+            let p = random_perception(&mut rng);
+            let fast = m.best_match(&rules, &p).map(|(i, _)| i);
+            let all = m.all(&rules, &p);
+            prop_assert_eq!(fast, best_of(&all, &rules));
+            prop_assert!(all.iter().all(|d| (0.0..=1.0).contains(&d.total)));
+        }
+    }
+
+    #[test]
+    fn invariants_hold_under_hostile_rewards(seed in any::<u64>(), slga in any::<bool>(), rewards in proptest::collection::vec(prop_oneof![
+        -1e300f64..1e300, Just(f64::NAN), Just(f64::INFINITY), Just(f64::MAX), Just(-f64::MAX), Just(0.0)], 1..40)) {
+        let mut cfg = small_config();
+        cfg.slga.enabled = slga;
+        let mut l = Learner::from_seed(cfg, seed).unwrap();
+        let mut world = ChaCha8Rng::seed_from_u64(seed ^ 1);
+        for (k, r) in rewards.iter().enumerate() {
+            for _ in 0..5 {
+                l.decide(&random_perception(&mut world));
+                l.reward(*r);
+            }
+            if k % 3 == 2 {
+                l.end_episode();
+            }
+        }
+        l.end_episode();
+        prop_assert_eq!(l.rules().len(), 30);
+        prop_assert!(l.rules().rules().iter().all(|r| r.strength.is_finite() && r.is_valid()));
+        prop_assert!(l.slga().alleles_valid(30));
+        prop_assert_eq!(l.slga().population.len(), l.config().slga.population);
+        // The state always saves and reloads (no NaN anywhere).
+        let back = Learner::load_json(&l.save_json()).unwrap();
+        prop_assert_eq!(&back, &l);
+    }
+}
