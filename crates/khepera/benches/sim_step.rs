@@ -1,0 +1,77 @@
+//! One full simulator step (kinematics + collisions + 8 IR + camera), the camera and the IR
+//! alone, Enki's sensor load (8 IR + a 50 x 1 camera), and the bare parry2d ray-cast rate
+//! against the same scene, all in one run so that ratios are meaningful. Throughput in
+//! steps/s (rays/s for the bare rays).
+
+use std::f32::consts::TAU;
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use khepera::{Outcome, Sim, SimParams, WorldSpec};
+use nalgebra::{Point2, Vector2};
+
+fn full_step(sim: &mut Sim, img: &mut [u8], k: &mut u64) {
+    let ir = sim.read_ir();
+    sim.render(img);
+    let turn = if ir[2].raw > 300.0 { -1.0 } else { 0.6 };
+    if sim.step(1.0, turn).outcome != Outcome::Running {
+        *k += 1;
+        sim.reset(*k);
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("sim");
+    g.throughput(Throughput::Elements(1));
+    for (name, world) in [
+        ("fig4", WorldSpec::fig4()),
+        ("obstacles", WorldSpec::named_or_file("obstacles").unwrap()),
+    ] {
+        let params = SimParams {
+            record_trajectory: false,
+            ..SimParams::default()
+        };
+        let mut sim = Sim::new(world.clone(), params.clone());
+        let mut img = vec![0u8; 80 * 60 * 3];
+        let mut k = 0;
+        g.bench_function(format!("full_step_60x80/{name}"), |b| {
+            b.iter(|| full_step(&mut sim, &mut img, &mut k))
+        });
+        g.bench_function(format!("camera_60x80/{name}"), |b| {
+            b.iter(|| sim.render(black_box(&mut img)))
+        });
+        g.bench_function(format!("ir_8/{name}"), |b| {
+            b.iter(|| black_box(sim.read_ir()))
+        });
+        g.bench_function(format!("motion/{name}"), |b| {
+            b.iter(|| {
+                if sim.step(1.0, 0.7).outcome != Outcome::Running {
+                    k += 1;
+                    sim.reset(k);
+                }
+            })
+        });
+        let mut enki = params.clone();
+        enki.camera.width = 50;
+        enki.camera.height = 1;
+        let mut sim1d = Sim::new(world, enki);
+        let mut img1d = vec![0u8; 50 * 3];
+        g.bench_function(format!("full_step_enki_load_50x1/{name}"), |b| {
+            b.iter(|| full_step(&mut sim1d, &mut img1d, &mut k))
+        });
+    }
+    // The bare cost of one parry2d ray against the fig4 scene (nearest hit over all solids).
+    let sim = Sim::new(WorldSpec::fig4(), SimParams::default());
+    let scene = sim.scene().clone();
+    let mut a = 0.0f32;
+    g.bench_function("bare_ray_fig4", |b| {
+        b.iter(|| {
+            a = (a + 0.618) % TAU;
+            black_box(scene.cast_ray(Point2::new(0.4, 0.3), Vector2::new(a.cos(), a.sin()), 3.0))
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
