@@ -102,7 +102,7 @@ impl Default for MatchingConfig {
     fn default() -> Self {
         Self {
             t_norm: TNorm::Min,
-            no_match: NoMatchPolicy::Cover,
+            no_match: NoMatchPolicy::Strongest,
         }
     }
 }
@@ -123,6 +123,18 @@ impl Default for ProfitSharingConfig {
     }
 }
 
+/// The strength an offspring of the rule GA starts with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OffspringStrength {
+    /// `rules.initial_strength`: a new rule has to earn its strength. Default: with the paper's
+    /// cumulative profit sharing, inherited strengths grow without bound and a bad offspring of
+    /// strong parents would survive (and act) for dozens of failed episodes.
+    Initial,
+    /// The mean of its parents' strengths (Goldberg's simple classifier system).
+    ParentsMean,
+}
+
 /// The genetic search over rules in the classifier module.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -138,18 +150,33 @@ pub struct RuleGaConfig {
     /// Standard deviation of a mutation's Gaussian step on a gene (genes live in [0, 1] or
     /// [-1, 1]).
     pub mutation_sd: f32,
+    /// Strength of a new offspring.
+    pub offspring_strength: OffspringStrength,
 }
 
 impl Default for RuleGaConfig {
     fn default() -> Self {
         Self {
-            interval: 50,
+            interval: 300,
             offspring: 2,
             crossover_prob: 0.8,
             mutation_prob: 0.1,
             mutation_sd: 0.15,
+            offspring_strength: OffspringStrength::Initial,
         }
     }
+}
+
+/// Which activated-rule sequences extraction observes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Observe {
+    /// Every decision, as it happens.
+    All,
+    /// The sequences of episodes that earned a positive total reward, appended when they end:
+    /// the "effective" sequences the paper's SLGA searches for. Default: observing failures
+    /// too makes the most frequently fired rules, bad ones included, the fittest and biased.
+    Rewarded,
 }
 
 /// The Symbol-Level GA over sequences of rule indices.
@@ -170,6 +197,8 @@ pub struct SlgaConfig {
     pub mutation_prob: f64,
     /// Length of the observed sequence of activated rules that extraction matches against.
     pub window: usize,
+    /// Which sequences are observed.
+    pub observe: Observe,
     /// Number of the fittest individuals whose rules are protected from the rule GA (bias).
     pub bias_individuals: usize,
 }
@@ -184,6 +213,7 @@ impl Default for SlgaConfig {
             crossover_prob: 0.8,
             mutation_prob: 0.05,
             window: 300,
+            observe: Observe::Rewarded,
             bias_individuals: 3,
         }
     }

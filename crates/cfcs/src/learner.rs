@@ -20,7 +20,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::config::{CfcsConfig, ConfigError, NoMatchPolicy};
+use crate::config::{CfcsConfig, ConfigError, NoMatchPolicy, Observe};
 use crate::explain::{Explanation, MatchedRule, Sequence};
 use crate::matching::{MatchDegree, Matcher};
 use crate::perception::Perception;
@@ -74,6 +74,9 @@ struct State {
     rules: RuleBase,
     slga: Slga,
     rng: CfcsRng,
+    /// The SLGA's own stream, split from the seed: the SLGA never shifts the classifier
+    /// module's random numbers, so CCS differs from FCS only through what the SLGA does.
+    slga_rng: CfcsRng,
     counters: Counters,
     episode: EpisodeRecord,
     observed: VecDeque<usize>,
@@ -119,7 +122,8 @@ impl Learner {
                 .map(|i| Rule::random(&mut rng, &config.rules, i as u64, 0))
                 .collect(),
         );
-        let slga = Slga::random(&config.slga, n, &mut rng);
+        let mut slga_rng = CfcsRng::from_rng(&mut rng);
+        let slga = Slga::random(&config.slga, n, &mut slga_rng);
         let matcher = Matcher::new(&config);
         Ok(Self {
             s: State {
@@ -127,6 +131,7 @@ impl Learner {
                 rules,
                 slga,
                 rng,
+                slga_rng,
                 counters: Counters::default(),
                 episode: EpisodeRecord::default(),
                 observed: VecDeque::new(),
@@ -166,6 +171,11 @@ impl Learner {
     /// Bias mask over the rule base: true for rules the SLGA currently protects.
     pub fn biased(&self) -> &[bool] {
         &self.s.biased
+    }
+
+    /// The observed sequence of activated rules that extraction matches against, oldest first.
+    pub fn observed(&self) -> Vec<usize> {
+        self.s.observed.iter().copied().collect()
     }
 
     /// Whether learning is on.
@@ -210,17 +220,22 @@ impl Learner {
             r.stats.activations += 1;
             let uid = r.stats.uid;
             self.s.episode.fire(rule, uid);
-            if self.s.config.slga.enabled {
-                if self.s.observed.len() == self.s.config.slga.window {
-                    self.s.observed.pop_front();
-                }
-                self.s.observed.push_back(rule);
+            if self.s.config.slga.enabled && self.s.config.slga.observe == Observe::All {
+                self.observe(rule);
             }
             if self.s.counters.steps % self.s.config.rule_ga.interval == 0 {
                 self.ga_block();
             }
         }
         (decision, explanation)
+    }
+
+    /// Appends a fired rule to the observed sequence, keeping its window.
+    fn observe(&mut self, rule: usize) {
+        if self.s.observed.len() == self.s.config.slga.window {
+            self.s.observed.pop_front();
+        }
+        self.s.observed.push_back(rule);
     }
 
     /// No rule matches: covering (when learning) or the strongest rule.
@@ -275,7 +290,7 @@ impl Learner {
         );
         s.counters.replacements += replaced.len() as u64;
         if s.config.slga.enabled {
-            s.slga.evolve(&s.config.slga, n, &mut s.rng);
+            s.slga.evolve(&s.config.slga, n, &mut s.slga_rng);
             s.counters.regulated_alleles += s.slga.regulate(n) as u64;
         }
     }
@@ -296,6 +311,17 @@ impl Learner {
     /// Ends the episode: profit sharing over the rules activated in it.
     pub fn end_episode(&mut self) -> EpisodeReport {
         self.s.counters.episodes += 1;
+        let slga = &self.s.config.slga;
+        if self.s.learning
+            && slga.enabled
+            && slga.observe == Observe::Rewarded
+            && self.s.episode.reward > 0.0
+        {
+            let fired: Vec<usize> = self.s.episode.fired.iter().map(|&(i, _)| i).collect();
+            for i in fired {
+                self.observe(i);
+            }
+        }
         let credit = self.s.config.profit_sharing.credit;
         self.s.episode.distribute(&mut self.s.rules, credit)
     }

@@ -130,18 +130,42 @@ pub struct ImageSummary {
 impl ImageSummary {
     /// Summarises `image` in tiles of [`TILE`] pixels.
     pub fn of(image: &Image) -> Self {
+        const SPAN: usize = TILE * 3;
         let tiles_x = image.width.div_ceil(TILE);
         let tiles_y = image.height.div_ceil(TILE);
         let mut lo = vec![[255u8; 3]; tiles_x * tiles_y];
         let mut hi = vec![[0u8; 3]; tiles_x * tiles_y];
-        for y in 0..image.height {
-            let ty = y / TILE;
-            let row = &image.rgb[y * image.width * 3..(y + 1) * image.width * 3];
-            for (x, px) in row.chunks_exact(3).enumerate() {
-                let t = ty * tiles_x + x / TILE;
-                for k in 0..3 {
-                    lo[t][k] = lo[t][k].min(px[k]);
-                    hi[t][k] = hi[t][k].max(px[k]);
+        // Element-wise min/max of each tile's byte span over the rows of a band (vectorisable),
+        // then a reduction of the span's pixels to one colour box.
+        let mut acc_lo = vec![[255u8; SPAN]; tiles_x];
+        let mut acc_hi = vec![[0u8; SPAN]; tiles_x];
+        let row_bytes = image.width * 3;
+        for (ty, band) in image.rgb.chunks(row_bytes * TILE).enumerate() {
+            acc_lo.iter_mut().for_each(|a| *a = [255; SPAN]);
+            acc_hi.iter_mut().for_each(|a| *a = [0; SPAN]);
+            for row in band.chunks_exact(row_bytes) {
+                for (t, span) in row.chunks(SPAN).enumerate() {
+                    let (l, h) = (&mut acc_lo[t], &mut acc_hi[t]);
+                    if let Ok(full) = <&[u8; SPAN]>::try_from(span) {
+                        for i in 0..SPAN {
+                            l[i] = l[i].min(full[i]);
+                            h[i] = h[i].max(full[i]);
+                        }
+                    } else {
+                        for (i, &b) in span.iter().enumerate() {
+                            l[i] = l[i].min(b);
+                            h[i] = h[i].max(b);
+                        }
+                    }
+                }
+            }
+            for t in 0..tiles_x {
+                let (l, h) = (&mut lo[ty * tiles_x + t], &mut hi[ty * tiles_x + t]);
+                for (pl, ph) in acc_lo[t].chunks_exact(3).zip(acc_hi[t].chunks_exact(3)) {
+                    for k in 0..3 {
+                        l[k] = l[k].min(pl[k]);
+                        h[k] = h[k].max(ph[k]);
+                    }
                 }
             }
         }

@@ -6,7 +6,7 @@
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::config::{RuleBaseConfig, RuleGaConfig};
+use crate::config::{OffspringStrength, RuleBaseConfig, RuleGaConfig};
 use crate::fuzzy::IrGene;
 use crate::rule::{Action, Condition, Rule};
 use crate::rule_base::RuleBase;
@@ -111,7 +111,10 @@ pub fn genetic_search<R: Rng + ?Sized>(
         .map(|_| {
             let (a, b) = (roulette(&strengths, rng), roulette(&strengths, rng));
             let (cond, act) = offspring(&rules[a], &rules[b], cfg, rb, rng);
-            let strength = 0.5 * (rules[a].strength + rules[b].strength);
+            let strength = match cfg.offspring_strength {
+                OffspringStrength::Initial => rb.initial_strength,
+                OffspringStrength::ParentsMean => 0.5 * (rules[a].strength + rules[b].strength),
+            };
             *next_uid += 1;
             Rule::new(cond, act, strength, *next_uid, step)
         })

@@ -155,9 +155,19 @@ fn explanation_agrees_with_decision() {
         let (d, e) = l.decide_explained(&p);
         assert_eq!(e.fired, d.rule);
         assert_eq!(e.action, d.action);
-        if !d.covered {
+        if d.degree.total > 0.0 {
             assert_eq!(e.matched[0].index, d.rule);
             assert_eq!(e.matched[0].degree, d.degree);
+        } else {
+            // Nothing matched: the strongest rule fired and the explanation lists no match.
+            assert!(e.matched.is_empty());
+            let max = l
+                .rules()
+                .rules()
+                .iter()
+                .map(|r| r.strength)
+                .fold(f64::MIN, f64::max);
+            assert_eq!(l.rules()[d.rule].strength, max);
         }
         assert!(e
             .matched
@@ -170,6 +180,7 @@ fn explanation_agrees_with_decision() {
 #[test]
 fn covering_fires_a_rule_that_matches() {
     let mut c = small_config();
+    c.matching.no_match = cfcs::NoMatchPolicy::Cover;
     c.rules.dont_care_prob = 0.0;
     c.rules.colour_half_width = 0.01;
     let mut l = Learner::from_seed(c, 1).unwrap();
@@ -229,6 +240,47 @@ fn export_import_round_trip_and_hand_written_rules() {
     )
     .unwrap();
     assert!(tiny.import_rules(&file).is_err());
+}
+
+#[test]
+fn extraction_observes_rewarded_episodes_only_by_default() {
+    let mut l = Learner::from_seed(small_config(), 2).unwrap();
+    let mut world = ChaCha8Rng::seed_from_u64(0);
+    let mut fired = Vec::new();
+    for _ in 0..5 {
+        fired.push(l.decide(&random_perception(&mut world)).rule);
+    }
+    l.reward(-1.0);
+    l.end_episode();
+    assert!(l.observed().is_empty(), "a failed episode is not observed");
+    for _ in 0..5 {
+        fired.push(l.decide(&random_perception(&mut world)).rule);
+    }
+    l.reward(3.0);
+    l.end_episode();
+    assert_eq!(l.observed(), fired[5..]);
+    let mut c = small_config();
+    c.slga.observe = cfcs::config::Observe::All;
+    let mut all = Learner::from_seed(c, 2).unwrap();
+    for _ in 0..5 {
+        all.decide(&random_perception(&mut world));
+    }
+    assert_eq!(all.observed().len(), 5);
+}
+
+#[test]
+fn without_bias_ccs_is_exactly_fcs() {
+    // The SLGA has its own random stream and acts on the classifier module only through bias:
+    // with no biased individuals, CCS and FCS take identical decisions.
+    let mut c = small_config();
+    c.slga.bias_individuals = 0;
+    let mut ccs = Learner::from_seed(c.clone(), 11).unwrap();
+    let mut fcs = Learner::from_seed(c.fcs(), 11).unwrap();
+    let fa = run(&mut ccs, &mut ChaCha8Rng::seed_from_u64(5), 6, 40);
+    let fb = run(&mut fcs, &mut ChaCha8Rng::seed_from_u64(5), 6, 40);
+    assert_eq!(fa, fb);
+    assert_eq!(ccs.rules(), fcs.rules());
+    assert!(ccs.counters().ga_runs > 10);
 }
 
 #[test]

@@ -4,7 +4,9 @@
 //!
 //! The paper gives only the resolution (60 x 80); field of view and mounting are ours: 60
 //! degrees horizontally, square pixels, horizontal optical axis at 3 cm above the floor
-//! (the height of a Khepera I with a camera turret). Occlusion is exact per column: every
+//! (the height of a Khepera I with a camera turret). Floor and walls are lit by the light
+//! ([`Illumination`](crate::world::Illumination)), walls also darken with their distance from
+//! the camera. Occlusion is exact per column: every
 //! solid the column's ray enters is painted far to near over its vertical extent, and the
 //! light is depth-tested against them pixel by pixel.
 
@@ -48,6 +50,8 @@ pub struct Camera {
     focal: f32,
     /// Per column, the ray's angle from the optical axis (positive = left) and its cosine.
     columns: Vec<(f32, f32)>,
+    /// Per image row below the horizon, the ground distance along the optical axis.
+    floor_depth: Vec<f32>,
     hits: Vec<(f32, usize)>,
     /// Per column, the solids entered as (perpendicular depth, top, bottom, shaded colour),
     /// far first; kept for the light's depth test.
@@ -71,9 +75,14 @@ impl Camera {
                 (a, a.cos())
             })
             .collect();
+        let horizon = params.height as f32 / 2.0;
+        let floor_depth = (0..params.height)
+            .map(|y| params.mount_height * focal / (y as f32 + 0.5 - horizon).max(1e-3))
+            .collect();
         Self {
             focal,
             columns,
+            floor_depth,
             hits: Vec::new(),
             spans: vec![Vec::new(); params.width],
             params,
@@ -108,6 +117,7 @@ impl Camera {
         let cam_h = self.params.mount_height;
         let origin = Point2::new(pose.x, pose.y);
         let max = 2.0 * (scene.size[0] + scene.size[1]);
+        let il = world.light.illumination;
         for c in 0..w {
             let (a, cos_a) = self.columns[c];
             let th = pose.theta + a;
@@ -119,12 +129,18 @@ impl Camera {
             );
             let spans = &mut self.spans[c];
             spans.clear();
+            let (dxr, dyr) = (th.cos(), th.sin());
+            let lit = |px: f32, py: f32| {
+                let (ex, ey) = (px - light[0], py - light[1]);
+                il.factor(ex * ex + ey * ey)
+            };
             for &(d, i) in &self.hits {
                 let z = (d * cos_a).max(1e-4);
                 let s = &scene.solids[i];
                 let top = horizon - self.focal * (s.height - cam_h) / z;
                 let bottom = horizon + self.focal * cam_h / z;
-                spans.push((z, top, bottom, shade(s.colour, z)));
+                let f = lit(pose.x + d * dxr, pose.y + d * dyr);
+                spans.push((z, top, bottom, scale(shade(s.colour, z), f)));
             }
             // Painter's order: far to near, so nearer solids cover farther ones.
             spans.sort_unstable_by(|x, y| y.0.total_cmp(&x.0));
@@ -138,19 +154,30 @@ impl Camera {
             let mut put = |y: usize, colour: &Rgb| {
                 out[(y * w + c) * 3..(y * w + c) * 3 + 3].copy_from_slice(colour);
             };
+            // A floor pixel at row y sees the ground at distance cam_h * f / (y - horizon) along
+            // the optical axis, i.e. that over cos(a) along this column's ray.
+            let inv_cos = 1.0 / cos_a;
+            let floor_depth = &self.floor_depth;
+            let floor = |y: usize| {
+                let along = floor_depth[y] * inv_cos;
+                scale(
+                    world.floor_colour,
+                    lit(pose.x + along * dxr, pose.y + along * dyr),
+                )
+            };
             for y in 0..far_top.min(split) {
                 put(y, &world.sky_colour);
             }
             for y in far_top.min(split)..far_top {
-                put(y, &world.floor_colour);
+                put(y, &floor(y));
             }
             for y in far_bottom..h {
                 put(
                     y,
-                    if y < split {
-                        &world.sky_colour
+                    &if y < split {
+                        world.sky_colour
                     } else {
-                        &world.floor_colour
+                        floor(y)
                     },
                 );
             }
@@ -209,15 +236,21 @@ impl Camera {
                 let i = (y * w + x) * 3;
                 for k in 0..3 {
                     let old = out[i + k] as f32;
-                    out[i + k] = (old + alpha * (lc[k] - old)).round().clamp(0.0, 255.0) as u8;
+                    out[i + k] = (old + alpha * (lc[k] - old) + 0.5) as u8;
                 }
             }
         }
     }
 }
 
+/// Scales a colour by a brightness factor.
+#[inline]
+fn scale(c: Rgb, f: f32) -> Rgb {
+    // Round half up; the float-to-int cast saturates at 255.
+    c.map(|v| (v as f32 * f + 0.5) as u8)
+}
+
 /// Darkens a colour with distance, a depth cue: full colour at 0 m, 55 % at 1.5 m and beyond.
 fn shade(c: Rgb, z: f32) -> Rgb {
-    let f = (1.0 - 0.3 * z).clamp(0.55, 1.0);
-    c.map(|v| (v as f32 * f).round() as u8)
+    scale(c, (1.0 - 0.3 * z).clamp(0.55, 1.0))
 }

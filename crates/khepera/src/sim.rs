@@ -34,10 +34,10 @@ pub struct EpisodeParams {
 impl Default for EpisodeParams {
     fn default() -> Self {
         Self {
-            max_steps: 300,
-            success_radius: 0.1,
+            max_steps: 150,
+            success_radius: 0.08,
             success_reward: 100.0,
-            timeout_reward: 0.0,
+            timeout_reward: -50.0,
             collision_reward: 0.0,
             approach_reward: 0.0,
         }

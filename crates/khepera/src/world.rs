@@ -40,6 +40,38 @@ pub struct LightSpec {
     pub radius: f32,
     /// Height of the bulb's centre above the floor (m).
     pub height: f32,
+    /// How the light illuminates floor and walls, as a Webots point light does.
+    #[serde(default)]
+    pub illumination: Illumination,
+}
+
+/// Brightness of a floor or wall point at distance `d` from the light:
+/// `ambient + (1 - ambient) / (1 + (d / range)^2)` times its colour. It makes the image depend
+/// on where the light is, as in a lit Webots scene.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Illumination {
+    /// Brightness far from the light, in [0, 1] (1 = no illumination effect).
+    pub ambient: f32,
+    /// Distance (m) at which the light's contribution halves.
+    pub range: f32,
+}
+
+impl Default for Illumination {
+    fn default() -> Self {
+        Self {
+            ambient: 0.45,
+            range: 0.35,
+        }
+    }
+}
+
+impl Illumination {
+    /// Brightness factor at squared distance `d2` (m^2) from the light.
+    #[inline]
+    pub fn factor(&self, d2: f32) -> f32 {
+        self.ambient + (1.0 - self.ambient) / (1.0 + d2 / (self.range * self.range))
+    }
 }
 
 /// Where the robot starts.
@@ -190,6 +222,10 @@ impl WorldSpec {
         }
         if !pos(self.light.radius) || !pos(self.light.height) {
             return bad("light.radius and light.height must be positive");
+        }
+        let il = self.light.illumination;
+        if !(0.0..=1.0).contains(&il.ambient) || !pos(il.range) {
+            return bad("light.illumination: ambient in [0, 1], range positive");
         }
         let [lo, hi] = self.start.heading;
         if !(lo.is_finite() && hi.is_finite() && lo <= hi) {

@@ -289,7 +289,7 @@ fn reaching_the_light_succeeds_with_the_reward() {
     let r = last.expect("episode ended");
     assert_eq!(r.outcome, Outcome::Success);
     assert_eq!(r.reward, 100.0);
-    assert!(s.distance_to_light() <= 0.1);
+    assert!(s.distance_to_light() <= 0.08);
     // Further steps do nothing.
     let p = s.pose();
     assert_eq!(s.step(1.0, 1.0).reward, 0.0);

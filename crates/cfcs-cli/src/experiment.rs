@@ -1,0 +1,380 @@
+//! One training run in process: the simulator and the learner in a loop, episode by episode,
+//! measured as in the paper (successes per interval of 100 episodes, the terminal criterion),
+//! plus the activation statistics behind Figs. 8 and 9 and evaluation trajectories for Fig. 7.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use anyhow::Result;
+use cfcs::{ActionKind, Image, Learner, Perception, IR_SENSORS};
+use khepera::render::Run;
+use khepera::{Outcome, Sim, WorldSpec};
+use serde::{Deserialize, Serialize};
+
+use crate::config::ExperimentConfig;
+use crate::criterion::criterion_interval;
+
+/// Which learner a run trains.
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Arm {
+    /// The plain fuzzy classifier system (SLGA off).
+    Fcs,
+    /// The proposed coevolutionary fuzzy classifier system.
+    Ccs,
+}
+
+impl Arm {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Arm::Fcs => "fcs",
+            Arm::Ccs => "ccs",
+        }
+    }
+
+    /// The learner configuration of this arm: identical but for the SLGA switch.
+    pub fn learner_config(self, cfg: &ExperimentConfig) -> cfcs::CfcsConfig {
+        let mut c = cfg.learner.clone();
+        c.slga.enabled = self == Arm::Ccs;
+        c
+    }
+}
+
+/// SplitMix64 finaliser: independent streams from one seed.
+pub fn mix(seed: u64, stream: u64, index: u64) -> u64 {
+    let mut z = seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(stream.wrapping_mul(0xBF58_476D_1CE4_E5B9))
+        .wrapping_add(index)
+        .wrapping_add(0x94D0_49BB_1331_11EB);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+const LEARNER_STREAM: u64 = 1;
+const EPISODE_STREAM: u64 = 2;
+const EVAL_STREAM: u64 = 3;
+
+/// One episode's record.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRow {
+    /// Episode number, 1-based.
+    pub episode: u64,
+    /// Interval number, 1-based.
+    pub interval: u32,
+    /// Reached the light.
+    pub success: bool,
+    /// Decision steps.
+    pub steps: u32,
+    /// Sum of rewards.
+    pub reward: f64,
+    /// Steps in contact with a wall or obstacle.
+    pub collisions: u32,
+    /// Distinct rules activated.
+    pub distinct_rules: usize,
+    /// Decisions whose fired rule was biased by the SLGA.
+    pub biased_decisions: u32,
+    /// Decisions that created a rule by covering.
+    pub covered_decisions: u32,
+}
+
+/// One interval's record.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IntervalRow {
+    /// Interval number, 1-based.
+    pub interval: u32,
+    /// Successful episodes in it.
+    pub successes: u32,
+    /// Mean steps per episode.
+    pub mean_steps: f64,
+    /// Mean steps of the successful episodes (0 when none).
+    pub mean_success_steps: f64,
+    /// Rules replaced by the rule GA so far.
+    pub replacements: u64,
+    /// Rules created by covering so far.
+    pub covers: u64,
+    /// Mean rule strength at the interval's end.
+    pub mean_strength: f64,
+}
+
+/// Number of view-angle bins in Figs. 8 and 9 (10 degrees each over [-180, 180)).
+pub const ANGLE_BINS: usize = 36;
+
+/// Counts of fired rules by view angle to the light and action kind.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Activations {
+    /// All fired rules: `[action kind][angle bin]`.
+    pub all: Vec<Vec<u64>>,
+    /// Fired rules that are photo rules (camera degree >= IR degree).
+    pub photo: Vec<Vec<u64>>,
+    /// Fired rules that are IR rules.
+    pub ir: Vec<Vec<u64>>,
+    /// Fired photo rules biased by the SLGA.
+    pub biased_photo: Vec<Vec<u64>>,
+    /// Fired IR rules biased by the SLGA.
+    pub biased_ir: Vec<Vec<u64>>,
+}
+
+fn kind_index(k: ActionKind) -> usize {
+    ActionKind::ALL
+        .iter()
+        .position(|&x| x == k)
+        .expect("listed")
+}
+
+impl Activations {
+    fn new() -> Self {
+        let z = || vec![vec![0u64; ANGLE_BINS]; ActionKind::ALL.len()];
+        Self {
+            all: z(),
+            photo: z(),
+            ir: z(),
+            biased_photo: z(),
+            biased_ir: z(),
+        }
+    }
+
+    /// The bin of a bearing in radians.
+    pub fn bin(bearing: f32) -> usize {
+        let deg = bearing.to_degrees().clamp(-180.0, 179.999);
+        (((deg + 180.0) / 10.0) as usize).min(ANGLE_BINS - 1)
+    }
+
+    fn record(&mut self, bearing: f32, d: &cfcs::Decision) {
+        let (k, b) = (kind_index(d.action.kind()), Self::bin(bearing));
+        self.all[k][b] += 1;
+        let photo = d.degree.is_photo();
+        if photo {
+            self.photo[k][b] += 1;
+        } else {
+            self.ir[k][b] += 1;
+        }
+        if d.biased {
+            if photo {
+                self.biased_photo[k][b] += 1;
+            } else {
+                self.biased_ir[k][b] += 1;
+            }
+        }
+    }
+
+    /// Adds another set of counts (an empty `Default` set takes the other's shape).
+    pub fn merge(&mut self, o: &Activations) {
+        if self.all.is_empty() {
+            *self = o.clone();
+            return;
+        }
+        for (mine, theirs) in [
+            (&mut self.all, &o.all),
+            (&mut self.photo, &o.photo),
+            (&mut self.ir, &o.ir),
+            (&mut self.biased_photo, &o.biased_photo),
+            (&mut self.biased_ir, &o.biased_ir),
+        ] {
+            for (a, b) in mine.iter_mut().zip(theirs) {
+                for (x, y) in a.iter_mut().zip(b) {
+                    *x += y;
+                }
+            }
+        }
+    }
+}
+
+/// A finished run.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    /// Arm.
+    pub arm: Arm,
+    /// Seed.
+    pub seed: u64,
+    /// Per episode.
+    pub episodes: Vec<EpisodeRow>,
+    /// Per interval.
+    pub intervals: Vec<IntervalRow>,
+    /// Interval where the terminal criterion held.
+    pub criterion_interval: Option<u32>,
+    /// Activation counts over the last `activation_intervals` intervals.
+    pub activations: Activations,
+    /// The trained learner.
+    pub learner: Learner,
+    /// Decision steps in all.
+    pub steps: u64,
+    /// Wall time (s).
+    pub seconds: f64,
+}
+
+impl RunResult {
+    /// Successes per interval.
+    pub fn successes(&self) -> Vec<u32> {
+        self.intervals.iter().map(|i| i.successes).collect()
+    }
+}
+
+/// The six front IR readings of the simulator, normalised to [0, 1] for the learner.
+pub fn front_ir(sim: &mut Sim) -> [f32; IR_SENSORS] {
+    let ir = sim.read_ir();
+    let max = sim.params().ir.max_value;
+    std::array::from_fn(|i| ir[i].raw / max)
+}
+
+/// Reads the simulator's sensors into `p`, reusing its image buffer.
+pub fn perceive(sim: &mut Sim, p: &mut Perception) -> Result<()> {
+    let ir = front_ir(sim);
+    sim.render(p.image_mut().rgb_mut());
+    p.refresh(ir)?;
+    Ok(())
+}
+
+/// A perception buffer sized for the simulator's camera.
+pub fn perception_for(sim: &Sim) -> Perception {
+    let c = &sim.params().camera;
+    Perception::new([0.0; IR_SENSORS], Image::black(c.width, c.height))
+        .expect("black image is valid")
+}
+
+/// The world of a configuration.
+pub fn world_of(cfg: &ExperimentConfig) -> Result<WorldSpec> {
+    Ok(WorldSpec::named_or_file(&cfg.world)?)
+}
+
+/// Trains one arm with one seed until the criterion holds or `max_intervals` pass.
+/// `on_interval` is called after each interval (progress reporting).
+pub fn train(
+    cfg: &ExperimentConfig,
+    arm: Arm,
+    seed: u64,
+    on_interval: &mut dyn FnMut(&IntervalRow),
+) -> Result<RunResult> {
+    let start = Instant::now();
+    let mut sim = Sim::new(world_of(cfg)?, cfg.sim.clone());
+    let mut learner = Learner::from_seed(arm.learner_config(cfg), mix(seed, LEARNER_STREAM, 0))?;
+    let mut p = perception_for(&sim);
+    let mut episodes = Vec::new();
+    let mut intervals: Vec<IntervalRow> = Vec::new();
+    let mut recent: VecDeque<Activations> = VecDeque::new();
+    let mut criterion = None;
+    let mut steps_total = 0u64;
+    'intervals: for interval in 1..=cfg.max_intervals {
+        let mut acts = Activations::new();
+        let (mut successes, mut steps_sum, mut success_steps) = (0u32, 0u64, 0u64);
+        for k in 0..cfg.interval_episodes {
+            let episode = (interval as u64 - 1) * cfg.interval_episodes as u64 + k as u64 + 1;
+            sim.reset(mix(seed, EPISODE_STREAM, episode));
+            let (mut biased, mut covered) = (0, 0);
+            let outcome = loop {
+                perceive(&mut sim, &mut p)?;
+                let bearing = sim.bearing_to_light();
+                let d = learner.decide(&p);
+                acts.record(bearing, &d);
+                biased += d.biased as u32;
+                covered += d.covered as u32;
+                let r = sim.step(d.action.left, d.action.right);
+                learner.reward(r.reward);
+                if r.outcome != Outcome::Running {
+                    break r.outcome;
+                }
+            };
+            let report = learner.end_episode();
+            let success = outcome == Outcome::Success;
+            successes += success as u32;
+            steps_sum += sim.steps() as u64;
+            if success {
+                success_steps += sim.steps() as u64;
+            }
+            episodes.push(EpisodeRow {
+                episode,
+                interval,
+                success,
+                steps: sim.steps(),
+                reward: sim.total_reward(),
+                collisions: sim.collisions(),
+                distinct_rules: report.distinct_rules,
+                biased_decisions: biased,
+                covered_decisions: covered,
+            });
+        }
+        steps_total += steps_sum;
+        let row = IntervalRow {
+            interval,
+            successes,
+            mean_steps: steps_sum as f64 / cfg.interval_episodes as f64,
+            mean_success_steps: if successes > 0 {
+                success_steps as f64 / successes as f64
+            } else {
+                0.0
+            },
+            replacements: learner.counters().replacements,
+            covers: learner.counters().covers,
+            mean_strength: learner.rules().mean_strength(),
+        };
+        on_interval(&row);
+        intervals.push(row);
+        recent.push_back(acts);
+        if recent.len() > cfg.activation_intervals.max(1) {
+            recent.pop_front();
+        }
+        let succ: Vec<u32> = intervals.iter().map(|i| i.successes).collect();
+        if let Some(c) = criterion_interval(&succ, &cfg.criterion) {
+            criterion = Some(c);
+            break 'intervals;
+        }
+    }
+    let mut activations = Activations::new();
+    for a in &recent {
+        activations.merge(a);
+    }
+    Ok(RunResult {
+        arm,
+        seed,
+        episodes,
+        intervals,
+        criterion_interval: criterion,
+        activations,
+        learner,
+        steps: steps_total,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Runs `n` evaluation episodes of a trained learner with learning off (the learner is
+/// cloned, so training state is untouched) and returns their trajectories for Fig. 7.
+pub fn evaluate(cfg: &ExperimentConfig, learner: &Learner, seed: u64, n: u32) -> Result<Vec<Run>> {
+    let mut params = cfg.sim.clone();
+    params.record_trajectory = true;
+    let mut sim = Sim::new(world_of(cfg)?, params);
+    let mut learner = learner.clone();
+    learner.set_learning(false);
+    let mut p = perception_for(&sim);
+    let mut runs = Vec::new();
+    for e in 0..n {
+        sim.reset(mix(seed, EVAL_STREAM, e as u64));
+        let outcome = loop {
+            perceive(&mut sim, &mut p)?;
+            let d = learner.decide(&p);
+            let r = sim.step(d.action.left, d.action.right);
+            if r.outcome != Outcome::Running {
+                break r.outcome;
+            }
+        };
+        runs.push(Run {
+            poses: sim.trajectory().to_vec(),
+            light: sim.light(),
+            success: outcome == Outcome::Success,
+        });
+    }
+    Ok(runs)
+}

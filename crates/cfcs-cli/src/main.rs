@@ -1,0 +1,255 @@
+//! The `cfcs` command: train one robot, or compare FCS against CCS over paired seeds, and draw
+//! the paper's Figs. 6-9.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use cfcs_experiment::compare::{run_all, summarise, write_summary, RunSummary};
+use cfcs_experiment::config::ExperimentConfig;
+use cfcs_experiment::experiment::{evaluate, train, world_of, Arm, RunResult};
+use cfcs_experiment::{figures, output};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use khepera::render::Panel;
+
+#[derive(Parser)]
+#[command(
+    name = "cfcs",
+    version,
+    about = "Train a Khepera to seek a light with the coevolutionary fuzzy classifier system of Handa et al. (2001)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// One training run: CSVs per episode and interval, the learner state, the rule base, Fig. 7.
+    Train {
+        /// Experiment configuration (TOML); defaults when absent.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Seed of the run (learner and episodes).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Which learner.
+        #[arg(long, value_enum, default_value_t = Arm::Ccs)]
+        arm: Arm,
+        /// Output directory.
+        #[arg(long, default_value = "results/train")]
+        out: PathBuf,
+    },
+    /// FCS against CCS on paired seeds 1..=N in parallel: summary.json, summary.md, CSVs, Figs. 6-9.
+    Compare {
+        /// Experiment configuration (TOML); defaults when absent.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Number of paired seeds.
+        #[arg(long, default_value_t = 30)]
+        seeds: u64,
+        /// Worker threads (default: all cores). Results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Output directory.
+        #[arg(long, default_value = "results/compare")]
+        out: PathBuf,
+    },
+}
+
+fn load(config: Option<&Path>) -> Result<ExperimentConfig> {
+    match config {
+        Some(p) => ExperimentConfig::from_file(p),
+        None => Ok(ExperimentConfig::default()),
+    }
+}
+
+fn bar(len: u64, template: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len);
+    pb.set_style(
+        ProgressStyle::with_template(template)
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb
+}
+
+fn trajectories_panel(cfg: &ExperimentConfig, r: &RunResult, title: &str) -> Result<Panel> {
+    let runs = evaluate(cfg, &r.learner, r.seed, cfg.trajectory_episodes)?;
+    let ok = runs.iter().filter(|x| x.success).count();
+    Ok(Panel {
+        title: format!(
+            "{title} (seed {}): {ok}/{} evaluation episodes reach the light",
+            r.seed,
+            runs.len()
+        ),
+        runs,
+    })
+}
+
+fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Result<()> {
+    let cfg = load(config.as_deref())?;
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let pb = bar(
+        cfg.max_intervals as u64,
+        "{elapsed_precise} [{bar:40}] interval {pos}/{len} {msg}",
+    );
+    let r = train(&cfg, arm, seed, &mut |row| {
+        pb.set_message(format!(
+            "successes {}/{} (mean {:.0} steps)",
+            row.successes, cfg.interval_episodes, row.mean_steps
+        ));
+        pb.inc(1);
+    })?;
+    pb.finish();
+    output::write_run_csvs(&out, "", &r)?;
+    std::fs::write(out.join("learner_state.json"), r.learner.save_json())?;
+    std::fs::write(
+        out.join("rules.json"),
+        r.learner.rules().to_file().to_json(),
+    )?;
+    let summary = RunSummary {
+        seed,
+        successes: r.successes(),
+        criterion_interval: r.criterion_interval,
+        episodes: r.episodes.len() as u64,
+        steps: r.steps,
+        seconds: r.seconds,
+    };
+    let json = serde_json::json!({ "config": cfg, "arm": arm, "run": summary });
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&json)?,
+    )?;
+    let world = world_of(&cfg)?;
+    let panel = trajectories_panel(&cfg, &r, &arm.name().to_uppercase())?;
+    khepera::render::draw_trajectories(&out.join("fig7_trajectories.png"), &world, &[panel])?;
+    figures::fig6(
+        &out.join("fig6_success.png"),
+        &cfg,
+        if arm == Arm::Fcs {
+            std::slice::from_ref(&summary)
+        } else {
+            &[]
+        },
+        if arm == Arm::Ccs {
+            std::slice::from_ref(&summary)
+        } else {
+            &[]
+        },
+    )?;
+    println!(
+        "{} seed {seed}: criterion {} after {} episodes, {} steps in {:.1} s ({:.0} steps/s); results in {}",
+        arm.name(),
+        r.criterion_interval.map_or("not reached".into(), |c| format!("held at interval {c}")),
+        r.episodes.len(),
+        r.steps,
+        r.seconds,
+        r.steps as f64 / r.seconds,
+        out.display()
+    );
+    Ok(())
+}
+
+fn cmd_compare(
+    config: Option<PathBuf>,
+    n: u64,
+    threads: Option<usize>,
+    out: PathBuf,
+) -> Result<()> {
+    let cfg = load(config.as_deref())?;
+    let runs_dir = out.join("runs");
+    std::fs::create_dir_all(&runs_dir)
+        .with_context(|| format!("creating {}", runs_dir.display()))?;
+    let seeds: Vec<u64> = (1..=n).collect();
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        pool = pool.num_threads(t);
+    }
+    let pool = pool.build()?;
+    let pb = bar(2 * n, "{elapsed_precise} [{bar:40}] runs {pos}/{len} {msg}");
+    let start = Instant::now();
+    let results = pool.install(|| {
+        run_all(&cfg, &seeds, &|r| {
+            pb.set_message(format!(
+                "last: {} seed {} {}",
+                r.arm.name(),
+                r.seed,
+                r.criterion_interval
+                    .map_or("never reached the criterion".into(), |c| format!(
+                        "criterion at interval {c}"
+                    ))
+            ));
+            pb.inc(1);
+        })
+    })?;
+    let seconds = start.elapsed().as_secs_f64();
+    pb.finish();
+    let summary = pool.install(|| summarise(&cfg, &seeds, &results, seconds));
+    write_summary(&out, &summary)?;
+    for r in &results {
+        output::write_run_csvs(&runs_dir, &format!("{}_seed{}", r.arm.name(), r.seed), r)?;
+    }
+    draw_comparison(&cfg, &out, &summary.fcs.runs, &summary.ccs.runs, &results)?;
+    print!("{}", cfcs_experiment::compare::markdown(&summary));
+    println!("Results and figures in {}", out.display());
+    Ok(())
+}
+
+/// Figs. 6-9 of a comparison. Fig. 7 shows the first seed's trained robots of both arms.
+fn draw_comparison(
+    cfg: &ExperimentConfig,
+    out: &Path,
+    fcs: &[RunSummary],
+    ccs: &[RunSummary],
+    results: &[RunResult],
+) -> Result<()> {
+    figures::fig6(&out.join("fig6_success.png"), cfg, fcs, ccs)?;
+    let world = world_of(cfg)?;
+    let first = |arm: Arm| {
+        results
+            .iter()
+            .find(|r| r.arm == arm)
+            .context("no run of an arm")
+    };
+    let (f, c) = (first(Arm::Fcs)?, first(Arm::Ccs)?);
+    figures::fig7(
+        &out.join("fig7_trajectories.png"),
+        &world,
+        trajectories_panel(cfg, f, "FCS")?,
+        trajectories_panel(cfg, c, "CCS")?,
+    )?;
+    let total = |arm: Arm| {
+        let mut a = cfcs_experiment::experiment::Activations::default();
+        for r in results.iter().filter(|r| r.arm == arm) {
+            a.merge(&r.activations);
+        }
+        a
+    };
+    let (af, ac) = (total(Arm::Fcs), total(Arm::Ccs));
+    figures::fig8(&out.join("fig8_activated_rules.png"), &af, &ac)?;
+    figures::fig9(&out.join("fig9_biased_rules.png"), &ac)?;
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
+    match Cli::parse().cmd {
+        Cmd::Train {
+            config,
+            seed,
+            arm,
+            out,
+        } => cmd_train(config, seed, arm, out),
+        Cmd::Compare {
+            config,
+            seeds,
+            threads,
+            out,
+        } => cmd_compare(config, seeds, threads, out),
+    }
+}

@@ -1,0 +1,209 @@
+//! A tiny study end to end: determinism across thread counts, summary.json round trip and its
+//! agreement with the CSVs, and the `cfcs` binary writing every file and figure.
+
+use std::path::Path;
+use std::process::Command;
+
+use cfcs_experiment::compare::{run_all, summarise, write_summary, Summary};
+use cfcs_experiment::config::{CriterionConfig, ExperimentConfig};
+use cfcs_experiment::experiment::{train, Arm};
+use cfcs_experiment::output::{read_intervals, write_run_csvs};
+
+const TINY: &str = r#"
+interval_episodes = 6
+max_intervals = 3
+activation_intervals = 2
+trajectory_episodes = 2
+[criterion]
+successes = 1
+run = 2
+[sim.episode]
+max_steps = 40
+[learner.rules]
+rule_count = 20
+[learner.rule_ga]
+interval = 25
+[learner.slga]
+window = 60
+"#;
+
+fn tiny() -> ExperimentConfig {
+    let c: ExperimentConfig = toml::from_str(TINY).unwrap();
+    c.validate().unwrap();
+    c
+}
+
+fn pool(n: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .unwrap()
+}
+
+/// The deterministic part of a summary (wall times and thread count removed).
+fn deterministic(mut s: Summary) -> Summary {
+    s.seconds = 0.0;
+    s.threads = 0;
+    s.episodes_per_second = 0.0;
+    for r in s.fcs.runs.iter_mut().chain(s.ccs.runs.iter_mut()) {
+        r.seconds = 0.0;
+    }
+    s
+}
+
+#[test]
+fn compare_is_identical_with_one_and_two_threads() {
+    let cfg = tiny();
+    let seeds = [1, 2, 3];
+    let one = pool(1).install(|| run_all(&cfg, &seeds, &|_| {}).unwrap());
+    let two = pool(2).install(|| run_all(&cfg, &seeds, &|_| {}).unwrap());
+    assert_eq!(one.len(), 6);
+    for (a, b) in one.iter().zip(&two) {
+        assert_eq!((a.arm, a.seed), (b.arm, b.seed));
+        assert_eq!(a.episodes, b.episodes);
+        assert_eq!(a.intervals, b.intervals);
+        assert_eq!(a.activations, b.activations);
+        assert_eq!(a.learner.save_json(), b.learner.save_json());
+    }
+    let s1 = deterministic(summarise(&cfg, &seeds, &one, 1.0));
+    let s2 = deterministic(summarise(&cfg, &seeds, &two, 1.0));
+    assert_eq!(s1, s2);
+}
+
+#[test]
+fn arms_share_seeded_episodes_and_differ_only_by_the_slga() {
+    let cfg = tiny();
+    let f = train(&cfg, Arm::Fcs, 7, &mut |_| {}).unwrap();
+    let c = train(&cfg, Arm::Ccs, 7, &mut |_| {}).unwrap();
+    // Paired: the same initial rule base (the learner draws it before anything else).
+    assert!(!f.learner.config().slga.enabled && c.learner.config().slga.enabled);
+    assert_eq!(f.episodes.len() as u64 % cfg.interval_episodes as u64, 0);
+    assert!(f.episodes.iter().all(|e| e.biased_decisions == 0));
+    // Criterion bookkeeping agrees with the interval rows.
+    for r in [&f, &c] {
+        let succ = r.successes();
+        assert_eq!(
+            r.criterion_interval,
+            cfcs_experiment::criterion::criterion_interval(&succ, &cfg.criterion)
+        );
+        let total: u32 = r.episodes.iter().filter(|e| e.success).count() as u32;
+        assert_eq!(total, succ.iter().sum::<u32>());
+    }
+}
+
+#[test]
+fn summary_round_trips_and_matches_the_csvs() {
+    let cfg = tiny();
+    let seeds = [4, 5];
+    let results = run_all(&cfg, &seeds, &|_| {}).unwrap();
+    let s = summarise(&cfg, &seeds, &results, 2.5);
+    let dir = tempfile::tempdir().unwrap();
+    write_summary(dir.path(), &s).unwrap();
+    let back: Summary =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(back, s);
+    for r in &results {
+        let prefix = format!("{}_seed{}", r.arm.name(), r.seed);
+        write_run_csvs(dir.path(), &prefix, r).unwrap();
+        let rows = read_intervals(&dir.path().join(format!("{prefix}_intervals.csv"))).unwrap();
+        let arm = if r.arm == Arm::Fcs {
+            &back.fcs
+        } else {
+            &back.ccs
+        };
+        let run = arm.runs.iter().find(|x| x.seed == r.seed).unwrap();
+        assert_eq!(
+            rows.iter().map(|x| x.successes).collect::<Vec<_>>(),
+            run.successes
+        );
+        assert_eq!(rows, r.intervals);
+    }
+    let md = std::fs::read_to_string(dir.path().join("summary.md")).unwrap();
+    assert!(md.contains("Mann-Whitney"));
+}
+
+#[test]
+fn criterion_config_defaults_are_the_papers() {
+    let c = CriterionConfig::default();
+    assert_eq!((c.successes, c.run), (60, 5));
+    assert_eq!(ExperimentConfig::default().interval_episodes, 100);
+}
+
+fn assert_png(path: &Path) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        bytes.starts_with(b"\x89PNG"),
+        "{} is not a PNG",
+        path.display()
+    );
+    assert!(
+        bytes.len() > 2000,
+        "{} is suspiciously small",
+        path.display()
+    );
+}
+
+#[test]
+fn the_binary_writes_every_file_and_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("tiny.toml");
+    std::fs::write(&cfg, TINY).unwrap();
+    let out = dir.path().join("study");
+    let st = Command::new(env!("CARGO_BIN_EXE_cfcs"))
+        .args(["compare", "--seeds", "2", "--threads", "2", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    for f in [
+        "fig6_success.png",
+        "fig7_trajectories.png",
+        "fig8_activated_rules.png",
+        "fig9_biased_rules.png",
+    ] {
+        assert_png(&out.join(f));
+    }
+    for f in [
+        "summary.json",
+        "summary.md",
+        "runs/ccs_seed2_episodes.csv",
+        "runs/fcs_seed1_intervals.csv",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let tr = dir.path().join("train");
+    let st = Command::new(env!("CARGO_BIN_EXE_cfcs"))
+        .args(["train", "--seed", "3", "--arm", "fcs", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&tr)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    for f in [
+        "episodes.csv",
+        "intervals.csv",
+        "summary.json",
+        "learner_state.json",
+        "rules.json",
+    ] {
+        assert!(tr.join(f).is_file(), "{f} missing");
+    }
+    assert_png(&tr.join("fig7_trajectories.png"));
+    // The saved state and rule file load back.
+    let state = std::fs::read_to_string(tr.join("learner_state.json")).unwrap();
+    cfcs::Learner::load_json(&state).unwrap();
+    cfcs::RuleFile::from_json(&std::fs::read_to_string(tr.join("rules.json")).unwrap()).unwrap();
+    // A bad configuration fails with a message, not a panic.
+    std::fs::write(&cfg, "interval_episodes = 0").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_cfcs"))
+        .args(["train", "--config"])
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("interval_episodes"));
+}
