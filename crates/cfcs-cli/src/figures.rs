@@ -70,6 +70,8 @@ fn success_panel(
     chart
         .configure_mesh()
         .x_desc("interval (100 episodes)")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.0}"))
         .y_desc("successes per interval")
         .draw()
         .map_err(&err)?;
@@ -210,6 +212,8 @@ fn activation_panel(
     chart
         .configure_mesh()
         .x_desc("view angle to the light (deg, + = left)")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.0}"))
         .y_desc("fired rules")
         .draw()
         .map_err(&err)?;

@@ -207,13 +207,23 @@ fn draw_comparison(
 ) -> Result<()> {
     figures::fig6(&out.join("fig6_success.png"), cfg, fcs, ccs)?;
     let world = world_of(cfg)?;
-    let first = |arm: Arm| {
-        results
+    // The first seed on which both arms met the criterion (trained robots), else the first seed.
+    let run_of = |arm: Arm, seed: u64| results.iter().find(|r| r.arm == arm && r.seed == seed);
+    let trained = |seed: u64| {
+        [Arm::Fcs, Arm::Ccs]
             .iter()
-            .find(|r| r.arm == arm)
-            .context("no run of an arm")
+            .all(|&a| run_of(a, seed).is_some_and(|r| r.criterion_interval.is_some()))
     };
-    let (f, c) = (first(Arm::Fcs)?, first(Arm::Ccs)?);
+    let seed = results
+        .iter()
+        .map(|r| r.seed)
+        .find(|&s| trained(s))
+        .or_else(|| results.first().map(|r| r.seed))
+        .context("no runs")?;
+    let (f, c) = (
+        run_of(Arm::Fcs, seed).context("no FCS run")?,
+        run_of(Arm::Ccs, seed).context("no CCS run")?,
+    );
     figures::fig7(
         &out.join("fig7_trajectories.png"),
         &world,

@@ -203,7 +203,8 @@ impl Learner {
 
     fn step(&mut self, p: &Perception, explain: bool) -> (Decision, Option<Explanation>) {
         self.s.counters.steps += 1;
-        let (rule, degree, covered) = match self.matcher.best_match(&self.s.rules, p) {
+        let hint = self.s.episode.fired.last().map(|&(i, _)| i);
+        let (rule, degree, covered) = match self.matcher.best_match_hinted(&self.s.rules, p, hint) {
             Some((i, d)) => (i, d, false),
             None => self.no_match(p),
         };

@@ -29,9 +29,10 @@ pub struct MatchDegree {
 
 impl MatchDegree {
     /// The paper's Fig. 8 classification of a fired rule: a "photo rule" when its camera part
-    /// matched at least as well as its IR part, an "IR rule" otherwise.
+    /// decides the matching score (under the min t-norm, the smaller degree binds; a rule whose
+    /// IR genes are all don't care is a photo rule), an "IR rule" when its IR part does.
     pub fn is_photo(&self) -> bool {
-        self.camera >= self.ir
+        self.camera <= self.ir
     }
 }
 
@@ -99,9 +100,26 @@ impl Matcher {
     /// the floor that score implies. The result equals the arg-max of [`Matcher::all`] under the
     /// tie rule (property-tested).
     pub fn best_match(&mut self, rules: &RuleBase, p: &Perception) -> Option<(usize, MatchDegree)> {
+        self.best_match_hinted(rules, p, None)
+    }
+
+    /// As [`Matcher::best_match`], evaluating rule `hint` first (typically the rule that fired
+    /// at the previous step: perceptions change slowly, so it sets a high floor early and prunes
+    /// more). The result does not depend on the hint: the tie rule is a total order.
+    pub fn best_match_hinted(
+        &mut self,
+        rules: &RuleBase,
+        p: &Perception,
+        hint: Option<usize>,
+    ) -> Option<(usize, MatchDegree)> {
         let mut best: Option<(usize, MatchDegree)> = None;
-        let mut best_total = 0.0f32;
-        for (i, rule) in rules.rules().iter().enumerate() {
+        let hint = hint.filter(|&h| h < rules.len());
+        let order = hint
+            .into_iter()
+            .chain((0..rules.len()).filter(|&i| Some(i) != hint));
+        for i in order {
+            let rule = &rules[i];
+            let best_total = best.map_or(0.0, |(_, d)| d.total);
             let ir = self.ir_degree(rule, p);
             if ir <= 0.0 || ir < best_total {
                 continue;
@@ -119,19 +137,30 @@ impl Matcher {
             if total <= 0.0 {
                 continue;
             }
-            let better = match best {
-                None => true,
-                Some((j, _)) => {
-                    total > best_total || (total == best_total && rule.strength > rules[j].strength)
-                }
-            };
-            if better {
+            if best
+                .is_none_or(|(j, d)| beats(total, rule.strength, i, d.total, rules[j].strength, j))
+            {
                 best = Some((i, MatchDegree { ir, camera, total }));
-                best_total = total;
             }
         }
         best
     }
+}
+
+/// The tie rule as a total order: a higher score wins, then a higher strength, then the lower
+/// index.
+#[inline]
+fn beats(
+    total: f32,
+    strength: f64,
+    i: usize,
+    best_total: f32,
+    best_strength: f64,
+    j: usize,
+) -> bool {
+    total > best_total
+        || (total == best_total
+            && (strength > best_strength || (strength == best_strength && i < j)))
 }
 
 /// The arg-max of a full list of degrees under the tie rule (score, then strength, then lower
@@ -235,17 +264,13 @@ mod tests {
 
     #[test]
     fn photo_or_ir_rule() {
-        assert!(MatchDegree {
-            ir: 0.5,
-            camera: 0.7,
-            total: 0.5
-        }
-        .is_photo());
-        assert!(!MatchDegree {
-            ir: 0.9,
-            camera: 0.7,
-            total: 0.7
-        }
-        .is_photo());
+        let d = |ir, camera| MatchDegree {
+            ir,
+            camera,
+            total: ir.min(camera),
+        };
+        assert!(!d(0.5, 0.7).is_photo(), "the IR part binds");
+        assert!(d(0.9, 0.7).is_photo(), "the camera part binds");
+        assert!(d(1.0, 1.0).is_photo());
     }
 }

@@ -130,38 +130,28 @@ pub struct ImageSummary {
 impl ImageSummary {
     /// Summarises `image` in tiles of [`TILE`] pixels.
     pub fn of(image: &Image) -> Self {
-        const SPAN: usize = TILE * 3;
         let tiles_x = image.width.div_ceil(TILE);
         let tiles_y = image.height.div_ceil(TILE);
         let mut lo = vec![[255u8; 3]; tiles_x * tiles_y];
         let mut hi = vec![[0u8; 3]; tiles_x * tiles_y];
-        // Element-wise min/max of each tile's byte span over the rows of a band (vectorisable),
-        // then a reduction of the span's pixels to one colour box.
-        let mut acc_lo = vec![[255u8; SPAN]; tiles_x];
-        let mut acc_hi = vec![[0u8; SPAN]; tiles_x];
+        // Element-wise min/max of whole rows over each band of TILE rows (one long loop the
+        // compiler vectorises), then a reduction of each tile's pixels to one colour box.
         let row_bytes = image.width * 3;
+        let mut acc_lo = vec![255u8; row_bytes];
+        let mut acc_hi = vec![0u8; row_bytes];
         for (ty, band) in image.rgb.chunks(row_bytes * TILE).enumerate() {
-            acc_lo.iter_mut().for_each(|a| *a = [255; SPAN]);
-            acc_hi.iter_mut().for_each(|a| *a = [0; SPAN]);
-            for row in band.chunks_exact(row_bytes) {
-                for (t, span) in row.chunks(SPAN).enumerate() {
-                    let (l, h) = (&mut acc_lo[t], &mut acc_hi[t]);
-                    if let Ok(full) = <&[u8; SPAN]>::try_from(span) {
-                        for i in 0..SPAN {
-                            l[i] = l[i].min(full[i]);
-                            h[i] = h[i].max(full[i]);
-                        }
-                    } else {
-                        for (i, &b) in span.iter().enumerate() {
-                            l[i] = l[i].min(b);
-                            h[i] = h[i].max(b);
-                        }
-                    }
+            acc_lo.copy_from_slice(&band[..row_bytes]);
+            acc_hi.copy_from_slice(&band[..row_bytes]);
+            for row in band.chunks_exact(row_bytes).skip(1) {
+                for ((l, h), &b) in acc_lo.iter_mut().zip(acc_hi.iter_mut()).zip(row) {
+                    *l = (*l).min(b);
+                    *h = (*h).max(b);
                 }
             }
-            for t in 0..tiles_x {
+            let tiles = acc_lo.chunks(TILE * 3).zip(acc_hi.chunks(TILE * 3));
+            for (t, (tl, th)) in tiles.enumerate() {
                 let (l, h) = (&mut lo[ty * tiles_x + t], &mut hi[ty * tiles_x + t]);
-                for (pl, ph) in acc_lo[t].chunks_exact(3).zip(acc_hi[t].chunks_exact(3)) {
+                for (pl, ph) in tl.chunks_exact(3).zip(th.chunks_exact(3)) {
                     for k in 0..3 {
                         l[k] = l[k].min(pl[k]);
                         h[k] = h[k].max(ph[k]);

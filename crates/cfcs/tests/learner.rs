@@ -341,6 +341,8 @@ proptest! {
             let fast = m.best_match(&rules, &p).map(|(i, _)| i);
             let all = m.all(&rules, &p);
             prop_assert_eq!(fast, best_of(&all, &rules));
+            let hint = rng.random_range(0..70); // sometimes out of range: ignored
+            prop_assert_eq!(m.best_match_hinted(&rules, &p, Some(hint)).map(|(i, _)| i), fast);
             prop_assert!(all.iter().all(|d| (0.0..=1.0).contains(&d.total)));
         }
     }

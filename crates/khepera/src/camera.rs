@@ -15,7 +15,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::robot::{wrap_angle, Pose};
 use crate::scene::Scene;
-use crate::world::{Rgb, WorldSpec};
+use crate::world::{Illumination, Rgb, WorldSpec};
+
+/// Entries of the lit-floor table.
+const FLOOR_LUT: usize = 2048;
+/// Squared distance (m^2) covered by the table; farther floor points take its last entry.
+const FLOOR_LUT_MAX_D2: f32 = 4.0;
 
 /// Camera parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -52,6 +57,15 @@ pub struct Camera {
     columns: Vec<(f32, f32)>,
     /// Per image row below the horizon, the ground distance along the optical axis.
     floor_depth: Vec<f32>,
+    /// Per column, 1 / cos of its angle: ground distance along the ray per unit of depth.
+    inv_cos: Vec<f32>,
+    /// Per column, the linear term of the floor's squared distance to the light (per frame).
+    b_terms: Vec<f32>,
+    /// Scratch: the floor table index of each pixel of one row.
+    row_index: Vec<u16>,
+    /// Lit floor colour by squared distance to the light, for the world in `floor_key`.
+    floor_lut: Vec<Rgb>,
+    floor_key: Option<(Rgb, Illumination)>,
     hits: Vec<(f32, usize)>,
     /// Per column, the solids entered as (perpendicular depth, top, bottom, shaded colour),
     /// far first; kept for the light's depth test.
@@ -68,7 +82,7 @@ impl Camera {
         );
         let half = (params.hfov_deg.to_radians() / 2.0).tan();
         let focal = params.width as f32 / 2.0 / half;
-        let columns = (0..params.width)
+        let columns: Vec<(f32, f32)> = (0..params.width)
             .map(|c| {
                 let x = 1.0 - 2.0 * (c as f32 + 0.5) / params.width as f32;
                 let a = (x * half).atan();
@@ -79,8 +93,14 @@ impl Camera {
         let floor_depth = (0..params.height)
             .map(|y| params.mount_height * focal / (y as f32 + 0.5 - horizon).max(1e-3))
             .collect();
+        let inv_cos = columns.iter().map(|&(_, c): &(f32, f32)| 1.0 / c).collect();
         Self {
             focal,
+            inv_cos,
+            b_terms: vec![0.0; params.width],
+            row_index: vec![0; params.width],
+            floor_lut: Vec::new(),
+            floor_key: None,
             columns,
             floor_depth,
             hits: Vec::new(),
@@ -118,22 +138,25 @@ impl Camera {
         let origin = Point2::new(pose.x, pose.y);
         let max = 2.0 * (scene.size[0] + scene.size[1]);
         let il = world.light.illumination;
+        let lit = |px: f32, py: f32| {
+            let (ex, ey) = (px - light[0], py - light[1]);
+            il.factor(ex * ex + ey * ey)
+        };
+        let row_of = |v: f32| ((v - 0.5).ceil().max(0.0) as usize).min(h);
+        let split = row_of(horizon);
+        // Per column: the ray's solids as spans, and the floor term of the squared distance
+        // to the light of a ground point `along` metres down the ray:
+        // |cam + along * dir - L|^2 = A + along * (B_c + along).
+        let (ex, ey) = (pose.x - light[0], pose.y - light[1]);
+        let a_term = ex * ex + ey * ey;
         for c in 0..w {
             let (a, cos_a) = self.columns[c];
             let th = pose.theta + a;
-            scene.cast_ray_all(
-                origin,
-                Vector2::new(th.cos(), th.sin()),
-                max,
-                &mut self.hits,
-            );
+            let (dyr, dxr) = th.sin_cos();
+            scene.cast_ray_all(origin, Vector2::new(dxr, dyr), max, &mut self.hits);
+            self.b_terms[c] = 2.0 * (dxr * ex + dyr * ey);
             let spans = &mut self.spans[c];
             spans.clear();
-            let (dxr, dyr) = (th.cos(), th.sin());
-            let lit = |px: f32, py: f32| {
-                let (ex, ey) = (px - light[0], py - light[1]);
-                il.factor(ex * ex + ey * ey)
-            };
             for &(d, i) in &self.hits {
                 let z = (d * cos_a).max(1e-4);
                 let s = &scene.solids[i];
@@ -142,52 +165,69 @@ impl Camera {
                 let f = lit(pose.x + d * dxr, pose.y + d * dyr);
                 spans.push((z, top, bottom, scale(shade(s.colour, z), f)));
             }
-            // Painter's order: far to near, so nearer solids cover farther ones.
-            spans.sort_unstable_by(|x, y| y.0.total_cmp(&x.0));
-            let row_of = |v: f32| ((v - 0.5).ceil().max(0.0) as usize).min(h);
-            let split = row_of(horizon);
-            // Sky and floor only where the farthest solid (a wall, in a closed arena) leaves
-            // them visible; every row is then written once or a few times, never per solid.
-            let (far_top, far_bottom) = spans
-                .first()
-                .map_or((split, split), |s| (row_of(s.1), row_of(s.2)));
-            let mut put = |y: usize, colour: &Rgb| {
-                out[(y * w + c) * 3..(y * w + c) * 3 + 3].copy_from_slice(colour);
-            };
-            // A floor pixel at row y sees the ground at distance cam_h * f / (y - horizon) along
-            // the optical axis, i.e. that over cos(a) along this column's ray.
-            let inv_cos = 1.0 / cos_a;
-            let floor_depth = &self.floor_depth;
-            let floor = |y: usize| {
-                let along = floor_depth[y] * inv_cos;
-                scale(
-                    world.floor_colour,
-                    lit(pose.x + along * dxr, pose.y + along * dyr),
-                )
-            };
-            for y in 0..far_top.min(split) {
-                put(y, &world.sky_colour);
+            // Painter's order: far to near, so nearer solids cover farther ones. Insertion sort:
+            // a column enters one to three solids.
+            for i in 1..spans.len() {
+                let mut j = i;
+                while j > 0 && spans[j - 1].0 < spans[j].0 {
+                    spans.swap(j - 1, j);
+                    j -= 1;
+                }
             }
-            for y in far_top.min(split)..far_top {
-                put(y, &floor(y));
+        }
+        // Sky and lit floor, row-major so that the arithmetic runs over contiguous columns. The
+        // lit floor colour comes from a table over the squared distance to the light.
+        self.ensure_floor_lut(world);
+        let lut_scale = (FLOOR_LUT - 1) as f32 / FLOOR_LUT_MAX_D2;
+        for (y, row) in out.chunks_exact_mut(w * 3).enumerate() {
+            if y < split {
+                for px in row.chunks_exact_mut(3) {
+                    px.copy_from_slice(&world.sky_colour);
+                }
+                continue;
             }
-            for y in far_bottom..h {
-                put(
-                    y,
-                    &if y < split {
-                        world.sky_colour
-                    } else {
-                        floor(y)
-                    },
-                );
+            let depth = self.floor_depth[y];
+            for ((idx, &inv_cos), &b) in self
+                .row_index
+                .iter_mut()
+                .zip(&self.inv_cos)
+                .zip(&self.b_terms)
+            {
+                let along = depth * inv_cos;
+                let d2 = a_term + along * (b + along);
+                *idx = ((d2 * lut_scale + 0.5) as usize).min(FLOOR_LUT - 1) as u16;
             }
-            for &(_, top, bottom, colour) in spans.iter() {
+            for (px, &i) in row.chunks_exact_mut(3).zip(&self.row_index) {
+                px.copy_from_slice(&self.floor_lut[i as usize]);
+            }
+        }
+        // Solids over their rows, far to near.
+        for c in 0..w {
+            for &(_, top, bottom, colour) in &self.spans[c] {
                 for y in row_of(top)..row_of(bottom) {
-                    put(y, &colour);
+                    out[(y * w + c) * 3..(y * w + c) * 3 + 3].copy_from_slice(&colour);
                 }
             }
         }
         self.draw_light(world, pose, light, out);
+    }
+
+    /// Builds the lit-floor table for `world` unless it is already built for it.
+    fn ensure_floor_lut(&mut self, world: &WorldSpec) {
+        let key = (world.floor_colour, world.light.illumination);
+        if self.floor_key == Some(key) {
+            return;
+        }
+        let il = world.light.illumination;
+        self.floor_lut = (0..FLOOR_LUT)
+            .map(|i| {
+                scale(
+                    world.floor_colour,
+                    il.factor(i as f32 * FLOOR_LUT_MAX_D2 / (FLOOR_LUT - 1) as f32),
+                )
+            })
+            .collect();
+        self.floor_key = Some(key);
     }
 
     fn draw_light(&self, world: &WorldSpec, pose: &Pose, light: [f32; 2], out: &mut [u8]) {
@@ -212,13 +252,15 @@ impl Camera {
             (cy - glow).floor().max(0.0) as usize,
             ((cy + glow).ceil() as isize).clamp(0, h as isize) as usize,
         );
-        let lc = world.light.colour.map(f32::from);
+        let lc = world.light.colour;
+        let (r2, glow2) = (r * r, glow * glow);
         for x in x0..x1 {
             let spans = &self.spans[x];
+            let px = x as f32 + 0.5 - cx;
             for y in y0..y1 {
-                let (px, py) = (x as f32 + 0.5 - cx, y as f32 + 0.5 - cy);
-                let dist = (px * px + py * py).sqrt();
-                if dist >= glow {
+                let py = y as f32 + 0.5 - cy;
+                let d2 = px * px + py * py;
+                if d2 >= glow2 {
                     continue;
                 }
                 let yc = y as f32 + 0.5;
@@ -228,15 +270,16 @@ impl Camera {
                 {
                     continue; // a nearer solid hides the light here
                 }
-                let alpha = if dist <= r {
-                    1.0
-                } else {
-                    0.8 * (1.0 - (dist - r) / (glow - r)).powi(2)
-                };
                 let i = (y * w + x) * 3;
+                if d2 <= r2 {
+                    out[i..i + 3].copy_from_slice(&lc);
+                    continue;
+                }
+                let t = 1.0 - (d2.sqrt() - r) / (glow - r);
+                let a = (0.8 * 256.0 * t * t) as i32; // alpha in 1/256
                 for k in 0..3 {
-                    let old = out[i + k] as f32;
-                    out[i + k] = (old + alpha * (lc[k] - old) + 0.5) as u8;
+                    let old = out[i + k] as i32;
+                    out[i + k] = (old + (((lc[k] as i32 - old) * a + 128) >> 8)) as u8;
                 }
             }
         }

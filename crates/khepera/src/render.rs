@@ -214,7 +214,7 @@ pub fn draw_trajectories(
                 .draw_series(std::iter::once(Cross::new(
                     (run.light[0], run.light[1]),
                     7,
-                    RGBColor(230, 180, 0).stroke_width(3),
+                    colour.stroke_width(3),
                 )))
                 .map_err(&err)?;
         }
