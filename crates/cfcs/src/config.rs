@@ -135,6 +135,17 @@ pub enum OffspringStrength {
     ParentsMean,
 }
 
+/// How the rule GA chooses the rules its offspring replace (never a rule biased by the SLGA).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Deletion {
+    /// The weakest unprotected rules, deterministically.
+    Weakest,
+    /// Roulette over weakness (`max strength - strength`, plus 1 % of the span): weak rules
+    /// are likely victims, strong ones possible, so protection by bias matters.
+    Roulette,
+}
+
 /// The genetic search over rules in the classifier module.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -152,6 +163,8 @@ pub struct RuleGaConfig {
     pub mutation_sd: f32,
     /// Strength of a new offspring.
     pub offspring_strength: OffspringStrength,
+    /// Which rules the offspring replace.
+    pub deletion: Deletion,
 }
 
 impl Default for RuleGaConfig {
@@ -163,6 +176,7 @@ impl Default for RuleGaConfig {
             mutation_prob: 0.1,
             mutation_sd: 0.15,
             offspring_strength: OffspringStrength::Initial,
+            deletion: Deletion::Weakest,
         }
     }
 }

@@ -205,15 +205,21 @@ impl Pyramid {
                 }
             }
         }
-        scratch
-            .candidates
-            .sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+        // The best-bound tile first, to raise the running best early; then the others in
+        // order, each skipped when its bound cannot beat the running best. Exact, and cheaper
+        // than sorting the candidates.
+        let Some(first) = (0..scratch.candidates.len())
+            .max_by(|&a, &b| scratch.candidates[a].0.total_cmp(&scratch.candidates[b].0))
+        else {
+            return 0.0;
+        };
+        scratch.candidates.swap(0, first);
 
         let rgb = img.rgb();
         let mut best = -1.0f32;
         for &(bound, tile) in &scratch.candidates {
             if bound <= best {
-                break;
+                continue;
             }
             let (tx, ty) = (tile as usize % sum.tiles_x, tile as usize / sum.tiles_x);
             let (c0, c1) = ((tx * TILE).max(x_lo), (tx * TILE + TILE - 1).min(x_hi));

@@ -6,7 +6,7 @@
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::config::{OffspringStrength, RuleBaseConfig, RuleGaConfig};
+use crate::config::{Deletion, OffspringStrength, RuleBaseConfig, RuleGaConfig};
 use crate::fuzzy::IrGene;
 use crate::rule::{Action, Condition, Rule};
 use crate::rule_base::RuleBase;
@@ -23,6 +23,23 @@ pub fn weakest_unprotected(rules: &RuleBase, protected: &[bool], n: usize) -> Ve
     });
     order.truncate(n);
     order
+}
+
+/// Up to `n` distinct unprotected rules drawn by roulette over weakness.
+pub fn roulette_unprotected<R: Rng + ?Sized>(
+    rules: &RuleBase,
+    protected: &[bool],
+    n: usize,
+    rng: &mut R,
+) -> Vec<usize> {
+    let mut pool: Vec<usize> = (0..rules.len()).filter(|&i| !protected[i]).collect();
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n && !pool.is_empty() {
+        let weakness: Vec<f64> = pool.iter().map(|&i| -rules[i].strength).collect();
+        let k = roulette(&weakness, rng);
+        out.push(pool.swap_remove(k));
+    }
+    out
 }
 
 fn perturb<R: Rng + ?Sized>(x: f32, sd: f32, lo: f32, hi: f32, rng: &mut R) -> f32 {
@@ -104,7 +121,10 @@ pub fn genetic_search<R: Rng + ?Sized>(
     next_uid: &mut u64,
     step: u64,
 ) -> Vec<usize> {
-    let victims = weakest_unprotected(rules, protected, cfg.offspring);
+    let victims = match cfg.deletion {
+        Deletion::Weakest => weakest_unprotected(rules, protected, cfg.offspring),
+        Deletion::Roulette => roulette_unprotected(rules, protected, cfg.offspring, rng),
+    };
     let strengths: Vec<f64> = rules.rules().iter().map(|r| r.strength).collect();
     let children: Vec<Rule> = victims
         .iter()
@@ -174,6 +194,32 @@ mod tests {
             assert!(rules[i].stats.uid > 100 && rules[i].stats.born_at == 7);
             assert!(rules[i].is_valid());
         }
+    }
+
+    #[test]
+    fn roulette_deletion_spares_protected_and_prefers_weak() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let rules = base(&mut rng, 10);
+        let mut protected = vec![false; 10];
+        protected[0] = true;
+        let mut hits = [0u32; 10];
+        for _ in 0..2000 {
+            let v = roulette_unprotected(&rules, &protected, 2, &mut rng);
+            assert_eq!(v.len(), 2);
+            assert_ne!(v[0], v[1]);
+            for i in v {
+                hits[i] += 1;
+            }
+        }
+        assert_eq!(hits[0], 0, "protected rule deleted");
+        assert!(
+            hits[1] > hits[9] * 3,
+            "weak rules should be likelier victims: {hits:?}"
+        );
+        assert!(
+            hits[9] > 0,
+            "strong rules remain possible victims: {hits:?}"
+        );
     }
 
     #[test]

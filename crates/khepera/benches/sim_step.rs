@@ -37,8 +37,16 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("full_step_60x80/{name}"), |b| {
             b.iter(|| full_step(&mut sim, &mut img, &mut k))
         });
+        // The camera alone at a fixed pose: 0.55 m from the light, facing it.
+        let mut cam_sim = sim.clone();
+        cam_sim.set_light([0.5, 0.75]);
+        cam_sim.set_pose(khepera::Pose {
+            x: 0.5,
+            y: 0.2,
+            theta: std::f32::consts::FRAC_PI_2,
+        });
         g.bench_function(format!("camera_60x80/{name}"), |b| {
-            b.iter(|| sim.render(black_box(&mut img)))
+            b.iter(|| cam_sim.render(black_box(&mut img)))
         });
         g.bench_function(format!("ir_8/{name}"), |b| {
             b.iter(|| black_box(sim.read_ir()))

@@ -63,9 +63,12 @@ pub struct Camera {
     b_terms: Vec<f32>,
     /// Scratch: the floor table index of each pixel of one row.
     row_index: Vec<u16>,
-    /// Lit floor colour by squared distance to the light, for the world in `floor_key`.
-    floor_lut: Vec<Rgb>,
-    floor_key: Option<(Rgb, Illumination)>,
+    /// Lit floor colour (rgb and a pad byte) by squared distance to the light, for the world
+    /// in `floor_key`.
+    floor_lut: Vec<[u8; 4]>,
+    /// One image row of sky, for the world in `floor_key`.
+    sky_row: Vec<u8>,
+    floor_key: Option<(Rgb, Rgb, Illumination)>,
     hits: Vec<(f32, usize)>,
     /// Per column, the solids entered as (perpendicular depth, top, bottom, shaded colour),
     /// far first; kept for the light's depth test.
@@ -100,6 +103,7 @@ impl Camera {
             b_terms: vec![0.0; params.width],
             row_index: vec![0; params.width],
             floor_lut: Vec::new(),
+            sky_row: Vec::new(),
             floor_key: None,
             columns,
             floor_depth,
@@ -181,9 +185,7 @@ impl Camera {
         let lut_scale = (FLOOR_LUT - 1) as f32 / FLOOR_LUT_MAX_D2;
         for (y, row) in out.chunks_exact_mut(w * 3).enumerate() {
             if y < split {
-                for px in row.chunks_exact_mut(3) {
-                    px.copy_from_slice(&world.sky_colour);
-                }
+                row.copy_from_slice(&self.sky_row);
                 continue;
             }
             let depth = self.floor_depth[y];
@@ -195,17 +197,26 @@ impl Camera {
             {
                 let along = depth * inv_cos;
                 let d2 = a_term + along * (b + along);
-                *idx = ((d2 * lut_scale + 0.5) as usize).min(FLOOR_LUT - 1) as u16;
+                // Clamp as floats and convert through i32: vectorises (f32 -> usize does not).
+                *idx = (d2 * lut_scale + 0.5).clamp(0.0, (FLOOR_LUT - 1) as f32) as i32 as u16;
             }
-            for (px, &i) in row.chunks_exact_mut(3).zip(&self.row_index) {
-                px.copy_from_slice(&self.floor_lut[i as usize]);
+            // Four-byte stores, each pixel's fourth byte overwritten by the next pixel; the last
+            // pixel of the row gets three.
+            let last = w - 1;
+            for (c, &i) in self.row_index[..last].iter().enumerate() {
+                row[3 * c..3 * c + 4].copy_from_slice(&self.floor_lut[i as usize]);
             }
+            row[3 * last..].copy_from_slice(&self.floor_lut[self.row_index[last] as usize][..3]);
         }
         // Solids over their rows, far to near.
+        let stride = w * 3;
         for c in 0..w {
             for &(_, top, bottom, colour) in &self.spans[c] {
-                for y in row_of(top)..row_of(bottom) {
-                    out[(y * w + c) * 3..(y * w + c) * 3 + 3].copy_from_slice(&colour);
+                let (y0, y1) = (row_of(top), row_of(bottom));
+                if y1 > y0 {
+                    for px in out[y0 * stride + 3 * c..].chunks_mut(stride).take(y1 - y0) {
+                        px[..3].copy_from_slice(&colour);
+                    }
                 }
             }
         }
@@ -214,19 +225,23 @@ impl Camera {
 
     /// Builds the lit-floor table for `world` unless it is already built for it.
     fn ensure_floor_lut(&mut self, world: &WorldSpec) {
-        let key = (world.floor_colour, world.light.illumination);
+        let key = (
+            world.floor_colour,
+            world.sky_colour,
+            world.light.illumination,
+        );
         if self.floor_key == Some(key) {
             return;
         }
         let il = world.light.illumination;
         self.floor_lut = (0..FLOOR_LUT)
             .map(|i| {
-                scale(
-                    world.floor_colour,
-                    il.factor(i as f32 * FLOOR_LUT_MAX_D2 / (FLOOR_LUT - 1) as f32),
-                )
+                let d2 = i as f32 * FLOOR_LUT_MAX_D2 / (FLOOR_LUT - 1) as f32;
+                let [r, g, b] = scale(world.floor_colour, il.factor(d2));
+                [r, g, b, 0]
             })
             .collect();
+        self.sky_row = world.sky_colour.repeat(self.params.width);
         self.floor_key = Some(key);
     }
 
