@@ -2,7 +2,7 @@
 //! arena and the obstacles, each with its colour and height for the camera.
 
 use nalgebra::{Isometry2, Point2, Vector2};
-use parry2d::query::{self, Ray, ShapeCastOptions};
+use parry2d::query::{self, Ray};
 use parry2d::shape::{Ball, SharedShape};
 
 use crate::world::{Obstacle, Rgb, WorldSpec};
@@ -33,6 +33,8 @@ pub struct Scene {
     pub solids: Vec<Solid>,
     /// Arena size (m).
     pub size: [f32; 2],
+    /// The smallest extent of any solid (m): the sweep's samples are spaced finer than this.
+    pub thinnest: f32,
 }
 
 impl Scene {
@@ -80,9 +82,18 @@ impl Scene {
                 },
             });
         }
+        let thinnest = spec
+            .obstacles
+            .iter()
+            .map(|o| match o {
+                Obstacle::Box { half_extents, .. } => 2.0 * half_extents[0].min(half_extents[1]),
+                Obstacle::Cylinder { radius, .. } => 2.0 * radius,
+            })
+            .fold(WALL_THICKNESS, f32::min);
         Self {
             solids,
             size: spec.size,
+            thinnest,
         }
     }
 
@@ -126,36 +137,60 @@ impl Scene {
         }
     }
 
-    /// Distance from a disc of `radius` at `p` to the nearest solid (negative inside one).
+    /// Signed distance from a disc of `radius` at `p` to the nearest solid: negative by the
+    /// penetration depth when they overlap (parry's `distance` is 0 for any overlap, so
+    /// overlaps are measured with a contact query).
     pub fn clearance(&self, p: Point2<f32>, radius: f32) -> f32 {
         let ball = Ball::new(radius);
         let pos = Isometry2::translation(p.x, p.y);
         self.solids
             .iter()
-            .map(|s| {
-                query::distance(&pos, &ball, &s.iso, s.shape.as_ref()).unwrap_or(f32::INFINITY)
-            })
+            .map(
+                |s| match query::contact(&pos, &ball, &s.iso, s.shape.as_ref(), 0.0) {
+                    Ok(Some(c)) => c.dist,
+                    _ => query::distance(&pos, &ball, &s.iso, s.shape.as_ref())
+                        .unwrap_or(f32::INFINITY),
+                },
+            )
             .fold(f32::INFINITY, f32::min)
     }
 
-    /// Moves a disc of `radius` from `from` by `delta`, stopping [`SKIN`] short of the first
-    /// contact and sliding along it (up to three contacts per call). Swept with parry2d's shape
-    /// casting, so no speed tunnels through a wall. Returns the new centre and whether
-    /// anything was touched.
+    /// Pushes a disc at `p` out of every solid it is closer to than [`SKIN`], along the contact
+    /// normals (a few rounds, for corners).
+    fn push_out(&self, mut p: Point2<f32>, radius: f32) -> Point2<f32> {
+        let ball = Ball::new(radius);
+        for _ in 0..4 {
+            let mut moved = false;
+            for s in &self.solids {
+                let pos = Isometry2::translation(p.x, p.y);
+                if let Ok(Some(c)) = query::contact(&pos, &ball, &s.iso, s.shape.as_ref(), SKIN) {
+                    if c.dist < SKIN {
+                        p -= c.normal1.into_inner() * (SKIN - c.dist);
+                        moved = true;
+                    }
+                }
+            }
+            if !moved {
+                break;
+            }
+        }
+        p
+    }
+
+    /// Moves a disc of `radius` from `from` by `delta`, stopping about [`SKIN`] short of the
+    /// first contact and sliding along it (up to three contacts per call). Returns the new
+    /// centre and whether anything was touched.
+    ///
+    /// The sweep samples the path with parry2d distance queries spaced at most half of the
+    /// smaller of the body radius and the thinnest solid, so no solid fits between two samples,
+    /// then bisects to the first contact. (parry2d 0.25's linear shape cast missed an
+    /// axis-aligned cuboid here, cf. dimforge/parry#317 and #429; the regression is tested.)
     pub fn move_disc(
         &self,
         from: Point2<f32>,
         delta: Vector2<f32>,
         radius: f32,
     ) -> (Point2<f32>, bool) {
-        let ball = Ball::new(radius);
-        let zero = Vector2::zeros();
-        let opts = ShapeCastOptions {
-            max_time_of_impact: 1.0,
-            target_distance: 0.0,
-            stop_at_penetration: true,
-            compute_impact_geometry_on_penetration: true,
-        };
         let mut pos = from;
         let mut rem = delta;
         let mut touched = false;
@@ -163,37 +198,78 @@ impl Scene {
             if rem.norm_squared() < 1e-18 {
                 break;
             }
-            let start = Isometry2::translation(pos.x, pos.y);
-            let mut hit: Option<(f32, Vector2<f32>)> = None;
-            for s in &self.solids {
-                if let Ok(Some(h)) =
-                    query::cast_shapes(&start, &rem, &ball, &s.iso, &zero, s.shape.as_ref(), opts)
-                {
-                    if hit.is_none_or(|(t, _)| h.time_of_impact < t) {
-                        hit = Some((h.time_of_impact, h.normal1.into_inner()));
-                    }
-                }
-            }
-            match hit {
+            match self.first_contact(pos, rem, radius) {
                 None => {
                     pos += rem;
                     break;
                 }
                 Some((t, n)) => {
                     touched = true;
-                    pos += rem * t - n * SKIN;
+                    pos += rem * t;
                     let left = rem * (1.0 - t);
                     let into = left.dot(&n);
                     rem = if into > 0.0 { left - n * into } else { left };
                 }
             }
         }
-        // Rounding can never leave the robot inside a solid: fall back to the last safe place.
-        // A motion without contact was swept clear, so only a contact needs the check.
-        if touched && self.clearance(pos, radius) < 0.0 {
-            return (from, true);
+        // Keep SKIN from what was touched, and never end inside a solid: if an overlap
+        // remained, fall back to the last safe place.
+        if touched {
+            pos = self.push_out(pos, radius);
+            if self.clearance(pos, radius) < 0.0 {
+                return (from, true);
+            }
         }
         (pos, touched)
+    }
+
+    /// Whether a disc at `p` is closer than half a [`SKIN`] to any solid.
+    fn blocked(&self, p: Point2<f32>, radius: f32) -> bool {
+        let ball = Ball::new(radius);
+        let pos = Isometry2::translation(p.x, p.y);
+        self.solids.iter().any(|s| {
+            query::distance(&pos, &ball, &s.iso, s.shape.as_ref()).map_or(true, |d| d < 0.5 * SKIN)
+        })
+    }
+
+    /// The last free fraction `t` of the motion `pos -> pos + rem` and the contact normal
+    /// (pointing from the disc into the solid) just after it, or None if the way is free.
+    fn first_contact(
+        &self,
+        pos: Point2<f32>,
+        rem: Vector2<f32>,
+        radius: f32,
+    ) -> Option<(f32, Vector2<f32>)> {
+        let spacing = 0.5 * radius.min(self.thinnest);
+        let n = ((rem.norm() / spacing).ceil() as usize).max(1);
+        let k = (1..=n).find(|&k| self.blocked(pos + rem * (k as f32 / n as f32), radius))?;
+        let (mut lo, mut hi) = ((k - 1) as f32 / n as f32, k as f32 / n as f32);
+        if self.blocked(pos + rem * lo, radius) {
+            hi = lo;
+            lo = 0.0;
+        }
+        for _ in 0..24 {
+            let mid = 0.5 * (lo + hi);
+            if self.blocked(pos + rem * mid, radius) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let at = pos + rem * hi;
+        let ball = Ball::new(radius);
+        let iso = Isometry2::translation(at.x, at.y);
+        let normal = self
+            .solids
+            .iter()
+            .filter_map(|s| {
+                query::contact(&iso, &ball, &s.iso, s.shape.as_ref(), SKIN)
+                    .ok()
+                    .flatten()
+            })
+            .min_by(|a, b| a.dist.total_cmp(&b.dist))
+            .map_or_else(|| -rem.normalize(), |c| c.normal1.into_inner());
+        Some((lo, normal))
     }
 }
 
@@ -229,6 +305,19 @@ mod tests {
         assert!(touched);
         assert!(p.x <= 1.0 - r && p.x > 1.0 - r - 1e-3, "{p}");
         assert!(s.clearance(p, r) >= 0.0);
+    }
+
+    /// parry2d 0.25.3's `cast_shapes` returns no hit for this motion into an axis-aligned box
+    /// (found by the property test); the sweep must stop before the box.
+    #[test]
+    fn stops_at_the_box_the_shape_cast_missed() {
+        let s = Scene::new(&WorldSpec::from_toml(crate::world::OBSTACLES).unwrap());
+        let r = 0.0285;
+        let from = Point2::new(0.323_628_66, 0.508_367_2);
+        let delta = Vector2::new(0.351_959_5 - 0.323_628_66, 0.488_752_48 - 0.508_367_2);
+        let (p, touched) = s.move_disc(from, delta, r);
+        assert!(touched);
+        assert!(s.clearance(p, r) >= 0.0, "{p}");
     }
 
     #[test]

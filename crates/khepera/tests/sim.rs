@@ -347,10 +347,35 @@ proptest! {
         s.reset(seed);
         let r = s.params().robot.body_radius;
         for (l, rr) in commands {
-            s.step(l, rr);
+            let before = s.pose();
+            let res = s.step(l, rr);
             let q = s.pose();
             prop_assert!(q.x >= r && q.x <= 1.0 - r && q.y >= r && q.y <= 1.0 - r, "{:?}", q);
-            prop_assert!(s.scene().clearance(Point2::new(q.x, q.y), r) >= 0.0);
+            let c = s.scene().clearance(Point2::new(q.x, q.y), r);
+            prop_assert!(c >= 0.0, "clearance {} at {:?} from {:?} ({:?}), clearance before {}", c, q, before, res, s.scene().clearance(Point2::new(before.x, before.y), r));
         }
+    }
+}
+
+/// The case the property test found on a fresh machine: the shape cast left the robot 22 um
+/// inside the east wall.
+#[test]
+fn regression_no_overlap_after_sliding_along_a_wall() {
+    let mut p = SimParams::default();
+    p.robot.max_wheel_speed = 3.0;
+    p.episode.max_steps = 10_000;
+    p.episode.success_radius = 0.0;
+    let mut s = Sim::new(WorldSpec::fig4(), p);
+    s.reset(15263513403227008170);
+    let r = s.params().robot.body_radius;
+    for k in 0..400 {
+        let t = k as f32 * 0.37;
+        s.step(0.66 + 0.3 * t.sin(), 0.86 - 0.3 * (1.3 * t).cos());
+        let q = s.pose();
+        assert!(
+            q.x >= r && q.x <= 1.0 - r && q.y >= r && q.y <= 1.0 - r,
+            "step {k}: {q:?}"
+        );
+        assert!(s.scene().clearance(Point2::new(q.x, q.y), r) >= 0.0);
     }
 }
