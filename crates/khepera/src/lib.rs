@@ -8,7 +8,7 @@
 //! | concept | module |
 //! |---|---|
 //! | world files (arena, obstacles, light and start regions) | [`world`] |
-//! | parry2d geometry: ray casts, swept collisions | [`scene`] |
+//! | parry2d geometry: ray casts, swept collisions (sampled and bisected) | [`scene`] |
 //! | body and differential-drive kinematics | [`robot`] |
 //! | eight IR sensors, Webots response | [`ir`] |
 //! | colour camera (ray caster with occlusion, light blob) | [`camera`] |
