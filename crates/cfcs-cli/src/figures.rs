@@ -2,7 +2,8 @@
 //! * `fig6_success.png`: successes per 100 episodes against interval, FCS (upper) and CCS
 //!   (lower), every seed thin, the median bold, the threshold dashed, criterion intervals as
 //!   vertical lines;
-//! * `fig7_trajectories.png`: evaluation trajectories of trained FCS and CCS robots;
+//! * `fig7_trajectories.png`: evaluation trajectories (learning off) of trained FCS and CCS
+//!   robots of one seed;
 //! * `fig8_activated_rules.png`: fired rules against the view angle to the light, one line per
 //!   kind of action, for all rules, photo rules and IR rules (rows), FCS and CCS (columns);
 //! * `fig9_biased_rules.png`: the same for fired rules biased by the SLGA (photo, IR).

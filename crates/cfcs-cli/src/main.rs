@@ -207,18 +207,31 @@ fn draw_comparison(
 ) -> Result<()> {
     figures::fig6(&out.join("fig6_success.png"), cfg, fcs, ccs)?;
     let world = world_of(cfg)?;
-    // The first seed on which both arms met the criterion (trained robots), else the first seed.
+    // Trained robots: among the seeds on which both arms met the criterion (else all seeds),
+    // the one whose weaker arm ended best (successes in its last interval); first on ties.
     let run_of = |arm: Arm, seed: u64| results.iter().find(|r| r.arm == arm && r.seed == seed);
+    let last = |arm: Arm, seed: u64| {
+        run_of(arm, seed)
+            .and_then(|r| r.intervals.last())
+            .map_or(0, |i| i.successes)
+    };
     let trained = |seed: u64| {
         [Arm::Fcs, Arm::Ccs]
             .iter()
             .all(|&a| run_of(a, seed).is_some_and(|r| r.criterion_interval.is_some()))
     };
-    let seed = results
+    let mut seeds: Vec<u64> = results.iter().map(|r| r.seed).collect();
+    seeds.dedup();
+    let pool: Vec<u64> = if seeds.iter().any(|&s| trained(s)) {
+        seeds.iter().copied().filter(|&s| trained(s)).collect()
+    } else {
+        seeds.clone()
+    };
+    let seed = pool
         .iter()
-        .map(|r| r.seed)
-        .find(|&s| trained(s))
-        .or_else(|| results.first().map(|r| r.seed))
+        .copied()
+        .rev()
+        .max_by_key(|&s| last(Arm::Fcs, s).min(last(Arm::Ccs, s)))
         .context("no runs")?;
     let (f, c) = (
         run_of(Arm::Fcs, seed).context("no FCS run")?,
