@@ -31,16 +31,8 @@ const KIND_COLOURS: [RGBColor; 4] = [
     RGBColor(127, 127, 127),
 ];
 
-fn median(mut xs: Vec<f64>) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    let n = xs.len();
-    if n == 0 {
-        0.0
-    } else if n % 2 == 1 {
-        xs[n / 2]
-    } else {
-        0.5 * (xs[n / 2 - 1] + xs[n / 2])
-    }
+fn median(xs: Vec<f64>) -> f64 {
+    crate::stats::spread(&xs).map_or(0.0, |s| s.median)
 }
 
 fn success_panel(
