@@ -15,7 +15,7 @@
 
 use std::collections::VecDeque;
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -376,11 +376,6 @@ impl Learner {
                 .collect(),
             best_sequences,
         }
-    }
-
-    /// Draws from the learner's RNG (for callers that must share its stream, e.g. tests).
-    pub fn rng(&mut self) -> &mut impl Rng {
-        &mut self.s.rng
     }
 
     /// The exact state as JSON: configuration, rules, SLGA, RNG, counters, episode in progress.

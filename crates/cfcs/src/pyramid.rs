@@ -129,7 +129,9 @@ impl Pyramid {
     /// Position membership of the pixel centre `(x, y)` (normalised coordinates).
     #[inline]
     pub fn position_membership(&self, x: f32, y: f32, shape: &PyramidShape) -> f32 {
-        let d = ((x - self.u).abs() / shape.half_u).max((y - self.v).abs() / shape.half_v);
+        // The same arithmetic as matching, so that both give bit-identical values.
+        let pr = Prepared::new(self, shape);
+        let d = ((x - pr.u).abs() * pr.inv_u).max((y - pr.v).abs() * pr.inv_v);
         (1.0 - d).max(0.0)
     }
 
@@ -334,6 +336,24 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn position_membership_agrees_with_matching() {
+        // A one-pixel blob: the degree is the position membership of that pixel's centre.
+        let mut img = Image::black(80, 60);
+        img.set_pixel(47, 33, [255, 255, 0]);
+        let p = Perception::new([0.0; 6], img).unwrap();
+        let sh = shape(TNorm::Min);
+        let pyr = Pyramid {
+            u: 0.55,
+            v: 0.5,
+            colour: [1.0, 1.0, 0.0],
+        };
+        let mut s = PyramidScratch::default();
+        let pos = pyr.position_membership(47.5 / 80.0, 33.5 / 60.0, &sh);
+        assert!(pos > 0.0);
+        assert_eq!(pyr.degree_above(&p, &sh, 0.0, &mut s), pos);
     }
 
     #[test]
