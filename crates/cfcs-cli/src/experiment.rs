@@ -246,6 +246,27 @@ pub fn perception_for(sim: &Sim) -> Perception {
         .expect("black image is valid")
 }
 
+/// Runs the episode the simulator was reset to: perceive, decide, act, reward, until it ends.
+/// `on_decision` sees the bearing to the light at decision time and the decision. The caller
+/// ends the episode in the learner (profit sharing).
+pub fn run_episode(
+    sim: &mut Sim,
+    learner: &mut Learner,
+    p: &mut Perception,
+    mut on_decision: impl FnMut(f32, &cfcs::Decision),
+) -> Result<Outcome> {
+    loop {
+        perceive(sim, p)?;
+        let d = learner.decide(p);
+        on_decision(sim.bearing_to_light(), &d);
+        let r = sim.step(d.action.left, d.action.right);
+        learner.reward(r.reward);
+        if r.outcome != Outcome::Running {
+            return Ok(r.outcome);
+        }
+    }
+}
+
 /// The world of a configuration.
 pub fn world_of(cfg: &ExperimentConfig) -> Result<WorldSpec> {
     Ok(WorldSpec::named_or_file(&cfg.world)?)
@@ -275,19 +296,11 @@ pub fn train(
             let episode = (interval as u64 - 1) * cfg.interval_episodes as u64 + k as u64 + 1;
             sim.reset(mix(seed, EPISODE_STREAM, episode));
             let (mut biased, mut covered) = (0, 0);
-            let outcome = loop {
-                perceive(&mut sim, &mut p)?;
-                let bearing = sim.bearing_to_light();
-                let d = learner.decide(&p);
-                acts.record(bearing, &d);
+            let outcome = run_episode(&mut sim, &mut learner, &mut p, |bearing, d| {
+                acts.record(bearing, d);
                 biased += d.biased as u32;
                 covered += d.covered as u32;
-                let r = sim.step(d.action.left, d.action.right);
-                learner.reward(r.reward);
-                if r.outcome != Outcome::Running {
-                    break r.outcome;
-                }
-            };
+            })?;
             let report = learner.end_episode();
             let success = outcome == Outcome::Success;
             successes += success as u32;
@@ -362,14 +375,7 @@ pub fn evaluate(cfg: &ExperimentConfig, learner: &Learner, seed: u64, n: u32) ->
     let mut runs = Vec::new();
     for e in 0..n {
         sim.reset(mix(seed, EVAL_STREAM, e as u64));
-        let outcome = loop {
-            perceive(&mut sim, &mut p)?;
-            let d = learner.decide(&p);
-            let r = sim.step(d.action.left, d.action.right);
-            if r.outcome != Outcome::Running {
-                break r.outcome;
-            }
-        };
+        let outcome = run_episode(&mut sim, &mut learner, &mut p, |_, _| {})?;
         runs.push(Run {
             poses: sim.trajectory().to_vec(),
             light: sim.light(),
