@@ -82,7 +82,8 @@ pub fn censored(r: &RunSummary, cfg: &ExperimentConfig) -> f64 {
     r.criterion_interval.unwrap_or(cfg.max_intervals + 1) as f64
 }
 
-fn run_summary(r: &RunResult) -> RunSummary {
+/// The summary record of a finished run.
+pub fn run_summary(r: &RunResult) -> RunSummary {
     RunSummary {
         seed: r.seed,
         successes: r.successes(),

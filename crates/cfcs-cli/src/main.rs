@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use cfcs_experiment::compare::{run_all, summarise, write_summary, RunSummary};
+use cfcs_experiment::compare::{run_all, run_summary, summarise, write_summary, RunSummary};
 use cfcs_experiment::config::ExperimentConfig;
 use cfcs_experiment::experiment::{evaluate, train, world_of, Arm, RunResult};
 use cfcs_experiment::{figures, output};
@@ -109,14 +109,7 @@ fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Resu
         out.join("rules.json"),
         r.learner.rules().to_file().to_json(),
     )?;
-    let summary = RunSummary {
-        seed,
-        successes: r.successes(),
-        criterion_interval: r.criterion_interval,
-        episodes: r.episodes.len() as u64,
-        steps: r.steps,
-        seconds: r.seconds,
-    };
+    let summary = run_summary(&r);
     let json = serde_json::json!({ "config": cfg, "arm": arm, "run": summary });
     std::fs::write(
         out.join("summary.json"),

@@ -150,7 +150,7 @@ pub fn draw_trajectories(
             )))
             .map_err(&err)?;
         for o in &world.obstacles {
-            match *o {
+            let (outline, colour): (Vec<(f32, f32)>, _) = match *o {
                 Obstacle::Box {
                     centre,
                     half_extents,
@@ -159,20 +159,14 @@ pub fn draw_trajectories(
                     ..
                 } => {
                     let (s, c) = angle.sin_cos();
-                    let corners: Vec<(f32, f32)> =
-                        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
-                            .iter()
-                            .map(|(a, b)| {
-                                let (x, y) = (a * half_extents[0], b * half_extents[1]);
-                                (centre[0] + c * x - s * y, centre[1] + s * x + c * y)
-                            })
-                            .collect();
-                    chart
-                        .draw_series(std::iter::once(Polygon::new(
-                            corners,
-                            RGBColor(colour[0], colour[1], colour[2]).filled(),
-                        )))
-                        .map_err(&err)?;
+                    let corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+                        .iter()
+                        .map(|(a, b)| {
+                            let (x, y) = (a * half_extents[0], b * half_extents[1]);
+                            (centre[0] + c * x - s * y, centre[1] + s * x + c * y)
+                        })
+                        .collect();
+                    (corners, colour)
                 }
                 Obstacle::Cylinder {
                     centre,
@@ -180,20 +174,21 @@ pub fn draw_trajectories(
                     colour,
                     ..
                 } => {
-                    let pts: Vec<(f32, f32)> = (0..40)
+                    let circle = (0..40)
                         .map(|k| {
                             let a = k as f32 / 40.0 * std::f32::consts::TAU;
                             (centre[0] + radius * a.cos(), centre[1] + radius * a.sin())
                         })
                         .collect();
-                    chart
-                        .draw_series(std::iter::once(Polygon::new(
-                            pts,
-                            RGBColor(colour[0], colour[1], colour[2]).filled(),
-                        )))
-                        .map_err(&err)?;
+                    (circle, colour)
                 }
-            }
+            };
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    outline,
+                    RGBColor(colour[0], colour[1], colour[2]).filled(),
+                )))
+                .map_err(&err)?;
         }
         for (k, run) in panel.runs.iter().enumerate() {
             let colour = PALETTE[k % PALETTE.len()];

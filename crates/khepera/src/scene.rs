@@ -55,41 +55,43 @@ impl Scene {
             wall(2, w / 2.0, h + t / 2.0, w / 2.0 + t, t / 2.0),
             wall(3, -t / 2.0, h / 2.0, t / 2.0, h / 2.0 + t),
         ];
+        // Each obstacle as a solid, and the smallest extent of any solid (the sweep's spacing).
+        let mut thinnest = WALL_THICKNESS;
         for o in &spec.obstacles {
-            solids.push(match *o {
+            let (solid, extent) = match *o {
                 Obstacle::Box {
                     centre,
                     half_extents,
                     angle,
                     colour,
                     height,
-                } => Solid {
-                    iso: Isometry2::new(Vector2::new(centre[0], centre[1]), angle),
-                    shape: SharedShape::cuboid(half_extents[0], half_extents[1]),
-                    colour,
-                    height,
-                },
+                } => (
+                    Solid {
+                        iso: Isometry2::new(Vector2::new(centre[0], centre[1]), angle),
+                        shape: SharedShape::cuboid(half_extents[0], half_extents[1]),
+                        colour,
+                        height,
+                    },
+                    2.0 * half_extents[0].min(half_extents[1]),
+                ),
                 Obstacle::Cylinder {
                     centre,
                     radius,
                     colour,
                     height,
-                } => Solid {
-                    iso: Isometry2::translation(centre[0], centre[1]),
-                    shape: SharedShape::ball(radius),
-                    colour,
-                    height,
-                },
-            });
+                } => (
+                    Solid {
+                        iso: Isometry2::translation(centre[0], centre[1]),
+                        shape: SharedShape::ball(radius),
+                        colour,
+                        height,
+                    },
+                    2.0 * radius,
+                ),
+            };
+            solids.push(solid);
+            thinnest = thinnest.min(extent);
         }
-        let thinnest = spec
-            .obstacles
-            .iter()
-            .map(|o| match o {
-                Obstacle::Box { half_extents, .. } => 2.0 * half_extents[0].min(half_extents[1]),
-                Obstacle::Cylinder { radius, .. } => 2.0 * radius,
-            })
-            .fold(WALL_THICKNESS, f32::min);
         Self {
             solids,
             size: spec.size,

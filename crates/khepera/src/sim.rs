@@ -219,12 +219,13 @@ impl Sim {
             self.trajectory.push(self.pose);
         }
         let ep = &self.params.episode;
-        let mut reward = ep.approach_reward * (before - self.distance_to_light()) as f64;
+        let after = self.distance_to_light();
+        let mut reward = ep.approach_reward * (before - after) as f64;
         if collided {
             self.collisions += 1;
             reward += ep.collision_reward;
         }
-        if self.distance_to_light() <= ep.success_radius {
+        if after <= ep.success_radius {
             self.outcome = Outcome::Success;
             reward += ep.success_reward;
         } else if self.steps >= ep.max_steps {
