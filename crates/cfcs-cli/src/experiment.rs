@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::ExperimentConfig;
 use crate::criterion::criterion_interval;
+use crate::sensing::ir_reading;
 
 /// Which learner a run trains.
 #[derive(
@@ -68,6 +69,17 @@ pub fn mix(seed: u64, stream: u64, index: u64) -> u64 {
 const LEARNER_STREAM: u64 = 1;
 const EPISODE_STREAM: u64 = 2;
 const EVAL_STREAM: u64 = 3;
+
+/// The world seed of training episode `episode` (1-based) of the run seeded `seed`; the ROS
+/// simulator's reset service derives it the same way.
+pub fn episode_seed(seed: u64, episode: u64) -> u64 {
+    mix(seed, EPISODE_STREAM, episode)
+}
+
+/// The learner seed of the run seeded `seed`; the ROS brain's `seed` parameter means the same.
+pub fn learner_seed(seed: u64) -> u64 {
+    mix(seed, LEARNER_STREAM, 0)
+}
 
 /// One episode's record.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -224,11 +236,12 @@ impl RunResult {
     }
 }
 
-/// The six front IR readings of the simulator, normalised to [0, 1] for the learner.
+/// The six front IR readings of the simulator, normalised to [0, 1] for the learner through
+/// their REP 117 ranges, exactly as the ROS brain reads them off `sensor_msgs/Range`.
 pub fn front_ir(sim: &mut Sim) -> [f32; IR_SENSORS] {
     let ir = sim.read_ir();
-    let max = sim.params().ir.max_value;
-    std::array::from_fn(|i| ir[i].raw / max)
+    let p = &sim.params().ir;
+    std::array::from_fn(|i| ir_reading(p.range_of(ir[i].raw), p.range).unwrap_or(0.0))
 }
 
 /// Reads the simulator's sensors into `p`, reusing its image buffer.
@@ -282,7 +295,7 @@ pub fn train(
 ) -> Result<RunResult> {
     let start = Instant::now();
     let mut sim = Sim::new(world_of(cfg)?, cfg.sim.clone());
-    let mut learner = Learner::from_seed(arm.learner_config(cfg), mix(seed, LEARNER_STREAM, 0))?;
+    let mut learner = Learner::from_seed(arm.learner_config(cfg), learner_seed(seed))?;
     let mut p = perception_for(&sim);
     let mut episodes = Vec::new();
     let mut intervals: Vec<IntervalRow> = Vec::new();
@@ -294,7 +307,7 @@ pub fn train(
         let (mut successes, mut steps_sum, mut success_steps) = (0u32, 0u64, 0u64);
         for k in 0..cfg.interval_episodes {
             let episode = (interval as u64 - 1) * cfg.interval_episodes as u64 + k as u64 + 1;
-            sim.reset(mix(seed, EPISODE_STREAM, episode));
+            sim.reset(episode_seed(seed, episode));
             let (mut biased, mut covered) = (0, 0);
             let outcome = run_episode(&mut sim, &mut learner, &mut p, |bearing, d| {
                 acts.record(bearing, d);

@@ -22,4 +22,5 @@ pub mod criterion;
 pub mod experiment;
 pub mod figures;
 pub mod output;
+pub mod sensing;
 pub mod stats;

@@ -68,6 +68,17 @@ impl IrParams {
             _ => 0.0,
         }
     }
+
+    /// The range (m) a consumer reads off a raw value, inverting the linear response, in
+    /// REP 117 terms: +Inf when the sensor sees nothing (raw 0), else in [0, range]. Noise
+    /// included, as on a real sensor; this is what `khepera_sim` publishes as `sensor_msgs/Range`.
+    pub fn range_of(&self, raw: f32) -> f32 {
+        if raw.is_nan() || raw <= 0.0 {
+            f32::INFINITY
+        } else {
+            self.range * (1.0 - raw.min(self.max_value) / self.max_value)
+        }
+    }
 }
 
 /// World position and unit direction of sensor `i` of a robot at `pose`.

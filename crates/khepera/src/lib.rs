@@ -36,7 +36,7 @@ pub mod scene;
 pub mod sim;
 pub mod world;
 
-pub use ir::{IrReading, IR_COUNT};
+pub use ir::{IrParams, IrReading, IR_COUNT};
 pub use robot::Pose;
 pub use sim::{EpisodeParams, Outcome, Sim, SimParams, StepResult};
 pub use world::WorldSpec;

@@ -1,0 +1,366 @@
+//! Messages to and from the libraries' types. Everything coming off the wire is checked here
+//! and refused with a reason ([`Rejected`]); nothing here panics on input.
+
+use cfcs::{Decision, Learner};
+use khepera::IrParams;
+use thiserror::Error;
+
+use crate::msg::{self, Header, Range, Twist, Vector3};
+
+/// Why an incoming message was refused. The reason string is a stable counter key.
+#[derive(Clone, Debug, Error, PartialEq)]
+pub enum Rejected {
+    /// A non-finite number where a finite one is needed.
+    #[error("{0}: not finite")]
+    NotFinite(&'static str),
+    /// REP 117 NaN: an invalid reading.
+    #[error("range is NaN (invalid reading)")]
+    InvalidRange,
+    /// max_range unusable.
+    #[error("max_range {0} is not a positive finite number")]
+    BadMaxRange(f32),
+    /// An image encoding the brain cannot read.
+    #[error("image encoding {0:?} is not one of rgb8, bgr8, rgba8, bgra8, mono8")]
+    Encoding(String),
+    /// Image dimensions, step or data length inconsistent.
+    #[error("image {0}")]
+    ImageLayout(String),
+}
+
+impl Rejected {
+    /// A short key for counters and throttled logs.
+    pub fn key(&self) -> &'static str {
+        match self {
+            Rejected::NotFinite(_) => "non_finite",
+            Rejected::InvalidRange => "range_nan",
+            Rejected::BadMaxRange(_) => "bad_max_range",
+            Rejected::Encoding(_) => "image_encoding",
+            Rejected::ImageLayout(_) => "image_layout",
+        }
+    }
+}
+
+/// Differential drive kinematics between normalised wheel actions in [-1, 1] of the maximum
+/// wheel speed and a `geometry_msgs/Twist` (linear.x, angular.z).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Wheels {
+    /// Maximum wheel speed (m/s).
+    pub max_speed: f64,
+    /// Distance between the wheels (m).
+    pub separation: f64,
+}
+
+/// Wheel speeds below this fraction of the maximum are zero: the round-off of the
+/// twist round trip, far below any speed that moves the robot.
+pub const WHEEL_EPSILON: f64 = 1e-12;
+
+impl Wheels {
+    /// From the simulator's robot parameters.
+    pub fn of(p: &khepera::robot::RobotParams) -> Self {
+        Self {
+            max_speed: p.max_wheel_speed as f64,
+            separation: p.wheel_separation as f64,
+        }
+    }
+
+    /// The twist that drives the wheels at `left`, `right` (normalised).
+    pub fn to_twist(&self, left: f32, right: f32) -> Twist {
+        let (l, r) = (left as f64 * self.max_speed, right as f64 * self.max_speed);
+        Twist {
+            linear: Vector3 {
+                x: (l + r) / 2.0,
+                ..Default::default()
+            },
+            angular: Vector3 {
+                z: (r - l) / self.separation,
+                ..Default::default()
+            },
+        }
+    }
+
+    /// Normalised wheel actions of a twist, clamped to [-1, 1]; non-finite twists are refused.
+    pub fn from_twist(&self, t: &Twist) -> Result<(f32, f32), Rejected> {
+        let (v, w) = (t.linear.x, t.angular.z);
+        if !v.is_finite() {
+            return Err(Rejected::NotFinite("linear.x"));
+        }
+        if !w.is_finite() {
+            return Err(Rejected::NotFinite("angular.z"));
+        }
+        let half = w * self.separation / 2.0;
+        let norm = |x: f64| {
+            let x = x / self.max_speed;
+            if x.abs() < WHEEL_EPSILON {
+                0.0
+            } else {
+                x.clamp(-1.0, 1.0) as f32
+            }
+        };
+        Ok((norm(v - half), norm(v + half)))
+    }
+}
+
+/// The `sensor_msgs/Range` of one simulated IR reading (REP 117; noise included).
+pub fn range_msg(p: &IrParams, raw: f32, header: Header) -> Range {
+    let sd = p.noise as f64 * p.range as f64;
+    Range {
+        header,
+        radiation_type: Range::INFRARED,
+        field_of_view: p.aperture,
+        min_range: 0.0,
+        max_range: p.range,
+        range: p.range_of(raw),
+        variance: (sd * sd) as f32,
+    }
+}
+
+/// The learner's normalised reading of a Range message ([`cfcs_experiment::sensing::ir_reading`]).
+pub fn ir_of_range(r: &Range) -> Result<f32, Rejected> {
+    if r.range.is_nan() {
+        return Err(Rejected::InvalidRange);
+    }
+    cfcs_experiment::sensing::ir_reading(r.range, r.max_range)
+        .ok_or(Rejected::BadMaxRange(r.max_range))
+}
+
+fn channels(encoding: &str) -> Option<(usize, [usize; 3])> {
+    Some(match encoding {
+        "rgb8" => (3, [0, 1, 2]),
+        "bgr8" => (3, [2, 1, 0]),
+        "rgba8" => (4, [0, 1, 2]),
+        "bgra8" => (4, [2, 1, 0]),
+        "mono8" => (1, [0, 0, 0]),
+        _ => return None,
+    })
+}
+
+/// Decodes `img` into `out` (RGB, `out`'s size), rescaling by nearest neighbour when the sizes
+/// differ. mono8 becomes grey (colour genes then see no hue: a documented degradation).
+pub fn decode_image(img: &msg::Image, out: &mut cfcs::Image) -> Result<(), Rejected> {
+    let (bpp, map) =
+        channels(&img.encoding).ok_or_else(|| Rejected::Encoding(img.encoding.clone()))?;
+    let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
+    if w == 0 || h == 0 {
+        return Err(Rejected::ImageLayout(format!("is empty ({w}x{h})")));
+    }
+    if w > 8192 || h > 8192 {
+        return Err(Rejected::ImageLayout(format!("is too large ({w}x{h})")));
+    }
+    if step < w * bpp {
+        return Err(Rejected::ImageLayout(format!(
+            "step {step} < width {w} x {bpp} bytes"
+        )));
+    }
+    let need = step * (h - 1) + w * bpp;
+    if img.data.len() < need {
+        return Err(Rejected::ImageLayout(format!(
+            "data has {} bytes, {need} needed (truncated)",
+            img.data.len()
+        )));
+    }
+    let (ow, oh) = (out.width(), out.height());
+    let buf = out.rgb_mut();
+    for y in 0..oh {
+        let sy = y * h / oh;
+        let row = &img.data[sy * step..];
+        for x in 0..ow {
+            let sx = x * w / ow;
+            let px = &row[sx * bpp..sx * bpp + bpp];
+            let o = (y * ow + x) * 3;
+            buf[o] = px[map[0]];
+            buf[o + 1] = px[map[1]];
+            buf[o + 2] = px[map[2]];
+        }
+    }
+    Ok(())
+}
+
+/// The `sensor_msgs/Image` (rgb8) of an RGB buffer.
+pub fn image_msg(width: usize, height: usize, rgb: &[u8], header: Header) -> msg::Image {
+    msg::Image {
+        header,
+        height: height as u32,
+        width: width as u32,
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: (width * 3) as u32,
+        data: rgb.to_vec(),
+    }
+}
+
+/// The `cfcs_msgs/RuleBase` view of a learner after `last` (the latest decision, if any).
+pub fn rule_base_msg(
+    learner: &Learner,
+    last: Option<&Decision>,
+    matched: u32,
+    header: Header,
+) -> msg::RuleBase {
+    let biased = learner.biased();
+    let rules = learner
+        .rules()
+        .rules()
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let mut dc = [false; 6];
+            let mut centre = [0.0f32; 6];
+            for (k, g) in r.condition.ir.iter().enumerate() {
+                match g {
+                    cfcs::fuzzy::IrGene::DontCare => dc[k] = true,
+                    cfcs::fuzzy::IrGene::At(c) => centre[k] = *c,
+                }
+            }
+            msg::Rule {
+                index: i as u32,
+                uid: r.stats.uid,
+                ir_dont_care: dc,
+                ir_centre: centre,
+                camera_u: r.condition.camera.u,
+                camera_v: r.condition.camera.v,
+                camera_colour: r.condition.camera.colour,
+                left: r.action.left,
+                right: r.action.right,
+                strength: r.strength,
+                activations: r.stats.activations,
+                episodes: r.stats.episodes,
+                born_at: r.stats.born_at,
+                biased: biased.get(i).copied().unwrap_or(false),
+            }
+        })
+        .collect();
+    let k = learner.config().slga.bias_individuals;
+    let mut pop: Vec<&cfcs::slga::Individual> = learner.slga().population.iter().collect();
+    pop.sort_by(|a, b| b.fitness.total_cmp(&a.fitness));
+    let best_sequences = pop
+        .into_iter()
+        .take(k)
+        .map(|ind| msg::Sequence {
+            rules: ind.genes.iter().map(|&g| g as u32).collect(),
+            fitness: ind.fitness,
+            matches: ind.matches,
+        })
+        .collect();
+    let c = learner.counters();
+    msg::RuleBase {
+        header,
+        step: c.steps,
+        episode: c.episodes,
+        learning: learner.learning(),
+        fired_rule: last.map_or(-1, |d| d.rule as i32),
+        fired_ir_degree: last.map_or(0.0, |d| d.degree.ir),
+        fired_camera_degree: last.map_or(0.0, |d| d.degree.camera),
+        fired_biased: last.is_some_and(|d| d.biased),
+        fired_covered: last.is_some_and(|d| d.covered),
+        matched_rules: matched,
+        rules,
+        best_sequences,
+        ga_runs: c.ga_runs,
+        replacements: c.replacements,
+        covers: c.covers,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn wheels() -> Wheels {
+        Wheels::of(&khepera::robot::RobotParams::default())
+    }
+
+    proptest! {
+        /// The brain's twist reaches the simulator as the very wheel actions it chose, so the
+        /// lock-step run over DDS equals the in-process one bit for bit.
+        #[test]
+        fn twist_round_trip_is_exact(l in -1.0f32..=1.0, r in -1.0f32..=1.0) {
+            let w = wheels();
+            prop_assert_eq!(w.from_twist(&w.to_twist(l, r)).unwrap(), (l, r));
+        }
+    }
+
+    #[test]
+    fn twist_special_values() {
+        let w = wheels();
+        for (l, r) in [
+            (0.0, 0.0),
+            (0.0, 0.7),
+            (-1.0, 1.0),
+            (1.0, 1.0),
+            (0.25, 0.0),
+            (-0.0, 0.5),
+        ] {
+            let (a, b) = w.from_twist(&w.to_twist(l, r)).unwrap();
+            assert_eq!((a, b), (l, r), "{l} {r}");
+        }
+        let mut t = w.to_twist(0.5, 0.5);
+        t.linear.x = f64::NAN;
+        assert_eq!(w.from_twist(&t), Err(Rejected::NotFinite("linear.x")));
+        t.linear.x = 1e300;
+        assert_eq!(w.from_twist(&t).unwrap(), (1.0, 1.0));
+    }
+
+    #[test]
+    fn images_of_every_encoding_decode_to_rgb() {
+        let mut out = cfcs::Image::black(2, 1);
+        let mut m = msg::Image {
+            height: 1,
+            width: 2,
+            encoding: "bgra8".into(),
+            step: 8,
+            data: vec![1, 2, 3, 255, 4, 5, 6, 255],
+            ..Default::default()
+        };
+        decode_image(&m, &mut out).unwrap();
+        assert_eq!(out.rgb(), &[3, 2, 1, 6, 5, 4]);
+        m.encoding = "mono8".into();
+        m.step = 2;
+        m.data = vec![9, 7];
+        decode_image(&m, &mut out).unwrap();
+        assert_eq!(out.rgb(), &[9, 9, 9, 7, 7, 7]);
+        m.data.pop();
+        assert!(matches!(
+            decode_image(&m, &mut out),
+            Err(Rejected::ImageLayout(_))
+        ));
+        m.encoding = "yuv422".into();
+        assert!(matches!(
+            decode_image(&m, &mut out),
+            Err(Rejected::Encoding(_))
+        ));
+    }
+
+    #[test]
+    fn images_rescale_by_nearest_neighbour() {
+        let mut out = cfcs::Image::black(2, 2);
+        let data: Vec<u8> = (0..16).flat_map(|i| [i as u8, 0, 0]).collect();
+        let m = msg::Image {
+            height: 4,
+            width: 4,
+            encoding: "rgb8".into(),
+            step: 12,
+            data,
+            ..Default::default()
+        };
+        decode_image(&m, &mut out).unwrap();
+        assert_eq!(out.pixel(0, 0)[0], 0);
+        assert_eq!(out.pixel(1, 0)[0], 2);
+        assert_eq!(out.pixel(0, 1)[0], 8);
+        assert_eq!(out.pixel(1, 1)[0], 10);
+    }
+
+    #[test]
+    fn ranges_follow_rep117() {
+        let p = IrParams::default();
+        let m = range_msg(&p, 0.0, Header::default());
+        assert_eq!(m.range, f32::INFINITY);
+        assert_eq!(ir_of_range(&m), Ok(0.0));
+        let mut m = range_msg(&p, 1023.0, Header::default());
+        assert_eq!(ir_of_range(&m), Ok(1.0));
+        m.range = f32::NAN;
+        assert_eq!(ir_of_range(&m), Err(Rejected::InvalidRange));
+        m.range = 0.01;
+        m.max_range = f32::INFINITY;
+        assert!(ir_of_range(&m).is_err());
+    }
+}

@@ -1,0 +1,572 @@
+//! The messages on the wire, as serde structs in .msg field order (CDR is positional): the
+//! standard types the nodes use and the `cfcs_msgs` package of `msgs/cfcs_msgs`. Each type
+//! names its ROS type, so a publisher and its topic cannot disagree.
+
+use ros2_client::{Message, MessageTypeName, ServiceTypeName};
+use serde::{Deserialize, Serialize};
+
+/// A ROS type this crate can put on the wire.
+pub trait RosType: Message + Clone + 'static {
+    /// Package name, e.g. `sensor_msgs`.
+    const PACKAGE: &'static str;
+    /// Type name, e.g. `Range`.
+    const NAME: &'static str;
+    /// The ros2-client type name.
+    fn type_name() -> MessageTypeName {
+        MessageTypeName::new(Self::PACKAGE, Self::NAME)
+    }
+}
+
+/// A ROS service type.
+pub trait RosService {
+    /// Request.
+    type Request: Message + Clone + 'static;
+    /// Response.
+    type Response: Message + Clone + 'static;
+    /// Package name.
+    const PACKAGE: &'static str;
+    /// Service name, e.g. `ResetEpisode`.
+    const NAME: &'static str;
+    /// The ros2-client service type name.
+    fn type_name() -> ServiceTypeName {
+        ServiceTypeName::new(Self::PACKAGE, Self::NAME)
+    }
+}
+
+macro_rules! ros_type {
+    ($t:ty, $pkg:literal, $name:literal) => {
+        impl Message for $t {}
+        impl RosType for $t {
+            const PACKAGE: &'static str = $pkg;
+            const NAME: &'static str = $name;
+        }
+    };
+}
+
+/// `builtin_interfaces/Time`.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
+pub struct Time {
+    /// Seconds.
+    pub sec: i32,
+    /// Nanoseconds in [0, 1e9).
+    pub nanosec: u32,
+}
+
+impl Time {
+    /// The time of `nanos` nanoseconds since the epoch (saturating at the i32 seconds limit).
+    pub fn from_nanos(nanos: u64) -> Self {
+        let sec = (nanos / 1_000_000_000).min(i32::MAX as u64) as i32;
+        Self {
+            sec,
+            nanosec: (nanos % 1_000_000_000) as u32,
+        }
+    }
+
+    /// Nanoseconds since the epoch (negative times count as zero).
+    pub fn as_nanos(self) -> u64 {
+        (self.sec.max(0) as u64) * 1_000_000_000 + self.nanosec as u64
+    }
+
+    /// Wall-clock now.
+    pub fn now() -> Self {
+        let d = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap_or_default();
+        Self::from_nanos(d.as_nanos() as u64)
+    }
+}
+
+/// `std_msgs/Header`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// Time stamp.
+    pub stamp: Time,
+    /// Coordinate frame.
+    pub frame_id: String,
+}
+ros_type!(Header, "std_msgs", "Header");
+
+/// `std_msgs/Float64`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Float64 {
+    /// Value.
+    pub data: f64,
+}
+ros_type!(Float64, "std_msgs", "Float64");
+
+/// `sensor_msgs/Range` (Jazzy: ends with `variance`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Range {
+    /// Header; the stamp is the time of the reading.
+    pub header: Header,
+    /// `ULTRASOUND` (0) or `INFRARED` (1).
+    pub radiation_type: u8,
+    /// Arc of the sensor (rad).
+    pub field_of_view: f32,
+    /// Shortest measurable range (m).
+    pub min_range: f32,
+    /// Longest measurable range (m).
+    pub max_range: f32,
+    /// Range (m); REP 117: +Inf nothing in range, -Inf too close, NaN invalid.
+    pub range: f32,
+    /// Variance of the range (m^2), 0 if unknown.
+    pub variance: f32,
+}
+ros_type!(Range, "sensor_msgs", "Range");
+
+impl Range {
+    /// `radiation_type` of an infrared sensor.
+    pub const INFRARED: u8 = 1;
+}
+
+/// `sensor_msgs/Image`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Image {
+    /// Header.
+    pub header: Header,
+    /// Rows.
+    pub height: u32,
+    /// Columns.
+    pub width: u32,
+    /// Pixel encoding, e.g. `rgb8`.
+    pub encoding: String,
+    /// Big-endian data.
+    pub is_bigendian: u8,
+    /// Bytes per row.
+    pub step: u32,
+    /// `step * height` bytes.
+    pub data: Vec<u8>,
+}
+ros_type!(Image, "sensor_msgs", "Image");
+
+/// `geometry_msgs/Vector3`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Vector3 {
+    /// x.
+    pub x: f64,
+    /// y.
+    pub y: f64,
+    /// z.
+    pub z: f64,
+}
+
+/// `geometry_msgs/Twist`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Twist {
+    /// Linear velocity (m/s); a differential drive uses `x`.
+    pub linear: Vector3,
+    /// Angular velocity (rad/s); a differential drive uses `z`.
+    pub angular: Vector3,
+}
+ros_type!(Twist, "geometry_msgs", "Twist");
+
+/// `geometry_msgs/TwistStamped` (the Jazzy convention for `cmd_vel`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TwistStamped {
+    /// Header.
+    pub header: Header,
+    /// Twist.
+    pub twist: Twist,
+}
+ros_type!(TwistStamped, "geometry_msgs", "TwistStamped");
+
+/// `geometry_msgs/Point`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    /// x.
+    pub x: f64,
+    /// y.
+    pub y: f64,
+    /// z.
+    pub z: f64,
+}
+
+/// `geometry_msgs/Quaternion`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    /// x.
+    pub x: f64,
+    /// y.
+    pub y: f64,
+    /// z.
+    pub z: f64,
+    /// w.
+    pub w: f64,
+}
+
+impl Default for Quaternion {
+    fn default() -> Self {
+        Self::yaw(0.0)
+    }
+}
+
+impl Quaternion {
+    /// A rotation by `theta` about z.
+    pub fn yaw(theta: f64) -> Self {
+        let (s, c) = (theta / 2.0).sin_cos();
+        Self {
+            x: 0.0,
+            y: 0.0,
+            z: s,
+            w: c,
+        }
+    }
+}
+
+/// `geometry_msgs/Pose`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    /// Position.
+    pub position: Point,
+    /// Orientation.
+    pub orientation: Quaternion,
+}
+
+/// A 6x6 row-major covariance (`float64[36]`: fixed size, no length on the wire).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Covariance(pub [f64; 36]);
+
+impl Default for Covariance {
+    fn default() -> Self {
+        Self([0.0; 36])
+    }
+}
+
+impl Serialize for Covariance {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeTuple;
+        let mut t = s.serialize_tuple(36)?;
+        for v in &self.0 {
+            t.serialize_element(v)?;
+        }
+        t.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for Covariance {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Covariance;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("36 float64")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut a: A,
+            ) -> Result<Covariance, A::Error> {
+                let mut c = [0.0; 36];
+                for (i, x) in c.iter_mut().enumerate() {
+                    *x = a
+                        .next_element()?
+                        .ok_or_else(|| serde::de::Error::invalid_length(i, &self))?;
+                }
+                Ok(Covariance(c))
+            }
+        }
+        d.deserialize_tuple(36, V)
+    }
+}
+
+/// `geometry_msgs/PoseWithCovariance`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseWithCovariance {
+    /// Pose.
+    pub pose: Pose,
+    /// Covariance.
+    pub covariance: Covariance,
+}
+
+/// `geometry_msgs/TwistWithCovariance`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TwistWithCovariance {
+    /// Twist.
+    pub twist: Twist,
+    /// Covariance.
+    pub covariance: Covariance,
+}
+
+/// `nav_msgs/Odometry`: the simulated robot's ground truth.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Odometry {
+    /// Header (frame `odom`).
+    pub header: Header,
+    /// Frame of the twist (`base_link`).
+    pub child_frame_id: String,
+    /// Pose in the arena.
+    pub pose: PoseWithCovariance,
+    /// Velocity in the robot frame.
+    pub twist: TwistWithCovariance,
+}
+ros_type!(Odometry, "nav_msgs", "Odometry");
+
+/// `rosgraph_msgs/Clock`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    /// Simulated time.
+    pub clock: Time,
+}
+ros_type!(Clock, "rosgraph_msgs", "Clock");
+
+/// `diagnostic_msgs/KeyValue`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct KeyValue {
+    /// Key.
+    pub key: String,
+    /// Value.
+    pub value: String,
+}
+
+/// `diagnostic_msgs/DiagnosticStatus`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticStatus {
+    /// `OK` 0, `WARN` 1, `ERROR` 2, `STALE` 3.
+    pub level: u8,
+    /// Name of the component.
+    pub name: String,
+    /// Summary.
+    pub message: String,
+    /// Hardware id.
+    pub hardware_id: String,
+    /// Values.
+    pub values: Vec<KeyValue>,
+}
+
+impl DiagnosticStatus {
+    /// Level OK.
+    pub const OK: u8 = 0;
+    /// Level WARN.
+    pub const WARN: u8 = 1;
+    /// Level ERROR.
+    pub const ERROR: u8 = 2;
+    /// Level STALE.
+    pub const STALE: u8 = 3;
+}
+
+/// `diagnostic_msgs/DiagnosticArray`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticArray {
+    /// Header.
+    pub header: Header,
+    /// Statuses.
+    pub status: Vec<DiagnosticStatus>,
+}
+ros_type!(DiagnosticArray, "diagnostic_msgs", "DiagnosticArray");
+
+/// `cfcs_msgs/Rule`: one fuzzy classifier rule.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Rule {
+    /// Position in the rule base.
+    pub index: u32,
+    /// Unique id.
+    pub uid: u64,
+    /// Don't-care flags of the six IR genes.
+    pub ir_dont_care: [bool; 6],
+    /// Triangle centres of the IR genes.
+    pub ir_centre: [f32; 6],
+    /// Pyramid centre column in [0, 1].
+    pub camera_u: f32,
+    /// Pyramid centre row in [0, 1].
+    pub camera_v: f32,
+    /// Pyramid colour vector.
+    pub camera_colour: [f32; 3],
+    /// Left wheel action.
+    pub left: f32,
+    /// Right wheel action.
+    pub right: f32,
+    /// Strength.
+    pub strength: f64,
+    /// Times fired.
+    pub activations: u64,
+    /// Episodes in which it fired.
+    pub episodes: u64,
+    /// Step of creation.
+    pub born_at: u64,
+    /// Biased by the SLGA.
+    pub biased: bool,
+}
+ros_type!(Rule, "cfcs_msgs", "Rule");
+
+/// `cfcs_msgs/Sequence`: one SLGA individual.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Sequence {
+    /// Rule indices.
+    pub rules: Vec<u32>,
+    /// Fitness.
+    pub fitness: f64,
+    /// N_m.
+    pub matches: u32,
+}
+ros_type!(Sequence, "cfcs_msgs", "Sequence");
+
+/// `cfcs_msgs/RuleBase`: the learner on `/cfcs/rules`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RuleBase {
+    /// Header.
+    pub header: Header,
+    /// Decisions so far.
+    pub step: u64,
+    /// Episodes ended so far.
+    pub episode: u64,
+    /// Learning on.
+    pub learning: bool,
+    /// Last fired rule, -1 before the first decision.
+    pub fired_rule: i32,
+    /// Its IR degree.
+    pub fired_ir_degree: f32,
+    /// Its camera degree.
+    pub fired_camera_degree: f32,
+    /// Chosen through bias.
+    pub fired_biased: bool,
+    /// Created by covering.
+    pub fired_covered: bool,
+    /// Rules matching at the last decision.
+    pub matched_rules: u32,
+    /// The rule base.
+    pub rules: Vec<Rule>,
+    /// The SLGA's best sequences.
+    pub best_sequences: Vec<Sequence>,
+    /// Rule-GA runs.
+    pub ga_runs: u64,
+    /// Rules replaced.
+    pub replacements: u64,
+    /// Rules covered.
+    pub covers: u64,
+}
+ros_type!(RuleBase, "cfcs_msgs", "RuleBase");
+
+/// `cfcs_msgs/EpisodeStatus`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeStatus {
+    /// Header.
+    pub header: Header,
+    /// Episode number.
+    pub episode: u64,
+    /// World seed.
+    pub seed: u64,
+    /// `RUNNING`, `SUCCESS` or `TIMEOUT`.
+    pub outcome: u8,
+    /// Steps.
+    pub steps: u32,
+    /// Collision steps.
+    pub collisions: u32,
+    /// Reward so far.
+    pub reward: f64,
+    /// Distance to the light (m).
+    pub distance_to_light: f32,
+}
+ros_type!(EpisodeStatus, "cfcs_msgs", "EpisodeStatus");
+
+impl EpisodeStatus {
+    /// Episode running.
+    pub const RUNNING: u8 = 0;
+    /// Reached the light.
+    pub const SUCCESS: u8 = 1;
+    /// Ran out of steps.
+    pub const TIMEOUT: u8 = 2;
+}
+
+/// `cfcs_msgs/ResetEpisode` request.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ResetEpisodeRequest {
+    /// Run seed.
+    pub run_seed: u64,
+    /// Episode number (1-based).
+    pub episode: u64,
+}
+impl Message for ResetEpisodeRequest {}
+
+/// `cfcs_msgs/ResetEpisode` response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ResetEpisodeResponse {
+    /// Done.
+    pub success: bool,
+    /// Why not.
+    pub message: String,
+    /// World seed used.
+    pub seed: u64,
+}
+impl Message for ResetEpisodeResponse {}
+
+/// `cfcs_msgs/ResetEpisode`.
+pub struct ResetEpisode;
+impl RosService for ResetEpisode {
+    type Request = ResetEpisodeRequest;
+    type Response = ResetEpisodeResponse;
+    const PACKAGE: &'static str = "cfcs_msgs";
+    const NAME: &'static str = "ResetEpisode";
+}
+
+/// `cfcs_msgs/EndEpisode` request.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EndEpisodeRequest {
+    /// Reward added before profit sharing.
+    pub reward: f64,
+}
+impl Message for EndEpisodeRequest {}
+
+/// `cfcs_msgs/EndEpisode` response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EndEpisodeResponse {
+    /// Done.
+    pub success: bool,
+    /// Why not.
+    pub message: String,
+    /// Episodes ended so far.
+    pub episodes: u64,
+    /// Decisions in the episode.
+    pub decisions: u32,
+    /// Distinct rules activated.
+    pub distinct_rules: u32,
+    /// Biased decisions.
+    pub biased_decisions: u32,
+    /// Covering decisions.
+    pub covered_decisions: u32,
+    /// Mean strength after profit sharing.
+    pub mean_strength: f64,
+    /// Rules replaced so far.
+    pub replacements: u64,
+    /// Rules covered so far.
+    pub covers: u64,
+}
+impl Message for EndEpisodeResponse {}
+
+/// `cfcs_msgs/EndEpisode`.
+pub struct EndEpisode;
+impl RosService for EndEpisode {
+    type Request = EndEpisodeRequest;
+    type Response = EndEpisodeResponse;
+    const PACKAGE: &'static str = "cfcs_msgs";
+    const NAME: &'static str = "EndEpisode";
+}
+
+/// `cfcs_msgs/StateFile` request.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StateFileRequest {
+    /// File; empty for the node's checkpoint path.
+    pub path: String,
+}
+impl Message for StateFileRequest {}
+
+/// `cfcs_msgs/StateFile` response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StateFileResponse {
+    /// Done.
+    pub success: bool,
+    /// Why not.
+    pub message: String,
+    /// File written or read.
+    pub path: String,
+}
+impl Message for StateFileResponse {}
+
+/// `cfcs_msgs/StateFile`.
+pub struct StateFile;
+impl RosService for StateFile {
+    type Request = StateFileRequest;
+    type Response = StateFileResponse;
+    const PACKAGE: &'static str = "cfcs_msgs";
+    const NAME: &'static str = "StateFile";
+}

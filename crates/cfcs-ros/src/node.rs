@@ -1,0 +1,225 @@
+//! What both nodes share at their edges: the DDS context (honouring `ROS_DOMAIN_ID` and
+//! localhost-only discovery, which ros2-client ignores by itself), QoS profiles, names,
+//! logging to `tracing` and `/rosout`, throttled warnings, shutdown signals and atomic files.
+
+use std::collections::HashMap;
+use std::io::Write;
+use std::net::{IpAddr, Ipv4Addr};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context as _, Result};
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::ros2::LogLevel;
+use ros2_client::{Context, Name, Node, NodeName, NodeOptions, QosProfile};
+
+use crate::args::RosArgs;
+use crate::params::Params;
+
+/// The domain id from `ROS_DOMAIN_ID` (default 0; 0..=232 as ROS 2 allows).
+pub fn domain_id() -> Result<u16> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Ok(s) if !s.trim().is_empty() => {
+            let d: u16 = s
+                .trim()
+                .parse()
+                .with_context(|| format!("ROS_DOMAIN_ID={s:?} is not a number"))?;
+            if d > 232 {
+                bail!("ROS_DOMAIN_ID={d} is out of range 0..=232");
+            }
+            Ok(d)
+        }
+        _ => Ok(0),
+    }
+}
+
+/// Whether discovery is limited to this host (`ROS_LOCALHOST_ONLY=1` or
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`, as rclpy reads them).
+pub fn localhost_only() -> bool {
+    std::env::var("ROS_LOCALHOST_ONLY").is_ok_and(|v| v.trim() == "1")
+        || std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE")
+            .is_ok_and(|v| v.trim().eq_ignore_ascii_case("LOCALHOST"))
+}
+
+/// A DDS context on the environment's domain, loopback-only when asked.
+pub fn context() -> Result<Context> {
+    let d = domain_id()?;
+    let mut b = DomainParticipantBuilder::new(d);
+    if localhost_only() {
+        b = b.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+    }
+    let dp = b.build().context("creating the DDS participant")?;
+    Context::from_domain_participant(dp).context("creating the ROS context")
+}
+
+/// Creates the node named by `args`, declaring `params` (visible to `ros2 param` and rclpy),
+/// refusing run-time changes that fail their checks.
+pub fn create_node(ctx: &Context, args: &RosArgs, params: &Params) -> Result<Node> {
+    let mut opts = NodeOptions::new()
+        .enable_rosout(true)
+        .start_parameter_services(true);
+    for (name, value) in params.declarations() {
+        opts = opts.declare_parameter(&name, value);
+    }
+    let (pv, pa) = (params.clone(), params.clone());
+    opts = opts
+        .parameter_validator(Box::new(move |n, v| pv.validate(n, v)))
+        .parameter_set_action(Box::new(move |n, v| pa.apply(n, v)));
+    let name = NodeName::new(&args.namespace, &args.node)
+        .map_err(|e| anyhow::anyhow!("node name {}: {e:?}", args.fully_qualified_node()))?;
+    ctx.new_node(name, opts).context("creating the node")
+}
+
+/// A ros2-client `Name` for a resolved absolute name.
+pub fn name(resolved: &str) -> Result<Name> {
+    Name::parse(resolved).map_err(|e| anyhow::anyhow!("topic or service name {resolved:?}: {e:?}"))
+}
+
+/// Reliable, volatile, keep-last `depth`: rclpy's `qos=depth`. A full history waits at most
+/// 100 ms (never `Block`: a SIGKILLed reader would stall the writer until its lease expires).
+pub fn reliable(depth: usize) -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::Wait(Duration::from_millis(100)))
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+/// Best-effort, volatile, keep-last `depth`: rclpy's `qos_profile_sensor_data`.
+pub fn best_effort(depth: usize) -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_best_effort()
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+/// Reliable, transient-local, keep-last 1: late joiners get the last sample.
+pub fn latched() -> QosProfile {
+    reliable(1).durability(Durability::TransientLocal)
+}
+
+/// Logs to `tracing` and, through the node, to `/rosout`.
+pub fn log(node: &Node, level: LogLevel, msg: &str) {
+    match level {
+        LogLevel::Fatal | LogLevel::Error => tracing::error!("{msg}"),
+        LogLevel::Warn => tracing::warn!("{msg}"),
+        LogLevel::Info => tracing::info!("{msg}"),
+        LogLevel::Debug => tracing::debug!("{msg}"),
+    }
+    ros2_client::rosout!(*node, level, "{}", msg);
+}
+
+/// Per-reason counters with log lines throttled to one per `period` per reason.
+#[derive(Debug)]
+pub struct Throttle {
+    period: Duration,
+    last: HashMap<&'static str, Instant>,
+    /// Count per reason since start.
+    pub counts: HashMap<&'static str, u64>,
+}
+
+impl Throttle {
+    /// One log line per reason per `period`.
+    pub fn new(period: Duration) -> Self {
+        Self {
+            period,
+            last: HashMap::new(),
+            counts: HashMap::new(),
+        }
+    }
+
+    /// Counts an event of `reason`; true when a log line is due (first, or `period` passed).
+    pub fn hit(&mut self, reason: &'static str) -> bool {
+        *self.counts.entry(reason).or_default() += 1;
+        let now = Instant::now();
+        match self.last.get(reason) {
+            Some(t) if now.duration_since(*t) < self.period => false,
+            _ => {
+                self.last.insert(reason, now);
+                true
+            }
+        }
+    }
+
+    /// Total events of all reasons.
+    pub fn total(&self) -> u64 {
+        self.counts.values().sum()
+    }
+}
+
+/// Resolves when SIGINT or SIGTERM arrives.
+pub async fn shutdown_signal() -> &'static str {
+    use tokio::signal::unix::{signal, SignalKind};
+    let mut term = signal(SignalKind::terminate()).expect("SIGTERM handler");
+    let mut int = signal(SignalKind::interrupt()).expect("SIGINT handler");
+    tokio::select! {
+        _ = term.recv() => "SIGTERM",
+        _ = int.recv() => "SIGINT",
+    }
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory, flushed to
+/// disk, then renamed over `path`, so a reader (or a crash mid-write) never sees a partial file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let file = path
+        .file_name()
+        .context("checkpoint path has no file name")?;
+    let tmp = dir.join(format!(
+        ".{}.tmp-{}",
+        file.to_string_lossy(),
+        std::process::id()
+    ));
+    {
+        let mut f =
+            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming onto {}", path.display()))?;
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+/// Sets up `tracing` to stderr (`RUST_LOG` filter, default info).
+pub fn init_tracing() {
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .try_init();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_write_replaces_whole_file() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("sub/state.json");
+        write_atomic(&p, b"one").unwrap();
+        write_atomic(&p, b"two").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        let leftovers: Vec<_> = std::fs::read_dir(p.parent().unwrap()).unwrap().collect();
+        assert_eq!(leftovers.len(), 1, "no temporary file left behind");
+    }
+
+    #[test]
+    fn throttle_counts_every_hit_logs_first() {
+        let mut t = Throttle::new(Duration::from_secs(60));
+        assert!(t.hit("nan"));
+        assert!(!t.hit("nan"));
+        assert!(t.hit("size"));
+        assert_eq!(t.total(), 3);
+        assert_eq!(t.counts["nan"], 2);
+    }
+}

@@ -1,0 +1,405 @@
+//! The simulator node's logic without DDS: episodes (reset by service, status on a topic), the
+//! two clock modes and the sensor messages of each step. In lock-step mode the world advances
+//! exactly one step per command answering the latest perception; in real time a timer steps it
+//! with the latest command, or with the wheels stopped once commands are older than the timeout.
+
+use khepera::{Outcome, Sim, SimParams, WorldSpec, IR_COUNT};
+
+use crate::convert::{image_msg, range_msg, Rejected, Wheels};
+use crate::msg::{
+    Clock, EpisodeStatus, Header, Image, Odometry, Point, Pose, PoseWithCovariance, Quaternion,
+    Range, Time, Twist, TwistWithCovariance, Vector3,
+};
+
+/// How simulated time advances.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ClockMode {
+    /// One step per command: as fast as the brain answers, deterministic.
+    LockStep,
+    /// A fixed-rate timer of `dt` (scaled by the real-time factor).
+    RealTime,
+}
+
+impl ClockMode {
+    /// Parses the `clock_mode` parameter.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "lock_step" => Ok(Self::LockStep),
+            "real_time" => Ok(Self::RealTime),
+            _ => Err(format!("{s:?} is not lock_step or real_time")),
+        }
+    }
+}
+
+/// Where the episode is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// No episode yet (lock-step waits for the first reset).
+    Idle,
+    /// Running; in lock-step, a perception awaits its command.
+    Running,
+    /// Ended (success or timeout); waits for a reset.
+    Done,
+}
+
+/// Everything published for one step.
+#[derive(Clone, Debug)]
+pub struct Sensors {
+    /// The eight IR ranges, `ir0`..`ir7`.
+    pub ranges: Vec<Range>,
+    /// The camera image.
+    pub image: Image,
+    /// Ground-truth pose.
+    pub odom: Odometry,
+    /// Simulated time.
+    pub clock: Clock,
+}
+
+/// What a command did.
+#[derive(Clone, Debug)]
+pub enum CommandEffect {
+    /// The world stepped; publish these sensors (the episode goes on).
+    Stepped(Box<Sensors>),
+    /// The world stepped and the episode ended: publish the status (and the final sensors).
+    Ended(Box<Sensors>, EpisodeStatus),
+    /// Real time: the command is stored for the next tick.
+    Stored,
+    /// No episode is running: the command is ignored.
+    Ignored,
+}
+
+/// Counters for diagnostics.
+#[derive(Clone, Debug, Default)]
+pub struct SimCounters {
+    /// Commands received.
+    pub commands: u64,
+    /// Commands refused (non-finite); they count as "stop".
+    pub rejected_commands: u64,
+    /// Commands outside an episode.
+    pub ignored_commands: u64,
+    /// Steps simulated.
+    pub steps: u64,
+    /// Episodes reset.
+    pub episodes: u64,
+    /// Real-time ticks with the wheels stopped by the command timeout.
+    pub timeout_stops: u64,
+    /// Lock-step perceptions sent again because no command answered them.
+    pub resends: u64,
+}
+
+/// The simulator node's state.
+pub struct SimCore {
+    sim: Sim,
+    wheels: Wheels,
+    mode: ClockMode,
+    phase: Phase,
+    episode: u64,
+    seed: u64,
+    clock_nanos: u64,
+    step_nanos: u64,
+    image: Vec<u8>,
+    last: Option<Sensors>,
+    command: (f32, f32),
+    command_at: Option<std::time::Instant>,
+    frame_prefix: String,
+    /// Counters.
+    pub counters: SimCounters,
+}
+
+impl SimCore {
+    /// A node over `world` with `params`; `frame_prefix` prefixes frame ids (e.g. `robot1/`).
+    pub fn new(world: WorldSpec, params: SimParams, mode: ClockMode, frame_prefix: &str) -> Self {
+        let sim = Sim::new(world, params);
+        let wheels = Wheels::of(&sim.params().robot);
+        let c = &sim.params().camera;
+        let image = vec![0; c.width * c.height * 3];
+        let step_nanos = (sim.params().dt as f64 * 1e9).round() as u64;
+        Self {
+            sim,
+            wheels,
+            mode,
+            phase: Phase::Idle,
+            episode: 0,
+            seed: 0,
+            clock_nanos: 0,
+            step_nanos,
+            image,
+            last: None,
+            command: (0.0, 0.0),
+            command_at: None,
+            frame_prefix: frame_prefix.to_string(),
+            counters: SimCounters::default(),
+        }
+    }
+
+    /// The simulator.
+    pub fn sim(&self) -> &Sim {
+        &self.sim
+    }
+
+    /// The phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// The clock mode.
+    pub fn mode(&self) -> ClockMode {
+        self.mode
+    }
+
+    /// Simulated time now.
+    pub fn now(&self) -> Time {
+        Time::from_nanos(self.clock_nanos)
+    }
+
+    /// The wheel kinematics used to read twists.
+    pub fn wheels(&self) -> Wheels {
+        self.wheels
+    }
+
+    /// The sensors published last (lock-step resends them unchanged).
+    pub fn last_sensors(&self) -> Option<&Sensors> {
+        self.last.as_ref()
+    }
+
+    /// Starts episode `episode` of the run seeded `run_seed` (world seed as in process).
+    pub fn reset(&mut self, run_seed: u64, episode: u64) -> (EpisodeStatus, Sensors) {
+        self.seed = cfcs_experiment::experiment::episode_seed(run_seed, episode);
+        self.episode = episode;
+        self.sim.reset(self.seed);
+        self.phase = Phase::Running;
+        self.command = (0.0, 0.0);
+        self.command_at = None;
+        self.counters.episodes += 1;
+        let s = self.sense();
+        (self.status(), s)
+    }
+
+    /// The episode status now.
+    pub fn status(&self) -> EpisodeStatus {
+        EpisodeStatus {
+            header: self.header("map"),
+            episode: self.episode,
+            seed: self.seed,
+            outcome: match self.sim.outcome() {
+                Outcome::Running => EpisodeStatus::RUNNING,
+                Outcome::Success => EpisodeStatus::SUCCESS,
+                Outcome::Timeout => EpisodeStatus::TIMEOUT,
+            },
+            steps: self.sim.steps(),
+            collisions: self.sim.collisions(),
+            reward: self.sim.total_reward(),
+            distance_to_light: self.sim.distance_to_light(),
+        }
+    }
+
+    fn header(&self, frame: &str) -> Header {
+        Header {
+            stamp: self.now(),
+            frame_id: format!("{}{frame}", self.frame_prefix),
+        }
+    }
+
+    /// Reads the sensors in the in-process order (IR, then camera) and builds the messages.
+    fn sense(&mut self) -> Sensors {
+        let ir = self.sim.read_ir();
+        self.sim.render(&mut self.image);
+        let p = self.sim.params();
+        let ranges = (0..IR_COUNT)
+            .map(|i| range_msg(&p.ir, ir[i].raw, self.header(&format!("ir{i}"))))
+            .collect();
+        let (w, h) = (p.camera.width, p.camera.height);
+        let image = image_msg(w, h, &self.image, self.header("camera"));
+        let pose = self.sim.pose();
+        let (l, r) = self.command;
+        let twist = self.wheels.to_twist(l, r);
+        let odom = Odometry {
+            header: self.header("odom"),
+            child_frame_id: format!("{}base_link", self.frame_prefix),
+            pose: PoseWithCovariance {
+                pose: Pose {
+                    position: Point {
+                        x: pose.x as f64,
+                        y: pose.y as f64,
+                        z: 0.0,
+                    },
+                    orientation: Quaternion::yaw(pose.theta as f64),
+                },
+                covariance: Default::default(),
+            },
+            twist: TwistWithCovariance {
+                twist: Twist {
+                    linear: Vector3 {
+                        x: twist.linear.x,
+                        ..Default::default()
+                    },
+                    angular: Vector3 {
+                        z: twist.angular.z,
+                        ..Default::default()
+                    },
+                },
+                covariance: Default::default(),
+            },
+        };
+        let s = Sensors {
+            ranges,
+            image,
+            odom,
+            clock: Clock { clock: self.now() },
+        };
+        self.last = Some(s.clone());
+        s
+    }
+
+    fn advance(&mut self, left: f32, right: f32) -> CommandEffect {
+        let r = self.sim.step(left, right);
+        self.clock_nanos += self.step_nanos;
+        self.counters.steps += 1;
+        let s = Box::new(self.sense());
+        if r.outcome == Outcome::Running {
+            CommandEffect::Stepped(s)
+        } else {
+            self.phase = Phase::Done;
+            CommandEffect::Ended(s, self.status())
+        }
+    }
+
+    /// A `cmd_vel` command. Non-finite twists are counted and act as "stop" (so lock-step
+    /// never stalls on a bad command); the reason is returned for the log.
+    pub fn command(
+        &mut self,
+        t: &Twist,
+        now: std::time::Instant,
+    ) -> (CommandEffect, Option<Rejected>) {
+        self.counters.commands += 1;
+        let (lr, why) = match self.wheels.from_twist(t) {
+            Ok(lr) => (lr, None),
+            Err(e) => {
+                self.counters.rejected_commands += 1;
+                ((0.0, 0.0), Some(e))
+            }
+        };
+        if self.phase != Phase::Running {
+            self.counters.ignored_commands += 1;
+            return (CommandEffect::Ignored, why);
+        }
+        self.command = lr;
+        self.command_at = Some(now);
+        let effect = match self.mode {
+            ClockMode::LockStep => self.advance(lr.0, lr.1),
+            ClockMode::RealTime => CommandEffect::Stored,
+        };
+        (effect, why)
+    }
+
+    /// A real-time tick: steps with the latest command, or stopped if it is older than
+    /// `timeout`. Outside an episode nothing moves and the last sensors are published again.
+    pub fn tick(
+        &mut self,
+        now: std::time::Instant,
+        timeout: std::time::Duration,
+    ) -> Option<CommandEffect> {
+        if self.phase != Phase::Running {
+            return None;
+        }
+        let fresh = self
+            .command_at
+            .is_some_and(|t| now.duration_since(t) <= timeout);
+        if !fresh {
+            if self.command != (0.0, 0.0) {
+                self.counters.timeout_stops += 1;
+            }
+            self.command = (0.0, 0.0);
+        }
+        let (l, r) = self.command;
+        Some(self.advance(l, r))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::{Duration, Instant};
+
+    fn core(mode: ClockMode) -> SimCore {
+        SimCore::new(
+            WorldSpec::named_or_file("fig4").unwrap(),
+            SimParams::default(),
+            mode,
+            "",
+        )
+    }
+
+    #[test]
+    fn lock_step_steps_once_per_command_and_ends() {
+        let mut c = core(ClockMode::LockStep);
+        let w = c.wheels();
+        let (_, _) = c.command(&w.to_twist(1.0, 1.0), Instant::now());
+        assert_eq!(
+            c.counters.ignored_commands, 1,
+            "no episode before the first reset"
+        );
+        let (st, s0) = c.reset(7, 1);
+        assert_eq!(st.outcome, EpisodeStatus::RUNNING);
+        assert_eq!(s0.ranges.len(), 8);
+        assert_eq!(s0.image.data.len(), 80 * 60 * 3);
+        let mut steps = 0;
+        loop {
+            match c.command(&w.to_twist(0.3, -0.3), Instant::now()).0 {
+                CommandEffect::Stepped(s) => assert!(s.clock.clock > s0.clock.clock),
+                CommandEffect::Ended(_, st) => {
+                    assert_eq!(st.outcome, EpisodeStatus::TIMEOUT);
+                    break;
+                }
+                e => panic!("{e:?}"),
+            }
+            steps += 1;
+        }
+        assert_eq!(steps + 1, c.sim().steps());
+        assert_eq!(c.phase(), Phase::Done);
+    }
+
+    #[test]
+    fn same_episode_same_world_as_in_process() {
+        let mut c = core(ClockMode::LockStep);
+        let (st, _) = c.reset(11, 5);
+        assert_eq!(st.seed, cfcs_experiment::experiment::episode_seed(11, 5));
+        let mut sim = Sim::new(
+            WorldSpec::named_or_file("fig4").unwrap(),
+            SimParams::default(),
+        );
+        sim.reset(st.seed);
+        assert_eq!(sim.pose(), c.sim().pose());
+    }
+
+    #[test]
+    fn real_time_stops_after_the_command_timeout() {
+        let mut c = core(ClockMode::RealTime);
+        c.reset(1, 1);
+        let t0 = Instant::now();
+        let w = c.wheels();
+        assert!(matches!(
+            c.command(&w.to_twist(1.0, 1.0), t0).0,
+            CommandEffect::Stored
+        ));
+        c.tick(t0 + Duration::from_millis(100), Duration::from_millis(500));
+        let moved = c.sim().pose();
+        c.tick(t0 + Duration::from_secs(2), Duration::from_millis(500));
+        assert_eq!(c.sim().pose(), moved, "stopped once the command is stale");
+        assert_eq!(c.counters.timeout_stops, 1);
+    }
+
+    #[test]
+    fn non_finite_commands_count_as_stop() {
+        let mut c = core(ClockMode::LockStep);
+        c.reset(1, 1);
+        let p0 = c.sim().pose();
+        let mut t = Twist::default();
+        t.angular.z = f64::INFINITY;
+        let (e, why) = c.command(&t, Instant::now());
+        assert!(why.is_some());
+        assert!(matches!(e, CommandEffect::Stepped(_)));
+        assert_eq!(c.sim().pose(), p0);
+        assert_eq!(c.counters.rejected_commands, 1);
+    }
+}
