@@ -56,6 +56,22 @@ enum Cmd {
         #[arg(long, default_value = "results/compare")]
         out: PathBuf,
     },
+    /// Figs. 6 and 7 of a run directory written elsewhere (the ROS 2 orchestrator): reads
+    /// `intervals.csv` and, if present, the learner state `learner_state.json`.
+    Figures {
+        /// Experiment configuration (TOML) of the run; defaults when absent.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Run directory; figures are written into it.
+        #[arg(long)]
+        run: PathBuf,
+        /// Seed of the run.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Which learner the run trained.
+        #[arg(long, value_enum, default_value_t = Arm::Ccs)]
+        arm: Arm,
+    },
 }
 
 fn load(config: Option<&Path>) -> Result<ExperimentConfig> {
@@ -142,6 +158,54 @@ fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Resu
         r.steps as f64 / r.seconds,
         out.display()
     );
+    Ok(())
+}
+
+fn cmd_figures(config: Option<PathBuf>, dir: PathBuf, seed: u64, arm: Arm) -> Result<()> {
+    let cfg = load(config.as_deref())?;
+    let intervals = output::read_intervals(&dir.join("intervals.csv"))?;
+    let successes: Vec<u32> = intervals.iter().map(|i| i.successes).collect();
+    let summary = cfcs_experiment::compare::RunSummary {
+        seed,
+        criterion_interval: cfcs_experiment::criterion::criterion_interval(
+            &successes,
+            &cfg.criterion,
+        ),
+        episodes: intervals.len() as u64 * cfg.interval_episodes as u64,
+        steps: intervals
+            .iter()
+            .map(|i| (i.mean_steps * cfg.interval_episodes as f64).round() as u64)
+            .sum(),
+        seconds: 0.0,
+        successes,
+    };
+    let one = std::slice::from_ref(&summary);
+    let (fcs, ccs): (&[_], &[_]) = if arm == Arm::Fcs {
+        (one, &[])
+    } else {
+        (&[], one)
+    };
+    figures::fig6(&dir.join("fig6_success.png"), &cfg, fcs, ccs)?;
+    let state = dir.join("learner_state.json");
+    if state.exists() {
+        let learner = cfcs::Learner::load_json(&std::fs::read_to_string(&state)?)?;
+        let runs = evaluate(&cfg, &learner, seed, cfg.trajectory_episodes)?;
+        let ok = runs.iter().filter(|x| x.success).count();
+        let panel = Panel {
+            title: format!(
+                "{} (seed {seed}): {ok}/{} evaluation episodes reach the light",
+                arm.name().to_uppercase(),
+                runs.len()
+            ),
+            runs,
+        };
+        khepera::render::draw_trajectories(
+            &dir.join("fig7_trajectories.png"),
+            &world_of(&cfg)?,
+            &[panel],
+        )?;
+    }
+    println!("figures written to {}", dir.display());
     Ok(())
 }
 
@@ -267,5 +331,11 @@ fn main() -> Result<()> {
             threads,
             out,
         } => cmd_compare(config, seeds, threads, out),
+        Cmd::Figures {
+            config,
+            run,
+            seed,
+            arm,
+        } => cmd_figures(config, run, seed, arm),
     }
 }

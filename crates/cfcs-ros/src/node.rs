@@ -12,9 +12,13 @@ use anyhow::{bail, Context as _, Result};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::ros2::LogLevel;
-use ros2_client::{Context, Name, Node, NodeName, NodeOptions, QosProfile};
+use ros2_client::{
+    Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Server, ServiceMapping,
+    Subscription,
+};
 
 use crate::args::RosArgs;
+use crate::msg::{RosService, RosType};
 use crate::params::Params;
 
 /// The domain id from `ROS_DOMAIN_ID` (default 0; 0..=232 as ROS 2 allows).
@@ -193,9 +197,85 @@ pub fn init_tracing() {
         .with_writer(std::io::stderr)
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=warn,rustdds::network=error,ros2_client=warn,ros2_client::distributions=error")),
         )
         .try_init();
+}
+
+/// A running node and the arguments that named it: creates its endpoints with resolved names.
+pub struct Shell {
+    /// The ros2-client node.
+    pub node: Node,
+    /// Its ROS arguments.
+    pub args: RosArgs,
+}
+
+impl Shell {
+    /// Context, node and parameter services for `args` and `params`.
+    pub fn new(args: RosArgs, params: &Params) -> Result<(Context, Self)> {
+        let ctx = context()?;
+        let node = create_node(&ctx, &args, params)?;
+        Ok((ctx, Self { node, args }))
+    }
+
+    /// A publisher on `topic` (resolved and remapped).
+    pub fn publisher<M: RosType + serde::Serialize>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+    ) -> Result<Publisher<M>> {
+        let resolved = self.args.resolve(topic);
+        let t = self
+            .node
+            .create_topic(&name(&resolved)?, M::type_name(), &qos)
+            .with_context(|| format!("topic {resolved}"))?;
+        self.node
+            .create_publisher(&t, Some(qos))
+            .with_context(|| format!("publisher on {resolved}"))
+    }
+
+    /// A subscription to `topic` (resolved and remapped).
+    pub fn subscription<M: RosType + serde::de::DeserializeOwned>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+    ) -> Result<Subscription<M>> {
+        let resolved = self.args.resolve(topic);
+        let t = self
+            .node
+            .create_topic(&name(&resolved)?, M::type_name(), &qos)
+            .with_context(|| format!("topic {resolved}"))?;
+        self.node
+            .create_subscription(&t, Some(qos))
+            .with_context(|| format!("subscription to {resolved}"))
+    }
+
+    /// A service server on `service` (resolved and remapped), with the mapping rclpy speaks.
+    pub fn server<S: RosService>(
+        &mut self,
+        service: &str,
+    ) -> Result<Server<S::Request, S::Response>>
+    where
+        S::Request: serde::de::DeserializeOwned,
+        S::Response: serde::Serialize,
+    {
+        let resolved = self.args.resolve(service);
+        let qos = reliable(10);
+        self.node
+            .create_server::<S::Request, S::Response>(
+                ServiceMapping::Enhanced,
+                &name(&resolved)?,
+                &S::type_name(),
+                qos.clone(),
+                qos,
+            )
+            .with_context(|| format!("service {resolved}"))
+    }
+
+    /// Logs to `tracing` and `/rosout`.
+    pub fn log(&self, level: LogLevel, msg: &str) {
+        log(&self.node, level, msg)
+    }
 }
 
 #[cfg(test)]

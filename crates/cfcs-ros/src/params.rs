@@ -208,6 +208,10 @@ impl Params {
             .iter()
             .find(|s| s.name == name)
             .ok_or_else(|| format!("{name} is not a parameter of this node"))?;
+        let v = from_ros(value).ok_or_else(|| format!("{name}: unsupported type {value:?}"))?;
+        if self.values.lock().expect("parameter lock").get(name) == Some(&v) {
+            return Ok(()); // no change (also how the declarations themselves are checked)
+        }
         if !spec.dynamic {
             return Err(format!(
                 "{name} is read-only while the node runs; restart to change it"

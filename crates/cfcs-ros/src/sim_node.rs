@@ -60,8 +60,9 @@ pub struct Sensors {
 pub enum CommandEffect {
     /// The world stepped; publish these sensors (the episode goes on).
     Stepped(Box<Sensors>),
-    /// The world stepped and the episode ended: publish the status (and the final sensors).
-    Ended(Box<Sensors>, EpisodeStatus),
+    /// The world stepped and the episode ended: publish the status, the final pose and clock.
+    /// No perception is sensed or sent (as in process: nothing decides on the final state).
+    Ended(EpisodeStatus, Box<Odometry>, Clock),
     /// Real time: the command is stored for the next tick.
     Stored,
     /// No episode is running: the command is ignored.
@@ -210,10 +211,22 @@ impl SimCore {
             .collect();
         let (w, h) = (p.camera.width, p.camera.height);
         let image = image_msg(w, h, &self.image, self.header("camera"));
+        let s = Sensors {
+            ranges,
+            image,
+            odom: self.odom(),
+            clock: Clock { clock: self.now() },
+        };
+        self.last = Some(s.clone());
+        s
+    }
+
+    /// The ground-truth odometry now.
+    fn odom(&self) -> Odometry {
         let pose = self.sim.pose();
         let (l, r) = self.command;
         let twist = self.wheels.to_twist(l, r);
-        let odom = Odometry {
+        Odometry {
             header: self.header("odom"),
             child_frame_id: format!("{}base_link", self.frame_prefix),
             pose: PoseWithCovariance {
@@ -240,27 +253,23 @@ impl SimCore {
                 },
                 covariance: Default::default(),
             },
-        };
-        let s = Sensors {
-            ranges,
-            image,
-            odom,
-            clock: Clock { clock: self.now() },
-        };
-        self.last = Some(s.clone());
-        s
+        }
     }
 
     fn advance(&mut self, left: f32, right: f32) -> CommandEffect {
         let r = self.sim.step(left, right);
         self.clock_nanos += self.step_nanos;
         self.counters.steps += 1;
-        let s = Box::new(self.sense());
         if r.outcome == Outcome::Running {
-            CommandEffect::Stepped(s)
+            CommandEffect::Stepped(Box::new(self.sense()))
         } else {
             self.phase = Phase::Done;
-            CommandEffect::Ended(s, self.status())
+            self.last = None;
+            CommandEffect::Ended(
+                self.status(),
+                Box::new(self.odom()),
+                Clock { clock: self.now() },
+            )
         }
     }
 
@@ -347,7 +356,7 @@ mod tests {
         loop {
             match c.command(&w.to_twist(0.3, -0.3), Instant::now()).0 {
                 CommandEffect::Stepped(s) => assert!(s.clock.clock > s0.clock.clock),
-                CommandEffect::Ended(_, st) => {
+                CommandEffect::Ended(st, _, _) => {
                     assert_eq!(st.outcome, EpisodeStatus::TIMEOUT);
                     break;
                 }

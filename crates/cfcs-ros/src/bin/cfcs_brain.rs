@@ -1,0 +1,378 @@
+//! `cfcs_brain`: the coevolutionary fuzzy classifier system as a ROS 2 node. Subscribes to the
+//! eight IR ranges (`ir0`..`ir7`; the six front ones are perceived) and `camera/image_raw`,
+//! assembles one perception per step, decides, publishes `cmd_vel`, `/cfcs/rules` and
+//! `/diagnostics`. Episodes end through the `cfcs/end_episode` service (with the reward);
+//! per-step rewards may arrive on `cfcs/reward`. State: `cfcs/save_state`, `cfcs/load_state`,
+//! periodic atomic checkpoints.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Result};
+use cfcs::Learner;
+use cfcs_experiment::config::ExperimentConfig;
+use cfcs_experiment::experiment::learner_seed;
+use cfcs_ros::args::{RosArgs, Value};
+use cfcs_ros::brain::{read_state, Brain, Sync};
+use cfcs_ros::convert::Wheels;
+use cfcs_ros::msg::{
+    DiagnosticArray, DiagnosticStatus, EndEpisode, Float64, Header, Image, KeyValue, Range,
+    RuleBase, StateFile, StateFileResponse, Time, Twist,
+};
+use cfcs_ros::node::{self, reliable, shutdown_signal, Shell, Throttle};
+use cfcs_ros::params::{non_negative, positive, Params, Spec};
+use futures::stream::{select_all, StreamExt};
+use ros2_client::ros2::LogLevel;
+
+fn specs() -> Vec<Spec> {
+    vec![
+        Spec::new("seed", Value::Integer(1), "run seed; the learner's random streams derive from it as in `cfcs train --seed`"),
+        Spec::new("slga", Value::Bool(true), "true: the proposed CCS (SLGA on); false: the plain FCS"),
+        Spec::new("config_file", Value::String(String::new()), "experiment TOML (as `cfcs train --config`); its learner section is used. Empty: defaults"),
+        Spec::new("learning", Value::Bool(true), "false: act only, learn nothing (needs state_file)").dynamic(),
+        Spec::new("state_file", Value::String(String::new()), "learner state to load at start (from save_state, a checkpoint or `cfcs train`)"),
+        Spec::new("checkpoint_path", Value::String(String::new()), "file for periodic checkpoints and the default of save_state/load_state (empty: none)"),
+        Spec::new("checkpoint_every", Value::Integer(0), "episodes between checkpoints (0: none)").checked(non_negative),
+        Spec::new("rules_period", Value::Integer(100), "decisions between /cfcs/rules messages, also sent at each episode end (0: episode ends only)").checked(non_negative),
+        Spec::new("sync", Value::String("exact".into()), "exact: ranges and image with the same stamp make a perception (our simulator); latest: each image with the latest fresh ranges (real robots)")
+            .checked(|v| match v { Value::String(s) => Sync::parse(s).map(|_| ()), _ => Ok(()) }),
+        Spec::new("sensor_timeout", Value::Double(1.0), "seconds without a perception after which the brain reports stale sensors (and, with sync latest, stops the wheels)").checked(positive),
+        Spec::new("camera_width", Value::Integer(80), "image width the rule base expects; other sizes are rescaled").checked(positive),
+        Spec::new("camera_height", Value::Integer(60), "image height the rule base expects").checked(positive),
+        Spec::new("max_wheel_speed", Value::Double(0.15), "m/s at wheel action 1 (Khepera: see docs)").checked(positive),
+        Spec::new("wheel_separation", Value::Double(0.052), "m between the wheels (Khepera I: 0.052)").checked(positive),
+        Spec::new("diagnostics_period", Value::Double(1.0), "seconds between /diagnostics messages (0: none)").checked(non_negative),
+    ]
+}
+
+fn usage() -> String {
+    let mut s = String::from(
+        "cfcs_brain: the CFCS learner as a ROS 2 node\n\nUSAGE: cfcs_brain [--ros-args [-r FROM:=TO]... [-p NAME:=VALUE]... [--params-file FILE]]\n\nPARAMETERS:\n",
+    );
+    for p in specs() {
+        s.push_str(&format!(
+            "  {} (default {:?}): {}\n",
+            p.name, p.default, p.description
+        ));
+    }
+    s
+}
+
+fn make_learner(params: &Params) -> Result<Learner> {
+    let state = params.string("state_file");
+    if !state.is_empty() {
+        let mut l = read_state(Path::new(&state))?;
+        l.set_learning(params.bool("learning"));
+        return Ok(l);
+    }
+    if !params.bool("learning") {
+        bail!("learning is false but no state_file is given: a brain that does not learn needs a trained rule base");
+    }
+    let mut cfg = match params.string("config_file").as_str() {
+        "" => ExperimentConfig::default(),
+        f => ExperimentConfig::from_file(Path::new(f))?,
+    };
+    cfg.learner.slga.enabled = params.bool("slga");
+    Ok(Learner::from_seed(
+        cfg.learner,
+        learner_seed(params.i64("seed") as u64),
+    )?)
+}
+
+fn state_path(req: &str, params: &Params) -> Option<PathBuf> {
+    let p = if req.is_empty() {
+        params.string("checkpoint_path")
+    } else {
+        req.to_string()
+    };
+    (!p.is_empty()).then(|| PathBuf::from(p))
+}
+
+async fn run(args: RosArgs) -> Result<()> {
+    let (params, warnings) = Params::new(specs(), &args.params)?;
+    let learner = make_learner(&params)?;
+    let wheels = Wheels {
+        max_speed: params.f64("max_wheel_speed"),
+        separation: params.f64("wheel_separation"),
+    };
+    let sync = Sync::parse(&params.string("sync")).map_err(anyhow::Error::msg)?;
+    let sensor_timeout = Duration::from_secs_f64(params.f64("sensor_timeout"));
+    let mut brain = Brain::new(
+        learner,
+        params.i64("camera_width") as usize,
+        params.i64("camera_height") as usize,
+        wheels,
+        sync,
+    )
+    .with_rules_period(params.i64("rules_period") as u64)
+    .with_staleness(sensor_timeout);
+
+    let (_ctx, mut sh) = Shell::new(args, &params)?;
+    for w in warnings {
+        sh.log(LogLevel::Warn, &w);
+    }
+    let ranges = (0..8)
+        .map(|i| sh.subscription::<Range>(&format!("ir{i}"), reliable(5)))
+        .collect::<Result<Vec<_>>>()?;
+    let image = sh.subscription::<Image>("camera/image_raw", reliable(5))?;
+    let reward = sh.subscription::<Float64>("cfcs/reward", reliable(10))?;
+    let cmd = sh.publisher::<Twist>("cmd_vel", reliable(5))?;
+    let rules = sh.publisher::<RuleBase>("cfcs/rules", reliable(5))?;
+    let diag = sh.publisher::<DiagnosticArray>("/diagnostics", reliable(10))?;
+    let end = sh.server::<EndEpisode>("cfcs/end_episode")?;
+    let save = sh.server::<StateFile>("cfcs/save_state")?;
+    let load = sh.server::<StateFile>("cfcs/load_state")?;
+    tokio::spawn(sh.node.spinner()?.spin());
+    let fq = sh.args.fully_qualified_node();
+    sh.log(
+        LogLevel::Info,
+        &format!(
+            "{fq} up: {} rules, SLGA {}, learning {}, sync {:?}, domain {}",
+            brain.learner().rules().len(),
+            brain.learner().config().slga.enabled,
+            brain.learner().learning(),
+            sync,
+            node::domain_id()?
+        ),
+    );
+
+    let mut range_stream = select_all(
+        ranges
+            .iter()
+            .enumerate()
+            .map(|(i, s)| Box::pin(s.async_stream().map(move |m| (i, m)))),
+    );
+    let mut images = Box::pin(image.async_stream());
+    let mut rewards = Box::pin(reward.async_stream());
+    let mut ends = end.receive_request_stream();
+    let mut saves = save.receive_request_stream();
+    let mut loads = load.receive_request_stream();
+    let diag_period = params.f64("diagnostics_period");
+    let mut diag_tick = tokio::time::interval(Duration::from_secs_f64(if diag_period > 0.0 {
+        diag_period
+    } else {
+        3600.0
+    }));
+    let mut throttle = Throttle::new(Duration::from_secs(5));
+    let mut stale_reported = false;
+    let mut moving = false;
+    let mut last_stamp = Time::default();
+    let checkpoint_every = params.i64("checkpoint_every") as u64;
+    let stop = shutdown_signal();
+    tokio::pin!(stop);
+    loop {
+        let out = tokio::select! {
+            sig = &mut stop => {
+                sh.log(LogLevel::Info, &format!("{sig}: shutting down"));
+                break;
+            }
+            Some((i, m)) = range_stream.next() => match m {
+                Ok((r, _)) => brain.on_range(i, &r, Instant::now()),
+                Err(e) => { if throttle.hit("range_read") { sh.log(LogLevel::Warn, &format!("ir{i}: unreadable message: {e:?}")); } continue; }
+            },
+            Some(m) = images.next() => match m {
+                Ok((img, _)) => brain.on_image(&img, Instant::now()),
+                Err(e) => { if throttle.hit("image_read") { sh.log(LogLevel::Warn, &format!("image: unreadable message: {e:?}")); } continue; }
+            },
+            Some(m) = rewards.next() => {
+                if let Ok((r, _)) = m {
+                    if !brain.reward(r.data) && throttle.hit("reward") {
+                        sh.log(LogLevel::Warn, &format!("reward {} refused: not finite", r.data));
+                    }
+                }
+                continue;
+            }
+            Some(r) = ends.next() => {
+                let Ok((id, req)) = r else { continue };
+                let resp = brain.end_episode(req.reward);
+                if !resp.success && throttle.hit("end_reward") {
+                    sh.log(LogLevel::Warn, &resp.message);
+                }
+                let _ = rules.publish(brain.rules_msg(Header { stamp: last_stamp, frame_id: String::new() }));
+                let episodes = resp.episodes;
+                let _ = end.send_response(id, resp);
+                if checkpoint_every > 0 && episodes % checkpoint_every == 0 {
+                    if let Some(p) = state_path("", &params) {
+                        match brain.save(&p) {
+                            Ok(()) => tracing::debug!("checkpoint {}", p.display()),
+                            Err(e) => sh.log(LogLevel::Error, &format!("checkpoint {} failed: {e:#}", p.display())),
+                        }
+                    }
+                }
+                continue;
+            }
+            Some(r) = saves.next() => {
+                let Ok((id, req)) = r else { continue };
+                let resp = match state_path(&req.path, &params) {
+                    None => StateFileResponse { success: false, message: "no path given and checkpoint_path is empty".into(), path: String::new() },
+                    Some(p) => match brain.save(&p) {
+                        Ok(()) => StateFileResponse { success: true, message: String::new(), path: p.display().to_string() },
+                        Err(e) => StateFileResponse { success: false, message: format!("{e:#}"), path: p.display().to_string() },
+                    },
+                };
+                let _ = save.send_response(id, resp);
+                continue;
+            }
+            Some(r) = loads.next() => {
+                let Ok((id, req)) = r else { continue };
+                let resp = match state_path(&req.path, &params) {
+                    None => StateFileResponse { success: false, message: "no path given and checkpoint_path is empty".into(), path: String::new() },
+                    Some(p) => match brain.load(&p) {
+                        Ok(()) => {
+                            brain.set_learning(params.bool("learning"));
+                            sh.log(LogLevel::Info, &format!("loaded learner state {}", p.display()));
+                            StateFileResponse { success: true, message: String::new(), path: p.display().to_string() }
+                        }
+                        Err(e) => StateFileResponse { success: false, message: e.to_string(), path: p.display().to_string() },
+                    },
+                };
+                let _ = load.send_response(id, resp);
+                continue;
+            }
+            _ = diag_tick.tick(), if diag_period > 0.0 => {
+                let stale = brain.last_perception.is_none_or(|t| t.elapsed() > sensor_timeout);
+                if stale && !stale_reported {
+                    if sync == Sync::Latest && moving {
+                        let _ = cmd.publish(Twist::default());
+                        moving = false;
+                    }
+                    stale_reported = true;
+                } else if !stale {
+                    stale_reported = false;
+                }
+                let _ = diag.publish(diagnostics(&mut brain, &fq, stale, last_stamp));
+                continue;
+            }
+        };
+        match out {
+            Ok(Some(o)) => {
+                if brain.learner().learning() != params.bool("learning") {
+                    brain.set_learning(params.bool("learning"));
+                }
+                let _ = cmd.publish(o.twist);
+                moving = o.twist != Twist::default();
+                last_stamp = o.stamp;
+                if let Some(r) = o.rules {
+                    let _ = rules.publish(r);
+                }
+            }
+            Ok(None) => {}
+            Err(why) => {
+                if throttle.hit(why.key()) {
+                    sh.log(
+                        LogLevel::Warn,
+                        &format!(
+                            "input refused: {why} [{} refused so far]",
+                            brain.rejected_total()
+                        ),
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn diagnostics(brain: &mut Brain, name: &str, stale: bool, stamp: Time) -> DiagnosticArray {
+    let lat = brain.take_latency();
+    let l = brain.learner();
+    let c = l.counters();
+    let kv = |k: &str, v: String| KeyValue {
+        key: k.into(),
+        value: v,
+    };
+    let strengths: Vec<f64> = l.rules().rules().iter().map(|r| r.strength).collect();
+    let max = strengths.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let mut values = vec![
+        kv("steps", c.steps.to_string()),
+        kv("episodes", c.episodes.to_string()),
+        kv(
+            "step_latency_mean_us",
+            format!(
+                "{:.1}",
+                if lat.count > 0 {
+                    lat.sum / lat.count as f64 * 1e6
+                } else {
+                    0.0
+                }
+            ),
+        ),
+        kv("step_latency_max_us", format!("{:.1}", lat.max * 1e6)),
+        kv("decisions_in_period", lat.count.to_string()),
+        kv("rejected_inputs", brain.rejected_total().to_string()),
+        kv("duplicate_perceptions", brain.duplicates.to_string()),
+        kv("rules", strengths.len().to_string()),
+        kv("mean_strength", format!("{:.4}", l.rules().mean_strength())),
+        kv("max_strength", format!("{max:.4}")),
+        kv("ga_runs", c.ga_runs.to_string()),
+        kv("replacements", c.replacements.to_string()),
+        kv("covers", c.covers.to_string()),
+        kv(
+            "biased_rules",
+            l.biased().iter().filter(|b| **b).count().to_string(),
+        ),
+        kv("learning", l.learning().to_string()),
+        kv("sensors_stale", stale.to_string()),
+    ];
+    for (k, v) in &brain.rejected {
+        values.push(kv(&format!("rejected_{k}"), v.to_string()));
+    }
+    let (level, message) = if stale {
+        (
+            DiagnosticStatus::STALE,
+            "no complete perception within sensor_timeout".to_string(),
+        )
+    } else if brain.rejected_total() > 0 {
+        (
+            DiagnosticStatus::WARN,
+            format!("{} inputs refused", brain.rejected_total()),
+        )
+    } else {
+        (DiagnosticStatus::OK, "running".to_string())
+    };
+    DiagnosticArray {
+        header: Header {
+            stamp,
+            frame_id: String::new(),
+        },
+        status: vec![DiagnosticStatus {
+            level,
+            name: format!("{name}: brain"),
+            message,
+            hardware_id: "cfcs_brain".into(),
+            values,
+        }],
+    }
+}
+
+fn main() -> ExitCode {
+    node::init_tracing();
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    if argv
+        .iter()
+        .take_while(|a| *a != "--ros-args")
+        .any(|a| a == "--help" || a == "-h")
+    {
+        print!("{}", usage());
+        return ExitCode::SUCCESS;
+    }
+    let args = match RosArgs::parse("cfcs_brain", argv) {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("cfcs_brain: {e}\n\n{}", usage());
+            return ExitCode::from(2);
+        }
+    };
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    match rt.block_on(run(args)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("cfcs_brain: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

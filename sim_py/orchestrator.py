@@ -1,0 +1,244 @@
+#!/usr/bin/env python3
+"""Runs training episodes of the CFCS over ROS 2: for each episode, reset the simulator
+(`reset_episode`), wait for the episode to end (`episode_status`), hand the episode's reward to
+the brain (`cfcs/end_episode`). Writes the same `episodes.csv`, `intervals.csv` and summary as
+the in-process `cfcs train`, and stops at the paper's terminal criterion or the interval cap.
+
+Python stays off the per-step path: the simulator and the brain talk to each other directly;
+this script acts once per episode.
+"""
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+import tomllib
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from cfcs_msgs.msg import EpisodeStatus
+from cfcs_msgs.srv import EndEpisode, ResetEpisode
+
+EPISODE_FIELDS = ["episode", "interval", "success", "steps", "reward", "collisions",
+                  "distinct_rules", "biased_decisions", "covered_decisions"]
+INTERVAL_FIELDS = ["interval", "successes", "mean_steps", "mean_success_steps", "replacements",
+                   "covers", "mean_strength"]
+
+
+class NodeMissing(RuntimeError):
+    """A node of the graph did not answer in time."""
+
+
+def fmt(v):
+    """Formats a value as the Rust csv writer does (bools lower case, floats shortest)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        if math.isfinite(v) and v == int(v) and abs(v) < 1e16:
+            return f"{v:.1f}"
+        r = repr(v)
+        if "e" in r:
+            m, e = r.split("e")
+            r = f"{m}e{int(e)}"
+        return r
+    return str(v)
+
+
+def criterion_interval(successes, threshold, run):
+    """The 1-based interval at which `run` successive intervals had more than `threshold`."""
+    streak = 0
+    for i, s in enumerate(successes):
+        streak = streak + 1 if s > threshold else 0
+        if streak >= run:
+            return i + 1
+    return None
+
+
+def load_config(path):
+    """The experiment settings the orchestrator needs, from the same TOML as `cfcs train`."""
+    cfg = {"interval_episodes": 100, "max_intervals": 20, "criterion": {"successes": 60, "run": 5},
+           "max_steps": 150, "world": "fig4"}
+    if path:
+        with open(path, "rb") as f:
+            t = tomllib.load(f)
+        for k in ("interval_episodes", "max_intervals", "world"):
+            if k in t:
+                cfg[k] = t[k]
+        cfg["criterion"].update(t.get("criterion", {}))
+        cfg["max_steps"] = t.get("sim", {}).get("episode", {}).get("max_steps", cfg["max_steps"])
+    return cfg
+
+
+class Orchestrator:
+    """The episode loop against a simulator and a brain in namespace `ns`."""
+
+    def __init__(self, node, ns="", call_timeout=30.0):
+        self.node = node
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(node)
+        p = (ns.rstrip("/") + "/") if ns else ""
+        self.reset = node.create_client(ResetEpisode, p + "reset_episode")
+        self.end = node.create_client(EndEpisode, p + "cfcs/end_episode")
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+        self.finals = {}
+        node.create_subscription(EpisodeStatus, p + "episode_status", self._status, qos)
+        self.call_timeout = call_timeout
+
+    def _status(self, m):
+        if m.outcome != EpisodeStatus.RUNNING:
+            self.finals[m.episode] = m
+
+    def spin_until(self, cond, timeout):
+        """Spins until `cond()` holds or `timeout` seconds pass; returns cond()."""
+        deadline = time.monotonic() + timeout
+        while not cond():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return cond()
+            self.executor.spin_once(timeout_sec=min(0.1, left))
+        return True
+
+    def wait_for_nodes(self, timeout=30.0):
+        """Waits for both services (retrying), raising NodeMissing with the missing node named."""
+        deadline = time.monotonic() + timeout
+        for client, who in ((self.reset, "khepera_sim (reset_episode)"),
+                            (self.end, "cfcs_brain (cfcs/end_episode)")):
+            while not client.wait_for_service(timeout_sec=0.5):
+                self.executor.spin_once(timeout_sec=0.0)
+                if time.monotonic() > deadline:
+                    raise NodeMissing(f"{who} not found after {timeout:.0f} s: is the node running "
+                                      f"in this ROS_DOMAIN_ID ({os.environ.get('ROS_DOMAIN_ID', '0')})?")
+
+    def call(self, client, req, what, retries=0):
+        for attempt in range(retries + 1):
+            fut = client.call_async(req)
+            if self.spin_until(fut.done, self.call_timeout):
+                return fut.result()
+            client.remove_pending_request(fut)
+            self.node.get_logger().warn(f"{what}: no answer in {self.call_timeout} s "
+                                        f"(attempt {attempt + 1}/{retries + 1})")
+        raise NodeMissing(f"{what}: no answer after {retries + 1} attempts")
+
+    def episode(self, run_seed, episode, episode_timeout):
+        """Runs one episode; returns (final EpisodeStatus, EndEpisode response)."""
+        self.finals.pop(episode, None)
+        # A reset is idempotent (same seed, same world, same stamp), so it may be retried.
+        r = self.call(self.reset, ResetEpisode.Request(run_seed=run_seed, episode=episode),
+                      "reset_episode", retries=2)
+        if not r.success:
+            raise RuntimeError(f"reset_episode refused: {r.message}")
+        if not self.spin_until(lambda: episode in self.finals, episode_timeout):
+            raise NodeMissing(f"episode {episode} did not end within {episode_timeout:.0f} s: "
+                              "is cfcs_brain answering the simulator's perceptions?")
+        st = self.finals.pop(episode)
+        # Ending an episode is not idempotent (profit sharing): never retried.
+        e = self.call(self.end, EndEpisode.Request(reward=st.reward), "cfcs/end_episode")
+        if not e.success:
+            raise RuntimeError(f"cfcs/end_episode refused: {e.message}")
+        return st, e
+
+
+def write_csv(path, fields, rows):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(fields)
+        for r in rows:
+            w.writerow([fmt(r[k]) for k in fields])
+
+
+def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
+    """The training loop of `cfcs train` over ROS 2; writes CSVs and summary.json into `out`."""
+    os.makedirs(out, exist_ok=True)
+    n = cfg["interval_episodes"]
+    cap = max_intervals or cfg["max_intervals"]
+    episode_timeout = 30.0 + 0.5 * cfg["max_steps"]
+    episodes, intervals = [], []
+    crit, steps_total, t0 = None, 0, time.monotonic()
+    for interval in range(1, cap + 1):
+        succ, steps_sum, succ_steps, last = 0, 0, 0, None
+        for k in range(n):
+            ep = (interval - 1) * n + k + 1
+            st, e = orch.episode(seed, ep, episode_timeout)
+            success = st.outcome == EpisodeStatus.SUCCESS
+            succ += success
+            steps_sum += st.steps
+            succ_steps += st.steps if success else 0
+            episodes.append({"episode": ep, "interval": interval, "success": success,
+                             "steps": st.steps, "reward": float(st.reward),
+                             "collisions": st.collisions, "distinct_rules": e.distinct_rules,
+                             "biased_decisions": e.biased_decisions,
+                             "covered_decisions": e.covered_decisions})
+            last = e
+        steps_total += steps_sum
+        intervals.append({"interval": interval, "successes": succ, "mean_steps": steps_sum / n,
+                          "mean_success_steps": succ_steps / succ if succ else 0.0,
+                          "replacements": last.replacements, "covers": last.covers,
+                          "mean_strength": float(last.mean_strength)})
+        if progress:
+            el = time.monotonic() - t0
+            print(f"interval {interval}/{cap}: {succ}/{n} successes, {steps_sum / n:.0f} steps "
+                  f"per episode, {steps_total / el:.0f} steps/s", flush=True)
+        crit = criterion_interval([i["successes"] for i in intervals],
+                                  cfg["criterion"]["successes"], cfg["criterion"]["run"])
+        if crit is not None:
+            break
+    seconds = time.monotonic() - t0
+    write_csv(os.path.join(out, "episodes.csv"), EPISODE_FIELDS, episodes)
+    write_csv(os.path.join(out, "intervals.csv"), INTERVAL_FIELDS, intervals)
+    summary = {"arm": arm, "seed": seed, "transport": "ros2",
+               "domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0") or 0), "config": cfg,
+               "run": {"seed": seed, "successes": [i["successes"] for i in intervals],
+                       "criterion_interval": crit, "episodes": len(episodes),
+                       "steps": steps_total, "seconds": seconds}}
+    with open(os.path.join(out, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+    with open(os.path.join(out, "summary.md"), "w") as f:
+        f.write(f"# {arm.upper()} over ROS 2, seed {seed}\n\n"
+                f"- terminal criterion: {'held at interval %d' % crit if crit else 'not reached'}"
+                f" ({cfg['criterion']['run']} successive intervals with more than "
+                f"{cfg['criterion']['successes']} successes of {n})\n"
+                f"- episodes: {len(episodes)}, decision steps: {steps_total}\n"
+                f"- wall time: {seconds:.1f} s ({steps_total / max(seconds, 1e-9):.0f} lock-step steps/s)\n"
+                f"- successes per interval: {', '.join(str(i['successes']) for i in intervals)}\n")
+    return summary
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--arm", choices=["ccs", "fcs"], default="ccs",
+                    help="label for the results (the brain's slga parameter decides)")
+    ap.add_argument("--config", default="", help="experiment TOML, as for cfcs train")
+    ap.add_argument("--out", default="results/ros")
+    ap.add_argument("--namespace", default="", help="namespace of the sim and brain")
+    ap.add_argument("--max-intervals", type=int, default=None)
+    ap.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the nodes")
+    a = ap.parse_args(argv)
+    cfg = load_config(a.config)
+    rclpy.init()
+    node = Node("cfcs_orchestrator")
+    try:
+        orch = Orchestrator(node, a.namespace)
+        orch.wait_for_nodes(a.wait)
+        s = train(orch, cfg, a.seed, a.arm, a.out, a.max_intervals)
+        c = s["run"]["criterion_interval"]
+        print(f"{a.arm} seed {a.seed} over ROS 2: criterion "
+              f"{'held at interval %d' % c if c else 'not reached'}; results in {a.out}")
+        return 0
+    except NodeMissing as e:
+        print(f"orchestrator: {e}", file=sys.stderr)
+        return 3
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
