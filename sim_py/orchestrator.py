@@ -23,7 +23,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from cfcs_msgs.msg import EpisodeStatus
-from cfcs_msgs.srv import EndEpisode, ResetEpisode
+from cfcs_msgs.srv import EndEpisode, ResetEpisode, StateFile
 
 EPISODE_FIELDS = ["episode", "interval", "success", "steps", "reward", "collisions",
                   "distinct_rules", "biased_decisions", "covered_decisions"]
@@ -80,11 +80,12 @@ class Orchestrator:
 
     def __init__(self, node, ns="", call_timeout=30.0):
         self.node = node
-        self.executor = SingleThreadedExecutor()
+        self.executor = SingleThreadedExecutor(context=node.context)
         self.executor.add_node(node)
         p = (ns.rstrip("/") + "/") if ns else ""
         self.reset = node.create_client(ResetEpisode, p + "reset_episode")
         self.end = node.create_client(EndEpisode, p + "cfcs/end_episode")
+        self.save = node.create_client(StateFile, p + "cfcs/save_state")
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
         self.finals = {}
@@ -125,6 +126,13 @@ class Orchestrator:
             self.node.get_logger().warn(f"{what}: no answer in {self.call_timeout} s "
                                         f"(attempt {attempt + 1}/{retries + 1})")
         raise NodeMissing(f"{what}: no answer after {retries + 1} attempts")
+
+    def save_state(self, path):
+        """Asks the brain to save its learner state to `path` (absolute)."""
+        r = self.call(self.save, StateFile.Request(path=path), "cfcs/save_state")
+        if not r.success:
+            raise RuntimeError(f"cfcs/save_state refused: {r.message}")
+        return r.path
 
     def episode(self, run_seed, episode, episode_timeout):
         """Runs one episode; returns (final EpisodeStatus, EndEpisode response)."""
@@ -220,6 +228,9 @@ def main(argv=None):
     ap.add_argument("--namespace", default="", help="namespace of the sim and brain")
     ap.add_argument("--max-intervals", type=int, default=None)
     ap.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the nodes")
+    ap.add_argument("--save-state", default="learner_state.json",
+                    help="file (in --out unless absolute) the brain saves its state to at the end; "
+                         "empty: none")
     a = ap.parse_args(argv)
     cfg = load_config(a.config)
     rclpy.init()
@@ -228,6 +239,8 @@ def main(argv=None):
         orch = Orchestrator(node, a.namespace)
         orch.wait_for_nodes(a.wait)
         s = train(orch, cfg, a.seed, a.arm, a.out, a.max_intervals)
+        if a.save_state:
+            orch.save_state(os.path.abspath(os.path.join(a.out, a.save_state)))
         c = s["run"]["criterion_interval"]
         print(f"{a.arm} seed {a.seed} over ROS 2: criterion "
               f"{'held at interval %d' % c if c else 'not reached'}; results in {a.out}")

@@ -114,7 +114,8 @@ impl SimCore {
         let wheels = Wheels::of(&sim.params().robot);
         let c = &sim.params().camera;
         let image = vec![0; c.width * c.height * 3];
-        let step_nanos = (sim.params().dt as f64 * 1e9).round() as u64;
+        // Whole microseconds: dt = 0.1 (f32) is 100 ms on the clock, not 100000001 ns.
+        let step_nanos = (sim.params().dt as f64 * 1e6).round() as u64 * 1000;
         Self {
             sim,
             wheels,

@@ -1,0 +1,122 @@
+#!/usr/bin/env python3
+"""Starts the ROS 2 graph of one training run -- khepera_sim, cfcs_brain and the orchestrator --
+waits for the orchestrator, then stops the nodes cleanly (SIGINT, then SIGKILL after a grace
+period) and draws the figures with `cfcs figures`. Exits non-zero if any part failed.
+"""
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+
+
+def start(cmd, log):
+    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def stop(procs, grace=10.0):
+    """SIGINT every live process, wait up to `grace` s, then SIGKILL; returns exit codes."""
+    for p in procs.values():
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + grace
+    codes = {}
+    for name, p in procs.items():
+        try:
+            codes[name] = p.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            codes[name] = f"killed after {grace:.0f} s"
+    return codes
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default=os.path.join(ROOT, "results", "ros"))
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--arm", choices=["ccs", "fcs"], default="ccs")
+    ap.add_argument("--config", default="", help="experiment TOML, as for cfcs train")
+    ap.add_argument("--max-intervals", type=int, default=None)
+    ap.add_argument("--namespace", default="")
+    ap.add_argument("--bin-dir", default=os.path.join(ROOT, "target", "release"))
+    ap.add_argument("--checkpoint-every", type=int, default=100,
+                    help="episodes between brain checkpoints (0: none)")
+    ap.add_argument("--network", action="store_true",
+                    help="discover peers on all interfaces (default: this host only)")
+    ap.add_argument("--no-figures", action="store_true")
+    a = ap.parse_args(argv)
+    out = os.path.abspath(a.out)
+    os.makedirs(os.path.join(out, "logs"), exist_ok=True)
+    env = dict(os.environ)
+    if not a.network:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.update(env)
+    cfg = os.path.abspath(a.config) if a.config else ""
+    ros = ["--ros-args"]
+    if a.namespace:
+        ros += ["-r", f"__ns:={a.namespace}"]
+    if cfg:
+        ros += ["-p", f"config_file:={cfg}"]
+    bins = {n: os.path.join(a.bin_dir, n) for n in ("khepera_sim", "cfcs_brain", "cfcs")}
+    for n, b in bins.items():
+        if not os.access(b, os.X_OK):
+            print(f"launch: {b} not found: build with `cargo build --release -p cfcs-ros -p cfcs-cli`",
+                  file=sys.stderr)
+            return 2
+    logs = {n: open(os.path.join(out, "logs", f"{n}.log"), "w") for n in ("khepera_sim", "cfcs_brain")}
+    procs = {
+        "khepera_sim": start([bins["khepera_sim"]] + ros, logs["khepera_sim"]),
+        "cfcs_brain": start([bins["cfcs_brain"]] + ros + [
+            "-p", f"seed:={a.seed}", "-p", f"slga:={'true' if a.arm == 'ccs' else 'false'}",
+            "-p", f"checkpoint_path:={os.path.join(out, 'checkpoint.json')}",
+            "-p", f"checkpoint_every:={a.checkpoint_every}"], logs["cfcs_brain"]),
+    }
+    orch_cmd = [sys.executable, os.path.join(HERE, "orchestrator.py"), "--seed", str(a.seed),
+                "--arm", a.arm, "--out", out, "--namespace", a.namespace]
+    if cfg:
+        orch_cmd += ["--config", cfg]
+    if a.max_intervals:
+        orch_cmd += ["--max-intervals", str(a.max_intervals)]
+    rc = 1
+    orch = subprocess.Popen(orch_cmd, start_new_session=True)
+    try:
+        while orch.poll() is None:
+            for n, p in procs.items():
+                if p.poll() is not None:
+                    print(f"launch: {n} exited early with {p.returncode}; see {out}/logs/{n}.log",
+                          file=sys.stderr)
+                    orch.send_signal(signal.SIGINT)
+                    orch.wait(10)
+                    break
+            else:
+                time.sleep(0.2)
+                continue
+            break
+        rc = orch.wait()
+    except KeyboardInterrupt:
+        orch.send_signal(signal.SIGINT)
+        orch.wait(10)
+        rc = 130
+    finally:
+        codes = stop(procs)
+        for f in logs.values():
+            f.close()
+    bad = {n: c for n, c in codes.items() if c != 0}
+    if bad:
+        print(f"launch: nodes did not stop cleanly: {bad}", file=sys.stderr)
+        rc = rc or 1
+    if rc == 0 and not a.no_figures:
+        cmd = [bins["cfcs"], "figures", "--run", out, "--seed", str(a.seed), "--arm", a.arm]
+        if cfg:
+            cmd += ["--config", cfg]
+        rc = subprocess.call(cmd)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())

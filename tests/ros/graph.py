@@ -1,0 +1,98 @@
+"""Helpers of the ROS 2 integration tests: start the Rust nodes as separate processes in their
+own ROS domain (localhost-only discovery; the test runner adds a private network namespace
+when it can), talk to them from rclpy in a private rclpy context, stop them cleanly."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+BIN = os.environ.get("CFCS_BIN_DIR", os.path.join(ROOT, "target", "debug"))
+sys.path.insert(0, os.path.join(ROOT, "sim_py"))
+
+_next_domain = [int(os.environ.get("CFCS_TEST_DOMAIN_BASE", "40"))]
+
+
+def fresh_domain():
+    """A domain id no other graph of this test run uses."""
+    _next_domain[0] += 1
+    return _next_domain[0]
+
+
+def node_env(domain):
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    return env
+
+
+class Proc:
+    """A node process with its log."""
+
+    def __init__(self, name, args, domain, log_dir):
+        self.name = name
+        self.log_path = os.path.join(log_dir, f"{name}-{domain}-{time.monotonic_ns()}.log")
+        self.log = open(self.log_path, "w")
+        self.p = subprocess.Popen([os.path.join(BIN, name)] + args, env=node_env(domain),
+                                  stdout=self.log, stderr=subprocess.STDOUT)
+
+    def stop(self, sig=signal.SIGINT, timeout=10.0):
+        """Sends `sig`, returns (exit code, seconds to exit)."""
+        t0 = time.monotonic()
+        if self.p.poll() is None:
+            self.p.send_signal(sig)
+        try:
+            rc = self.p.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.p.kill()
+            rc = "timeout"
+        self.log.close()
+        return rc, time.monotonic() - t0
+
+    def tail(self, n=20):
+        with open(self.log_path) as f:
+            return "".join(f.readlines()[-n:])
+
+
+class Client:
+    """rclpy in its own context on `domain`."""
+
+    def __init__(self, domain, name="cfcs_test"):
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = Node(name, context=self.ctx)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, cond, timeout):
+        deadline = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > deadline:
+                return cond()
+            self.executor.spin_once(timeout_sec=0.05)
+        return True
+
+    def call(self, client, req, timeout=20.0):
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"service {client.srv_name} not available")
+        fut = client.call_async(req)
+        if not self.spin_until(fut.done, timeout):
+            raise TimeoutError(f"service {client.srv_name} did not answer")
+        return fut.result()
+
+    def close(self):
+        self.node.destroy_node()
+        self.executor.shutdown()
+        rclpy.shutdown(context=self.ctx)
+
+
+def cargo_bin(name):
+    return os.path.join(BIN, name)

@@ -1,0 +1,248 @@
+"""Integration tests of the node set: khepera_sim and cfcs_brain as separate processes, checked
+from rclpy: graph (topics, types, QoS), message contents, services, parameters, the episode
+loop, equivalence with the in-process `cfcs train`, missing nodes and clean shutdown."""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+
+from graph import BIN, ROOT, Client, Proc, fresh_domain, node_env
+
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+
+from cfcs_msgs.msg import EpisodeStatus, RuleBase
+from cfcs_msgs.srv import EndEpisode, ResetEpisode, StateFile
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Image, Range
+
+TINY = """interval_episodes = 4
+max_intervals = 2
+[sim.episode]
+max_steps = 40
+"""
+
+EXPECTED_TOPICS = {
+    "/ir0": "sensor_msgs/msg/Range", "/ir7": "sensor_msgs/msg/Range",
+    "/camera/image_raw": "sensor_msgs/msg/Image", "/odom": "nav_msgs/msg/Odometry",
+    "/clock": "rosgraph_msgs/msg/Clock", "/cmd_vel": "geometry_msgs/msg/Twist",
+    "/episode_status": "cfcs_msgs/msg/EpisodeStatus", "/cfcs/rules": "cfcs_msgs/msg/RuleBase",
+    "/cfcs/reward": "std_msgs/msg/Float64", "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+
+def reliable(depth=10):
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+class Graph(unittest.TestCase):
+    """One sim and one brain in a fresh domain, shared by the tests of a class."""
+    brain_params = []
+
+    @classmethod
+    def setUpClass(cls):
+        cls.domain = fresh_domain()
+        cls.tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
+        cls.config = os.path.join(cls.tmp, "tiny.toml")
+        with open(cls.config, "w") as f:
+            f.write(TINY)
+        common = ["--ros-args", "-p", f"config_file:={cls.config}"]
+        cls.sim = Proc("khepera_sim", common, cls.domain, cls.tmp)
+        cls.brain = Proc("cfcs_brain", common + cls.brain_params, cls.domain, cls.tmp)
+        cls.c = Client(cls.domain)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.sim.stop()
+        cls.brain.stop()
+        cls.c.close()
+
+
+class NodeSetTest(Graph):
+    brain_params = ["-p", "seed:=9", "-p", "rules_period:=10",
+                    "-p", "diagnostics_period:=0.2"]
+
+    def test_a_topics_types_and_qos(self):
+        node = self.c.node
+
+        # ros2-client's own spinner also reads /clock, typed builtin_interfaces/msg/Time.
+        def have():
+            t = dict(node.get_topic_names_and_types())
+            return all(v in t.get(k, []) for k, v in EXPECTED_TOPICS.items())
+        ok = self.c.spin_until(have, 20)
+        self.assertTrue(ok, f"topics seen: {node.get_topic_names_and_types()}\n{self.sim.tail()}")
+        names = self.c.spin_until(
+            lambda: {"khepera_sim", "cfcs_brain"} <= set(node.get_node_names()), 10)
+        self.assertTrue(names, node.get_node_names())
+        for topic in ("/ir0", "/camera/image_raw", "/cmd_vel"):
+            infos = node.get_publishers_info_by_topic(topic)
+            self.assertEqual(len(infos), 1, topic)
+            self.assertEqual(infos[0].qos_profile.reliability, ReliabilityPolicy.RELIABLE, topic)
+            self.assertEqual(infos[0].qos_profile.durability, DurabilityPolicy.VOLATILE, topic)
+        self.assertEqual(node.get_publishers_info_by_topic("/cmd_vel")[0].node_name, "cfcs_brain")
+        sub_nodes = {i.node_name for i in node.get_subscriptions_info_by_topic("/ir3")}
+        self.assertIn("cfcs_brain", sub_nodes)
+
+    def test_b_parameters(self):
+        get = self.c.node.create_client(GetParameters, "/khepera_sim/get_parameters")
+        r = self.c.call(get, GetParameters.Request(names=["clock_mode", "cmd_timeout", "use_sim_time"]))
+        self.assertEqual(r.values[0].string_value, "lock_step")
+        self.assertAlmostEqual(r.values[1].double_value, 0.5)
+        self.assertEqual(r.values[2].type, ParameterType.PARAMETER_BOOL)
+        bget = self.c.node.create_client(GetParameters, "/cfcs_brain/get_parameters")
+        r = self.c.call(bget, GetParameters.Request(names=["seed", "slga", "config_file"]))
+        self.assertEqual(r.values[0].integer_value, 9)
+        self.assertTrue(r.values[1].bool_value)
+        self.assertEqual(r.values[2].string_value, self.config)
+        bset = self.c.node.create_client(SetParameters, "/cfcs_brain/set_parameters")
+
+        def p(name, **v):
+            return Parameter(name=name, value=ParameterValue(**v))
+        r = self.c.call(bset, SetParameters.Request(parameters=[
+            p("seed", type=ParameterType.PARAMETER_INTEGER, integer_value=5),
+            p("learning", type=ParameterType.PARAMETER_INTEGER, integer_value=0),
+            p("learning", type=ParameterType.PARAMETER_BOOL, bool_value=False),
+            p("learning", type=ParameterType.PARAMETER_BOOL, bool_value=True)]))
+        self.assertFalse(r.results[0].successful)
+        self.assertIn("read-only", r.results[0].reason)
+        self.assertFalse(r.results[1].successful, "wrong type refused")
+        self.assertTrue(r.results[2].successful, r.results[2].reason)
+        self.assertTrue(r.results[3].successful)
+        r = self.c.call(bget, GetParameters.Request(names=["seed", "learning"]))
+        self.assertEqual(r.values[0].integer_value, 9, "refused change kept the old value")
+        self.assertTrue(r.values[1].bool_value)
+
+    def test_c_episode_messages_and_services(self):
+        node, got = self.c.node, {"ir": [], "img": [], "odom": [], "status": [], "rules": [], "diag": []}
+        node.create_subscription(Range, "/ir2", got["ir"].append, qos_profile_sensor_data)
+        node.create_subscription(Image, "/camera/image_raw", got["img"].append, reliable(5))
+        node.create_subscription(Odometry, "/odom", got["odom"].append, reliable(5))
+        node.create_subscription(EpisodeStatus, "/episode_status", got["status"].append, reliable())
+        node.create_subscription(RuleBase, "/cfcs/rules", got["rules"].append, reliable())
+        node.create_subscription(DiagnosticArray, "/diagnostics", got["diag"].append, reliable())
+        # Wait until this node's readers are matched, then reset.
+        self.c.spin_until(lambda: self.c.node.count_publishers("/episode_status") > 0, 10)
+        time.sleep(0.5)  # reader matching on the publisher side (no API for it in rclpy)
+        reset = node.create_client(ResetEpisode, "/reset_episode")
+        r1 = self.c.call(reset, ResetEpisode.Request(run_seed=9, episode=1))
+        self.assertTrue(r1.success)
+        ended = self.c.spin_until(lambda: any(s.outcome != EpisodeStatus.RUNNING for s in got["status"]), 60)
+        self.assertTrue(ended, f"no episode end\n{self.brain.tail()}")
+        st = [s for s in got["status"] if s.outcome != EpisodeStatus.RUNNING][0]
+        self.assertEqual((st.episode, st.seed), (1, r1.seed))
+        self.assertGreater(st.steps, 0)
+        self.assertLessEqual(st.steps, 40)
+        end = node.create_client(EndEpisode, "/cfcs/end_episode")
+        e = self.c.call(end, EndEpisode.Request(reward=st.reward))
+        self.assertTrue(e.success)
+        self.assertEqual(e.decisions, st.steps, "one decision per simulated step")
+        self.assertEqual(e.episodes, 1)
+        # Message contents.
+        self.assertTrue(self.c.spin_until(lambda: got["ir"] and got["img"] and got["odom"], 10))
+        ir = got["ir"][0]
+        self.assertEqual(ir.radiation_type, Range.INFRARED)
+        self.assertAlmostEqual(ir.field_of_view, math.pi / 2, places=5)
+        self.assertEqual((ir.min_range, round(ir.max_range, 4)), (0.0, 0.05))
+        self.assertTrue(math.isinf(ir.range) or 0.0 <= ir.range <= ir.max_range, ir.range)
+        self.assertEqual(ir.header.frame_id, "ir2")
+        img = got["img"][0]
+        self.assertEqual((img.height, img.width, img.encoding, img.step, len(img.data)),
+                         (60, 80, "rgb8", 240, 14400))
+        o = got["odom"][-1]
+        self.assertEqual((o.header.frame_id, o.child_frame_id), ("odom", "base_link"))
+        q = o.pose.pose.orientation
+        self.assertAlmostEqual(q.z * q.z + q.w * q.w, 1.0, places=6)
+        # The same (seed, episode) gives the same world; another episode another one.
+        self.assertEqual(self.c.call(reset, ResetEpisode.Request(run_seed=9, episode=1)).seed, r1.seed)
+        # Rule base and diagnostics.
+        self.assertTrue(self.c.spin_until(lambda: got["rules"], 10))
+        rb = got["rules"][-1]
+        self.assertEqual(len(rb.rules), 100)
+        self.assertEqual(len(rb.best_sequences), 3)
+        self.assertTrue(all(len(s.rules) == 3 for s in rb.best_sequences))
+        self.assertGreaterEqual(rb.fired_rule, 0)
+        self.assertTrue(all(math.isfinite(r.strength) for r in rb.rules))
+        self.assertTrue(self.c.spin_until(lambda: got["diag"], 10))
+        names = {s.name for d in got["diag"] for s in d.status}
+        self.assertIn("/cfcs_brain: brain", names)
+        keys = {kv.key for d in got["diag"] for s in d.status for kv in s.values}
+        self.assertTrue({"step_latency_mean_us", "rejected_inputs", "mean_strength"} <= keys, keys)
+        # Save and load the learner state.
+        path = os.path.join(self.tmp, "state.json")
+        save = node.create_client(StateFile, "/cfcs/save_state")
+        self.assertTrue(self.c.call(save, StateFile.Request(path=path)).success)
+        load = node.create_client(StateFile, "/cfcs/load_state")
+        self.assertTrue(self.c.call(load, StateFile.Request(path=path)).success)
+        bad = self.c.call(load, StateFile.Request(path=os.path.join(self.tmp, "missing.json")))
+        self.assertFalse(bad.success)
+        self.assertIn("missing.json", bad.message)
+
+    def test_z_clean_shutdown(self):
+        rc_b, t_b = self.brain.stop(signal.SIGINT)
+        rc_s, t_s = self.sim.stop(signal.SIGTERM)
+        print(f"\n  shutdown: brain SIGINT -> exit {rc_b} in {t_b:.2f} s, sim SIGTERM -> exit {rc_s} in {t_s:.2f} s")
+        self.assertEqual((rc_b, rc_s), (0, 0))
+        gone = self.c.spin_until(
+            lambda: not ({"khepera_sim", "cfcs_brain"} & set(self.c.node.get_node_names())), 5)
+        self.assertTrue(gone, self.c.node.get_node_names())
+
+
+class EquivalenceTest(Graph):
+    """The same seed in lock-step mode gives the same episodes over DDS as in process."""
+    brain_params = ["-p", "seed:=4"]
+
+    def test_same_outcomes_as_in_process(self):
+        import orchestrator
+        out_ros = os.path.join(self.tmp, "ros")
+        orch = orchestrator.Orchestrator(self.c.node)
+        orch.wait_for_nodes(20)
+        cfg = orchestrator.load_config(self.config)
+        t0 = time.monotonic()
+        s = orchestrator.train(orch, cfg, 4, "ccs", out_ros, progress=False)
+        dt = time.monotonic() - t0
+        out_in = os.path.join(self.tmp, "inproc")
+        subprocess.run([os.path.join(BIN, "cfcs"), "train", "--config", self.config, "--seed", "4",
+                        "--out", out_in], check=True, capture_output=True)
+        print(f"\n  equivalence: {s['run']['episodes']} episodes, {s['run']['steps']} steps over DDS in {dt:.1f} s")
+        for f in ("episodes.csv", "intervals.csv"):
+            with open(os.path.join(out_ros, f)) as a, open(os.path.join(out_in, f)) as b:
+                self.assertEqual(a.read(), b.read(), f"{f}: over DDS (first) vs in process")
+
+
+class MissingNodeTest(unittest.TestCase):
+    def test_orchestrator_names_the_missing_node(self):
+        d = fresh_domain()
+        tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
+        sim = Proc("khepera_sim", [], d, tmp)
+        try:
+            r = subprocess.run([sys.executable, os.path.join(ROOT, "sim_py", "orchestrator.py"),
+                                "--wait", "4", "--out", tmp], env=node_env(d),
+                               capture_output=True, text=True, timeout=60)
+        finally:
+            sim.stop()
+        self.assertEqual(r.returncode, 3, r.stderr)
+        self.assertIn("cfcs_brain", r.stderr)
+
+    def test_brain_without_rules_refuses_learning_off(self):
+        r = subprocess.run([os.path.join(BIN, "cfcs_brain"), "--ros-args", "-p", "learning:=false"],
+                           env=node_env(fresh_domain()), capture_output=True, text=True, timeout=30)
+        self.assertEqual(r.returncode, 1)
+        self.assertIn("no state_file", r.stderr)
+
+    def test_bad_arguments_exit_2_with_usage(self):
+        r = subprocess.run([os.path.join(BIN, "khepera_sim"), "--ros-args", "-p", "oops"],
+                           capture_output=True, text=True, timeout=30)
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("NAME:=VALUE", r.stderr)
+
+
+if __name__ == "__main__":
+    unittest.main()
