@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context as _, Result};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::dds::rustdds::Topic;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::ros2::LogLevel;
 use ros2_client::{
@@ -19,7 +20,7 @@ use ros2_client::{
 
 use crate::args::RosArgs;
 use crate::msg::{RosService, RosType};
-use crate::params::Params;
+use crate::params::{Params, Spec};
 
 /// The domain id from `ROS_DOMAIN_ID` (default 0; 0..=232 as ROS 2 allows).
 pub fn domain_id() -> Result<u16> {
@@ -218,17 +219,22 @@ impl Shell {
         Ok((ctx, Self { node, args }))
     }
 
+    fn topic<M: RosType>(&mut self, topic: &str, qos: &QosProfile) -> Result<(String, Topic)> {
+        let resolved = self.args.resolve(topic);
+        let t = self
+            .node
+            .create_topic(&name(&resolved)?, M::type_name(), qos)
+            .with_context(|| format!("topic {resolved}"))?;
+        Ok((resolved, t))
+    }
+
     /// A publisher on `topic` (resolved and remapped).
     pub fn publisher<M: RosType + serde::Serialize>(
         &mut self,
         topic: &str,
         qos: QosProfile,
     ) -> Result<Publisher<M>> {
-        let resolved = self.args.resolve(topic);
-        let t = self
-            .node
-            .create_topic(&name(&resolved)?, M::type_name(), &qos)
-            .with_context(|| format!("topic {resolved}"))?;
+        let (resolved, t) = self.topic::<M>(topic, &qos)?;
         self.node
             .create_publisher(&t, Some(qos))
             .with_context(|| format!("publisher on {resolved}"))
@@ -240,11 +246,7 @@ impl Shell {
         topic: &str,
         qos: QosProfile,
     ) -> Result<Subscription<M>> {
-        let resolved = self.args.resolve(topic);
-        let t = self
-            .node
-            .create_topic(&name(&resolved)?, M::type_name(), &qos)
-            .with_context(|| format!("topic {resolved}"))?;
+        let (resolved, t) = self.topic::<M>(topic, &qos)?;
         self.node
             .create_subscription(&t, Some(qos))
             .with_context(|| format!("subscription to {resolved}"))
@@ -275,6 +277,58 @@ impl Shell {
     /// Logs to `tracing` and `/rosout`.
     pub fn log(&self, level: LogLevel, msg: &str) {
         log(&self.node, level, msg)
+    }
+}
+
+/// The `--help` text of a node: its usage line and every declared parameter.
+pub fn usage(name: &str, about: &str, specs: &[Spec]) -> String {
+    let mut s = format!(
+        "{name}: {about}\n\nUSAGE: {name} [--ros-args [-r FROM:=TO]... [-p NAME:=VALUE]... [--params-file FILE]]\n\nPARAMETERS:\n"
+    );
+    for p in specs {
+        s.push_str(&format!(
+            "  {} (default {:?}): {}\n",
+            p.name, p.default, p.description
+        ));
+    }
+    s
+}
+
+/// A node's `main`: tracing, `--help`, argument errors (exit 2), a current-thread tokio
+/// runtime for `run`, and its error (exit 1) printed with its causes.
+pub fn node_main<F, Fut>(name: &str, about: &str, specs: &[Spec], run: F) -> std::process::ExitCode
+where
+    F: FnOnce(RosArgs) -> Fut,
+    Fut: std::future::Future<Output = Result<()>>,
+{
+    use std::process::ExitCode;
+    init_tracing();
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    if argv
+        .iter()
+        .take_while(|a| *a != "--ros-args")
+        .any(|a| a == "--help" || a == "-h")
+    {
+        print!("{}", usage(name, about, specs));
+        return ExitCode::SUCCESS;
+    }
+    let args = match RosArgs::parse(name, argv) {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("{name}: {e}\n\n{}", usage(name, about, specs));
+            return ExitCode::from(2);
+        }
+    };
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    match rt.block_on(run(args)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: {e:#}");
+            ExitCode::FAILURE
+        }
     }
 }
 

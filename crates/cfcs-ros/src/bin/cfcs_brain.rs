@@ -46,19 +46,6 @@ fn specs() -> Vec<Spec> {
     ]
 }
 
-fn usage() -> String {
-    let mut s = String::from(
-        "cfcs_brain: the CFCS learner as a ROS 2 node\n\nUSAGE: cfcs_brain [--ros-args [-r FROM:=TO]... [-p NAME:=VALUE]... [--params-file FILE]]\n\nPARAMETERS:\n",
-    );
-    for p in specs() {
-        s.push_str(&format!(
-            "  {} (default {:?}): {}\n",
-            p.name, p.default, p.description
-        ));
-    }
-    s
-}
-
 fn make_learner(params: &Params) -> Result<Learner> {
     let state = params.string("state_file");
     if !state.is_empty() {
@@ -347,32 +334,10 @@ fn diagnostics(brain: &mut Brain, name: &str, stale: bool, stamp: Time) -> Diagn
 }
 
 fn main() -> ExitCode {
-    node::init_tracing();
-    let argv: Vec<String> = std::env::args().skip(1).collect();
-    if argv
-        .iter()
-        .take_while(|a| *a != "--ros-args")
-        .any(|a| a == "--help" || a == "-h")
-    {
-        print!("{}", usage());
-        return ExitCode::SUCCESS;
-    }
-    let args = match RosArgs::parse("cfcs_brain", argv) {
-        Ok(a) => a,
-        Err(e) => {
-            eprintln!("cfcs_brain: {e}\n\n{}", usage());
-            return ExitCode::from(2);
-        }
-    };
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .expect("tokio runtime");
-    match rt.block_on(run(args)) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("cfcs_brain: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    node::node_main(
+        "cfcs_brain",
+        "the CFCS learner as a ROS 2 node",
+        &specs(),
+        run,
+    )
 }

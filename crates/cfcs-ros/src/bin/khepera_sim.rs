@@ -65,19 +65,6 @@ impl Pubs {
     }
 }
 
-fn usage() -> String {
-    let mut s = String::from(
-        "khepera_sim: the simulated Khepera robot as a ROS 2 node\n\nUSAGE: khepera_sim [--ros-args [-r FROM:=TO]... [-p NAME:=VALUE]... [--params-file FILE]]\n\nPARAMETERS:\n",
-    );
-    for p in specs() {
-        s.push_str(&format!(
-            "  {} (default {:?}): {}\n",
-            p.name, p.default, p.description
-        ));
-    }
-    s
-}
-
 fn diagnostics(core: &SimCore, name: &str) -> DiagnosticArray {
     let c = &core.counters;
     let kv = |k: &str, v: String| KeyValue {
@@ -250,32 +237,10 @@ async fn run(args: RosArgs) -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    node::init_tracing();
-    let argv: Vec<String> = std::env::args().skip(1).collect();
-    if argv
-        .iter()
-        .take_while(|a| *a != "--ros-args")
-        .any(|a| a == "--help" || a == "-h")
-    {
-        print!("{}", usage());
-        return ExitCode::SUCCESS;
-    }
-    let args = match RosArgs::parse("khepera_sim", argv) {
-        Ok(a) => a,
-        Err(e) => {
-            eprintln!("khepera_sim: {e}\n\n{}", usage());
-            return ExitCode::from(2);
-        }
-    };
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .expect("tokio runtime");
-    match rt.block_on(run(args)) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("khepera_sim: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    node::node_main(
+        "khepera_sim",
+        "the simulated Khepera robot as a ROS 2 node",
+        &specs(),
+        run,
+    )
 }
