@@ -52,10 +52,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     out = os.path.abspath(a.out)
     os.makedirs(os.path.join(out, "logs"), exist_ok=True)
-    env = dict(os.environ)
-    if not a.network:
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.update(env)
+    if not a.network:  # inherited by the nodes and the orchestrator
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     cfg = os.path.abspath(a.config) if a.config else ""
     ros = ["--ros-args"]
     if a.namespace:

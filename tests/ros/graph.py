@@ -93,6 +93,3 @@ class Client:
         self.executor.shutdown()
         rclpy.shutdown(context=self.ctx)
 
-
-def cargo_bin(name):
-    return os.path.join(BIN, name)

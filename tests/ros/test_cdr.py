@@ -52,7 +52,7 @@ class CdrTest(unittest.TestCase):
             self.assertEqual(py, rust, path)
 
     def test_every_type_matches_rclpy(self):
-        exe = os.path.join(os.path.dirname(BIN), os.path.basename(BIN), "examples", "cdr_samples")
+        exe = os.path.join(BIN, "examples", "cdr_samples")
         if not os.path.exists(exe):
             subprocess.run(["cargo", "build", "-q", "-p", "cfcs-ros", "--example", "cdr_samples"],
                            cwd=ROOT, check=True)

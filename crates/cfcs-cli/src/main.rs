@@ -91,13 +91,17 @@ fn bar(len: u64, template: &str) -> ProgressBar {
     pb
 }
 
-fn trajectories_panel(cfg: &ExperimentConfig, r: &RunResult, title: &str) -> Result<Panel> {
-    let runs = evaluate(cfg, &r.learner, r.seed, cfg.trajectory_episodes)?;
+fn trajectories_panel(
+    cfg: &ExperimentConfig,
+    learner: &cfcs::Learner,
+    seed: u64,
+    title: &str,
+) -> Result<Panel> {
+    let runs = evaluate(cfg, learner, seed, cfg.trajectory_episodes)?;
     let ok = runs.iter().filter(|x| x.success).count();
     Ok(Panel {
         title: format!(
-            "{title} (seed {}): {ok}/{} evaluation episodes reach the light",
-            r.seed,
+            "{title} (seed {seed}): {ok}/{} evaluation episodes reach the light",
             runs.len()
         ),
         runs,
@@ -132,7 +136,7 @@ fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Resu
         serde_json::to_string_pretty(&json)?,
     )?;
     let world = world_of(&cfg)?;
-    let panel = trajectories_panel(&cfg, &r, &arm.name().to_uppercase())?;
+    let panel = trajectories_panel(&cfg, &r.learner, r.seed, &arm.name().to_uppercase())?;
     khepera::render::draw_trajectories(&out.join("fig7_trajectories.png"), &world, &[panel])?;
     figures::fig6(
         &out.join("fig6_success.png"),
@@ -189,16 +193,7 @@ fn cmd_figures(config: Option<PathBuf>, dir: PathBuf, seed: u64, arm: Arm) -> Re
     let state = dir.join("learner_state.json");
     if state.exists() {
         let learner = cfcs::Learner::load_json(&std::fs::read_to_string(&state)?)?;
-        let runs = evaluate(&cfg, &learner, seed, cfg.trajectory_episodes)?;
-        let ok = runs.iter().filter(|x| x.success).count();
-        let panel = Panel {
-            title: format!(
-                "{} (seed {seed}): {ok}/{} evaluation episodes reach the light",
-                arm.name().to_uppercase(),
-                runs.len()
-            ),
-            runs,
-        };
+        let panel = trajectories_panel(&cfg, &learner, seed, &arm.name().to_uppercase())?;
         khepera::render::draw_trajectories(
             &dir.join("fig7_trajectories.png"),
             &world_of(&cfg)?,
@@ -297,8 +292,8 @@ fn draw_comparison(
     figures::fig7(
         &out.join("fig7_trajectories.png"),
         &world,
-        trajectories_panel(cfg, f, "FCS")?,
-        trajectories_panel(cfg, c, "CCS")?,
+        trajectories_panel(cfg, &f.learner, f.seed, "FCS")?,
+        trajectories_panel(cfg, &c.learner, c.seed, "CCS")?,
     )?;
     let total = |arm: Arm| {
         let mut a = cfcs_experiment::experiment::Activations::default();

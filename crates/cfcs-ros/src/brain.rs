@@ -93,7 +93,7 @@ pub struct Brain {
     sync: Sync,
     stale_after: Duration,
     ranges: [Option<(Time, f32, Instant)>; IR_SENSORS],
-    image: Option<(Time, Instant)>,
+    image: Option<Time>,
     answered: Option<Time>,
     last: Option<Decision>,
     last_matched: u32,
@@ -202,12 +202,12 @@ impl Brain {
             self.reject(&e);
             return Err(e);
         }
-        self.image = Some((stamp, now));
+        self.image = Some(stamp);
         Ok(self.try_decide(now))
     }
 
     fn try_decide(&mut self, now: Instant) -> Option<Output> {
-        let (stamp, _) = self.image?;
+        let stamp = self.image?;
         if self.answered.is_some_and(|a| stamp <= a) {
             return None;
         }
@@ -346,6 +346,11 @@ mod tests {
         )
     }
 
+    fn lock_step_sim() -> SimCore {
+        let world = WorldSpec::named_or_file("fig4").unwrap();
+        SimCore::new(world, SimParams::default(), ClockMode::LockStep, "")
+    }
+
     /// Feeds sensors in the given order; returns the decision, if any.
     fn feed(
         b: &mut Brain,
@@ -369,12 +374,7 @@ mod tests {
 
     #[test]
     fn one_decision_per_stamp_in_any_arrival_order() {
-        let mut sim = SimCore::new(
-            WorldSpec::named_or_file("fig4").unwrap(),
-            SimParams::default(),
-            ClockMode::LockStep,
-            "",
-        );
+        let mut sim = lock_step_sim();
         let (_, s) = sim.reset(1, 1);
         let mut b = brain();
         let d = feed(&mut b, &s.ranges, &s.image, true).expect("complete perception");
@@ -392,12 +392,7 @@ mod tests {
 
     #[test]
     fn mismatched_stamps_wait() {
-        let mut sim = SimCore::new(
-            WorldSpec::named_or_file("fig4").unwrap(),
-            SimParams::default(),
-            ClockMode::LockStep,
-            "",
-        );
+        let mut sim = lock_step_sim();
         let (_, s) = sim.reset(1, 1);
         let mut b = brain();
         let mut img = s.image.clone();

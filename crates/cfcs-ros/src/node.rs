@@ -98,9 +98,14 @@ pub fn best_effort(depth: usize) -> QosProfile {
         .history(History::KeepLast { depth })
 }
 
-/// Reliable, transient-local, keep-last 1: late joiners get the last sample.
-pub fn latched() -> QosProfile {
-    reliable(1).durability(Durability::TransientLocal)
+/// A timer ticking every `secs` seconds; `secs == 0` means never (its first tick aside, which
+/// callers gate with `secs > 0`).
+pub fn period_timer(secs: f64) -> tokio::time::Interval {
+    tokio::time::interval(Duration::from_secs_f64(if secs > 0.0 {
+        secs
+    } else {
+        3600.0
+    }))
 }
 
 /// Logs to `tracing` and, through the node, to `/rosout`.

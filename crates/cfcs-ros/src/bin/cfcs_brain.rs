@@ -20,7 +20,7 @@ use cfcs_ros::msg::{
     DiagnosticArray, DiagnosticStatus, EndEpisode, Float64, Header, Image, KeyValue, Range,
     RuleBase, StateFile, StateFileResponse, Time, Twist,
 };
-use cfcs_ros::node::{self, reliable, shutdown_signal, Shell, Throttle};
+use cfcs_ros::node::{self, period_timer, reliable, shutdown_signal, Shell, Throttle};
 use cfcs_ros::params::{non_negative, positive, Params, Spec};
 use futures::stream::{select_all, StreamExt};
 use ros2_client::ros2::LogLevel;
@@ -136,11 +136,7 @@ async fn run(args: RosArgs) -> Result<()> {
     let mut saves = save.receive_request_stream();
     let mut loads = load.receive_request_stream();
     let diag_period = params.f64("diagnostics_period");
-    let mut diag_tick = tokio::time::interval(Duration::from_secs_f64(if diag_period > 0.0 {
-        diag_period
-    } else {
-        3600.0
-    }));
+    let mut diag_tick = period_timer(diag_period);
     let mut throttle = Throttle::new(Duration::from_secs(5));
     let mut stale_reported = false;
     let mut moving = false;

@@ -13,7 +13,7 @@ use cfcs_ros::msg::{
     Clock, DiagnosticArray, DiagnosticStatus, EpisodeStatus, Image, KeyValue, Odometry, Range,
     ResetEpisode, ResetEpisodeResponse, Twist,
 };
-use cfcs_ros::node::{self, latched, reliable, shutdown_signal, Shell, Throttle};
+use cfcs_ros::node::{self, period_timer, reliable, shutdown_signal, Shell, Throttle};
 use cfcs_ros::params::{non_negative, positive, Params, Spec};
 use cfcs_ros::sim_node::{ClockMode, CommandEffect, Phase, Sensors, SimCore};
 use futures::StreamExt;
@@ -127,7 +127,6 @@ async fn run(args: RosArgs) -> Result<()> {
     };
     let cmd = sh.subscription::<Twist>("cmd_vel", reliable(5))?;
     let reset = sh.server::<ResetEpisode>("reset_episode")?;
-    let _latched_status = latched();
     tokio::spawn(sh.node.spinner()?.spin());
     let fq = sh.args.fully_qualified_node();
     sh.log(
@@ -153,11 +152,7 @@ async fn run(args: RosArgs) -> Result<()> {
     let mut ticker = tokio::time::interval(tick_period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let diag_period = params.f64("diagnostics_period");
-    let mut diag = tokio::time::interval(Duration::from_secs_f64(if diag_period > 0.0 {
-        diag_period
-    } else {
-        3600.0
-    }));
+    let mut diag = period_timer(diag_period);
     let cmd_timeout = Duration::from_secs_f64(params.f64("cmd_timeout"));
     let resend = Duration::from_secs_f64(params.f64("resend_period"));
     let mut last_sent = Instant::now();
@@ -212,7 +207,7 @@ async fn run(args: RosArgs) -> Result<()> {
                     ClockMode::RealTime => match core.tick(Instant::now(), cmd_timeout) {
                         Some(CommandEffect::Stepped(s)) => pubs.sensors(&s),
                         Some(CommandEffect::Ended(st, odom, clock)) => pubs.ended(st, *odom, clock),
-                        _ => if let Some(s) = core.last_sensors() { pubs.sensors(&s.clone()) },
+                        _ => if let Some(s) = core.last_sensors() { pubs.sensors(s) },
                     },
                     ClockMode::LockStep => {
                         if core.phase() == Phase::Running && last_sent.elapsed() >= resend {
