@@ -78,10 +78,12 @@ def load_config(path):
 class Orchestrator:
     """The episode loop against a simulator and a brain in namespace `ns`."""
 
-    def __init__(self, node, ns="", call_timeout=30.0):
+    def __init__(self, node, ns="", call_timeout=30.0, executor=None):
         self.node = node
-        self.executor = SingleThreadedExecutor(context=node.context)
-        self.executor.add_node(node)
+        # A node belongs to one executor: reuse the caller's if it has one.
+        self.executor = executor or SingleThreadedExecutor(context=node.context)
+        if executor is None:
+            self.executor.add_node(node)
         p = (ns.rstrip("/") + "/") if ns else ""
         self.reset = node.create_client(ResetEpisode, p + "reset_episode")
         self.end = node.create_client(EndEpisode, p + "cfcs/end_episode")

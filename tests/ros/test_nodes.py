@@ -21,6 +21,8 @@ from cfcs_msgs.msg import EpisodeStatus, RuleBase
 from cfcs_msgs.srv import EndEpisode, ResetEpisode, StateFile
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Log
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, Range
 
 TINY = """interval_episodes = 4
@@ -46,6 +48,7 @@ def reliable(depth=10):
 class Graph(unittest.TestCase):
     """One sim and one brain in a fresh domain, shared by the tests of a class."""
     brain_params = []
+    sim_params = []
 
     @classmethod
     def setUpClass(cls):
@@ -55,7 +58,7 @@ class Graph(unittest.TestCase):
         with open(cls.config, "w") as f:
             f.write(TINY)
         common = ["--ros-args", "-p", f"config_file:={cls.config}"]
-        cls.sim = Proc("khepera_sim", common, cls.domain, cls.tmp)
+        cls.sim = Proc("khepera_sim", common + cls.sim_params, cls.domain, cls.tmp)
         cls.brain = Proc("cfcs_brain", common + cls.brain_params, cls.domain, cls.tmp)
         cls.c = Client(cls.domain)
 
@@ -202,7 +205,7 @@ class EquivalenceTest(Graph):
     def test_same_outcomes_as_in_process(self):
         import orchestrator
         out_ros = os.path.join(self.tmp, "ros")
-        orch = orchestrator.Orchestrator(self.c.node)
+        orch = orchestrator.Orchestrator(self.c.node, executor=self.c.executor)
         orch.wait_for_nodes(20)
         cfg = orchestrator.load_config(self.config)
         t0 = time.monotonic()
@@ -215,6 +218,110 @@ class EquivalenceTest(Graph):
         for f in ("episodes.csv", "intervals.csv"):
             with open(os.path.join(out_ros, f)) as a, open(os.path.join(out_in, f)) as b:
                 self.assertEqual(a.read(), b.read(), f"{f}: over DDS (first) vs in process")
+
+
+class NamespacedGraphTest(unittest.TestCase):
+    """A graph under /robot1 with a remapped camera topic and the brain's parameters from a ROS
+    params file (use_sim_time on): names, parameters, the episode loop, sim-time stamps, /rosout."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.domain = fresh_domain()
+        cls.tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
+        cls.config = os.path.join(cls.tmp, "tiny.toml")
+        with open(cls.config, "w") as f:
+            f.write(TINY)
+        params = os.path.join(cls.tmp, "brain.yaml")
+        with open(params, "w") as f:
+            f.write(f"/**:\n  ros__parameters:\n    config_file: {cls.config}\n"
+                    "cfcs_brain:\n  ros__parameters:\n    seed: 4\n    use_sim_time: true\n"
+                    "    diagnostics_period: 0.2\n")
+        ns = ["--ros-args", "-r", "__ns:=/robot1", "-r", "camera/image_raw:=cam"]
+        cls.sim = Proc("khepera_sim", ns + ["-p", f"config_file:={cls.config}"], cls.domain, cls.tmp)
+        cls.brain = Proc("cfcs_brain", ns + ["--params-file", params], cls.domain, cls.tmp)
+        cls.c = Client(cls.domain)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.sim.stop()
+        cls.brain.stop()
+        cls.c.close()
+
+    def test_names_params_loop_and_sim_time(self):
+        import orchestrator
+        node = self.c.node
+        want = {"/robot1/ir0": "sensor_msgs/msg/Range", "/robot1/cam": "sensor_msgs/msg/Image",
+                "/robot1/cmd_vel": "geometry_msgs/msg/Twist", "/robot1/cfcs/rules": "cfcs_msgs/msg/RuleBase",
+                "/robot1/episode_status": "cfcs_msgs/msg/EpisodeStatus"}
+        ok = self.c.spin_until(lambda: all(
+            v in dict(node.get_topic_names_and_types()).get(k, []) for k, v in want.items()), 30)
+        self.assertTrue(ok, node.get_topic_names_and_types())
+        self.assertNotIn("/camera/image_raw", dict(node.get_topic_names_and_types()))
+        self.assertTrue(self.c.spin_until(
+            lambda: ("cfcs_brain", "/robot1") in node.get_node_names_and_namespaces(), 10),
+            node.get_node_names_and_namespaces())
+        get = node.create_client(GetParameters, "/robot1/cfcs_brain/get_parameters")
+        r = self.c.call(get, GetParameters.Request(names=["seed", "use_sim_time", "config_file"]))
+        self.assertEqual((r.values[0].integer_value, r.values[1].bool_value, r.values[2].string_value),
+                         (4, True, self.config), "values from the params file")
+        diags, logs = [], []
+        node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, reliable())
+        node.create_subscription(Log, "/rosout", logs.append, QoSProfile(
+            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        orch = orchestrator.Orchestrator(node, "/robot1", executor=self.c.executor)
+        orch.wait_for_nodes(20)
+        out = os.path.join(self.tmp, "ros")
+        orchestrator.train(orch, orchestrator.load_config(self.config), 4, "ccs", out, progress=False)
+        out_in = os.path.join(self.tmp, "inproc")
+        subprocess.run([os.path.join(BIN, "cfcs"), "train", "--config", self.config, "--seed", "4",
+                        "--out", out_in], check=True, capture_output=True)
+        with open(os.path.join(out, "episodes.csv")) as a, open(os.path.join(out_in, "episodes.csv")) as b:
+            self.assertEqual(a.read(), b.read(), "namespaced and remapped graph, same episodes")
+        # use_sim_time: the brain stamps /diagnostics with the simulator's clock (seconds since
+        # the first step, 0.1 s per step), not the wall clock.
+        brain_diag = lambda: [d for d in diags if any(st.name == "/robot1/cfcs_brain: brain" for st in d.status)]
+        self.assertTrue(self.c.spin_until(brain_diag, 10))
+        stamp = brain_diag()[-1].header.stamp
+        self.assertLess(stamp.sec, 10_000, "sim time, not wall time")
+        self.assertGreater(stamp.sec + stamp.nanosec * 1e-9, 0.0)
+        # /rosout: a refused input is logged with the node's name.
+        pub = node.create_publisher(Range, "/robot1/ir0", reliable(5))
+        self.c.spin_until(lambda: pub.get_subscription_count() > 0, 10)
+        bad = Range(max_range=0.05, range=float("nan"))
+        deadline = time.monotonic() + 10
+        seen = lambda: [m for m in logs if m.name == "cfcs_brain" and "refused" in m.msg]
+        while not seen() and time.monotonic() < deadline:
+            pub.publish(bad)
+            self.c.spin_until(seen, 0.5)
+        self.assertTrue(seen(), [(m.name, m.msg) for m in logs])
+        self.assertEqual(seen()[0].level, Log.WARN)
+
+
+class RealTimeTest(Graph):
+    """real_time mode: the world runs on a timer; when the brain dies the wheels stop within the
+    command timeout."""
+    sim_params = ["-p", "clock_mode:=real_time", "-p", "cmd_timeout:=0.5"]
+
+    def test_clock_runs_and_wheels_stop_without_commands(self):
+        odoms, clocks = [], []
+        self.c.node.create_subscription(Odometry, "/odom", odoms.append, reliable(50))
+        self.c.node.create_subscription(Clock, "/clock", clocks.append, qos_profile_sensor_data)
+        moving = lambda: odoms and (abs(odoms[-1].twist.twist.linear.x) > 0 or abs(odoms[-1].twist.twist.angular.z) > 0)
+        self.assertTrue(self.c.spin_until(moving, 30), f"never moved\n{self.brain.tail()}")
+        self.assertTrue(self.c.spin_until(lambda: clocks, 10), "no /clock")
+        t0, c0 = time.monotonic(), clocks[-1].clock
+        self.c.spin_until(lambda: False, 1.0)
+        wall, c1 = time.monotonic() - t0, clocks[-1].clock
+        sim = (c1.sec - c0.sec) + (c1.nanosec - c0.nanosec) * 1e-9
+        self.assertGreater(sim, 0.5 * wall, f"sim {sim:.2f} s in {wall:.2f} s wall")
+        self.assertLess(sim, 1.5 * wall + 0.2)
+        self.brain.stop(signal.SIGINT)
+        t_kill = time.monotonic()
+        stopped = lambda: odoms and odoms[-1].twist.twist.linear.x == 0 and odoms[-1].twist.twist.angular.z == 0
+        self.assertTrue(self.c.spin_until(stopped, 5), "wheels still turning")
+        latency = time.monotonic() - t_kill
+        print(f"\n  real time: {sim:.2f} s simulated in {wall:.2f} s; wheels stopped {latency:.2f} s after the brain exited (cmd_timeout 0.5 s)")
+        self.assertLess(latency, 1.5)
 
 
 class MissingNodeTest(unittest.TestCase):

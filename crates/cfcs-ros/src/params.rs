@@ -109,6 +109,17 @@ pub fn non_negative(v: &Value) -> Result<(), String> {
     }
 }
 
+/// The parameters every node declares: `use_sim_time` (ROS's own; a node that honours it
+/// stamps its output with the latest `/clock` time instead of the wall clock).
+pub fn common_specs() -> Vec<Spec> {
+    vec![Spec::new(
+        "use_sim_time",
+        Value::Bool(false),
+        "stamp output with the latest /clock (rosgraph_msgs/Clock) instead of the wall clock",
+    )
+    .dynamic()]
+}
+
 /// Errors in the parameters given at start.
 #[derive(Debug, Error)]
 #[error("parameter {0}")]
@@ -138,7 +149,6 @@ impl Params {
                 Some(s) => {
                     values.insert(k.clone(), s.accept(v).map_err(ParamError)?);
                 }
-                None if k == "use_sim_time" => {}
                 None => warnings.push(format!("ignoring undeclared parameter {k}")),
             }
         }
@@ -200,9 +210,6 @@ impl Params {
 
     /// Validates a change requested over ROS: known, dynamic, right type, passing its check.
     pub fn validate(&self, name: &str, value: &ParameterValue) -> Result<(), String> {
-        if name == "use_sim_time" {
-            return Ok(());
-        }
         let spec = self
             .specs
             .iter()
@@ -223,9 +230,6 @@ impl Params {
 
     /// Applies a validated change.
     pub fn apply(&self, name: &str, value: &ParameterValue) -> Result<(), String> {
-        if name == "use_sim_time" {
-            return Ok(());
-        }
         self.validate(name, value)?;
         let spec = self
             .specs

@@ -17,16 +17,17 @@ use cfcs_ros::args::{RosArgs, Value};
 use cfcs_ros::brain::{read_state, Brain, Sync};
 use cfcs_ros::convert::Wheels;
 use cfcs_ros::msg::{
-    DiagnosticArray, DiagnosticStatus, EndEpisode, Float64, Header, Image, KeyValue, Range,
+    Clock, DiagnosticArray, DiagnosticStatus, EndEpisode, Float64, Header, Image, KeyValue, Range,
     RuleBase, StateFile, StateFileResponse, Time, Twist,
 };
-use cfcs_ros::node::{self, period_timer, reliable, shutdown_signal, Shell, Throttle};
-use cfcs_ros::params::{non_negative, positive, Params, Spec};
+use cfcs_ros::node::{self, best_effort, period_timer, reliable, shutdown_signal, Shell, Throttle};
+use cfcs_ros::params::{common_specs, non_negative, positive, Params, Spec};
 use futures::stream::{select_all, StreamExt};
 use ros2_client::ros2::LogLevel;
 
 fn specs() -> Vec<Spec> {
-    vec![
+    let mut v = common_specs();
+    v.extend([
         Spec::new("seed", Value::Integer(1), "run seed; the learner's random streams derive from it as in `cfcs train --seed`"),
         Spec::new("slga", Value::Bool(true), "true: the proposed CCS (SLGA on); false: the plain FCS"),
         Spec::new("config_file", Value::String(String::new()), "experiment TOML (as `cfcs train --config`); its learner section is used. Empty: defaults"),
@@ -43,7 +44,8 @@ fn specs() -> Vec<Spec> {
         Spec::new("max_wheel_speed", Value::Double(0.15), "m/s at wheel action 1 (Khepera: see docs)").checked(positive),
         Spec::new("wheel_separation", Value::Double(0.052), "m between the wheels (Khepera I: 0.052)").checked(positive),
         Spec::new("diagnostics_period", Value::Double(1.0), "seconds between /diagnostics messages (0: none)").checked(non_negative),
-    ]
+    ]);
+    v
 }
 
 fn make_learner(params: &Params) -> Result<Learner> {
@@ -104,6 +106,8 @@ async fn run(args: RosArgs) -> Result<()> {
         .collect::<Result<Vec<_>>>()?;
     let image = sh.subscription::<Image>("camera/image_raw", reliable(5))?;
     let reward = sh.subscription::<Float64>("cfcs/reward", reliable(10))?;
+    // Best effort: receives from reliable (our simulator) and best-effort (ClockQoS) clocks.
+    let clock = sh.subscription::<Clock>("/clock", best_effort(1))?;
     let cmd = sh.publisher::<Twist>("cmd_vel", reliable(5))?;
     let rules = sh.publisher::<RuleBase>("cfcs/rules", reliable(5))?;
     let diag = sh.publisher::<DiagnosticArray>("/diagnostics", reliable(10))?;
@@ -132,6 +136,15 @@ async fn run(args: RosArgs) -> Result<()> {
     );
     let mut images = Box::pin(image.async_stream());
     let mut rewards = Box::pin(reward.async_stream());
+    let mut clocks = Box::pin(clock.async_stream());
+    let mut sim_time: Option<Time> = None;
+    let now = |sim_time: Option<Time>| {
+        if params.bool("use_sim_time") {
+            sim_time.unwrap_or_default()
+        } else {
+            Time::now()
+        }
+    };
     let mut ends = end.receive_request_stream();
     let mut saves = save.receive_request_stream();
     let mut loads = load.receive_request_stream();
@@ -140,7 +153,6 @@ async fn run(args: RosArgs) -> Result<()> {
     let mut throttle = Throttle::new(Duration::from_secs(5));
     let mut stale_reported = false;
     let mut moving = false;
-    let mut last_stamp = Time::default();
     let checkpoint_every = params.i64("checkpoint_every") as u64;
     let stop = shutdown_signal();
     tokio::pin!(stop);
@@ -158,6 +170,12 @@ async fn run(args: RosArgs) -> Result<()> {
                 Ok((img, _)) => brain.on_image(&img, Instant::now()),
                 Err(e) => { if throttle.hit("image_read") { sh.log(LogLevel::Warn, &format!("image: unreadable message: {e:?}")); } continue; }
             },
+            Some(m) = clocks.next() => {
+                if let Ok((c, _)) = m {
+                    sim_time = Some(c.clock);
+                }
+                continue;
+            }
             Some(m) = rewards.next() => {
                 if let Ok((r, _)) = m {
                     if !brain.reward(r.data) && throttle.hit("reward") {
@@ -172,7 +190,7 @@ async fn run(args: RosArgs) -> Result<()> {
                 if !resp.success && throttle.hit("end_reward") {
                     sh.log(LogLevel::Warn, &resp.message);
                 }
-                let _ = rules.publish(brain.rules_msg(Header { stamp: last_stamp, frame_id: String::new() }));
+                let _ = rules.publish(brain.rules_msg(Header { stamp: now(sim_time), frame_id: String::new() }));
                 let episodes = resp.episodes;
                 let _ = end.send_response(id, resp);
                 if checkpoint_every > 0 && episodes % checkpoint_every == 0 {
@@ -224,7 +242,7 @@ async fn run(args: RosArgs) -> Result<()> {
                 } else if !stale {
                     stale_reported = false;
                 }
-                let _ = diag.publish(diagnostics(&mut brain, &fq, stale, last_stamp));
+                let _ = diag.publish(diagnostics(&mut brain, &fq, stale, now(sim_time)));
                 continue;
             }
         };
@@ -235,7 +253,6 @@ async fn run(args: RosArgs) -> Result<()> {
                 }
                 let _ = cmd.publish(o.twist);
                 moving = o.twist != Twist::default();
-                last_stamp = o.stamp;
                 if let Some(r) = o.rules {
                     let _ = rules.publish(r);
                 }

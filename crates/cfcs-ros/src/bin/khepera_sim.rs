@@ -14,7 +14,7 @@ use cfcs_ros::msg::{
     ResetEpisode, ResetEpisodeResponse, Twist,
 };
 use cfcs_ros::node::{self, period_timer, reliable, shutdown_signal, Shell, Throttle};
-use cfcs_ros::params::{non_negative, positive, Params, Spec};
+use cfcs_ros::params::{common_specs, non_negative, positive, Params, Spec};
 use cfcs_ros::sim_node::{ClockMode, CommandEffect, Phase, Sensors, SimCore};
 use futures::StreamExt;
 use khepera::WorldSpec;
@@ -22,7 +22,8 @@ use ros2_client::ros2::LogLevel;
 use ros2_client::Publisher;
 
 fn specs() -> Vec<Spec> {
-    vec![
+    let mut v = common_specs();
+    v.extend([
         Spec::new("clock_mode", Value::String("lock_step".into()),
             "lock_step: one world step per command answering the latest perception (deterministic, as fast as DDS allows); real_time: a fixed-rate timer")
             .checked(|v| match v { Value::String(s) => ClockMode::parse(s).map(|_| ()), _ => Ok(()) }),
@@ -36,7 +37,8 @@ fn specs() -> Vec<Spec> {
         Spec::new("frame_prefix", Value::String(String::new()), "prefix of frame ids, e.g. robot1/"),
         Spec::new("seed", Value::Integer(0), "real_time mode: run seed of the episode started at launch (episode 0)"),
         Spec::new("diagnostics_period", Value::Double(1.0), "seconds between /diagnostics messages (0: none)").checked(non_negative),
-    ]
+    ]);
+    v
 }
 
 struct Pubs {
