@@ -10,6 +10,7 @@
 //! | [`convert`] | messages <-> library types: ranges, images, twists, rules |
 //! | [`args`] | `--ros-args`: remapping, namespaces, parameters, params files |
 //! | [`params`] | declared parameters, checks, run-time changes |
+//! | [`profile`] | topic profiles of the brain (our simulator, webots_ros2) |
 //! | [`node`] | DDS context, QoS, logging, signals, atomic files |
 //! | [`sim_node`] | the simulator node's episode and lock-step logic |
 //! | [`brain`] | the brain node's perception assembly, decisions, episodes, state |
@@ -20,4 +21,5 @@ pub mod convert;
 pub mod msg;
 pub mod node;
 pub mod params;
+pub mod profile;
 pub mod sim_node;

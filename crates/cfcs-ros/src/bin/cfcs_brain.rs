@@ -18,10 +18,11 @@ use cfcs_ros::brain::{read_state, Brain, Sync};
 use cfcs_ros::convert::Wheels;
 use cfcs_ros::msg::{
     Clock, DiagnosticArray, DiagnosticStatus, EndEpisode, Float64, Header, Image, KeyValue, Range,
-    RuleBase, StateFile, StateFileResponse, Time, Twist,
+    RuleBase, StateFile, StateFileResponse, Time, Twist, TwistStamped,
 };
 use cfcs_ros::node::{self, best_effort, period_timer, reliable, shutdown_signal, Shell, Throttle};
 use cfcs_ros::params::{common_specs, non_negative, positive, Params, Spec};
+use cfcs_ros::profile::Profile;
 use futures::stream::{select_all, StreamExt};
 use ros2_client::ros2::LogLevel;
 
@@ -36,8 +37,14 @@ fn specs() -> Vec<Spec> {
         Spec::new("checkpoint_path", Value::String(String::new()), "file for periodic checkpoints and the default of save_state/load_state (empty: none)"),
         Spec::new("checkpoint_every", Value::Integer(0), "episodes between checkpoints (0: none)").checked(non_negative),
         Spec::new("rules_period", Value::Integer(100), "decisions between /cfcs/rules messages, also sent at each episode end (0: episode ends only)").checked(non_negative),
-        Spec::new("sync", Value::String("exact".into()), "exact: ranges and image with the same stamp make a perception (our simulator); latest: each image with the latest fresh ranges (real robots)")
-            .checked(|v| match v { Value::String(s) => Sync::parse(s).map(|_| ()), _ => Ok(()) }),
+        Spec::new("profile", Value::String("sim".into()), "topic profile: sim (our simulator: ir0..ir7, camera/image_raw, Twist cmd_vel, exact sync) or webots (webots_ros2: /<robot_name>/ds0..ds7, /<robot_name>/camera/image_color, TwistStamped /<robot_name>/cmd_vel, latest sync, best-effort sensors)")
+            .checked(|v| match v { Value::String(s) => Profile::new(s, "robot", "", "", "").map(|_| ()), _ => Ok(()) }),
+        Spec::new("robot_name", Value::String("Khepera".into()), "webots profile: the robot's node name, prefix of its device topics"),
+        Spec::new("ir_prefix", Value::String(String::new()), "IR topic prefix instead of the profile's (e.g. ps for an e-puck's ps0..ps7); empty: the profile's"),
+        Spec::new("cmd_vel_type", Value::String(String::new()), "twist or twist_stamped instead of the profile's; empty: the profile's"),
+        Spec::new("sync", Value::String(String::new()), "exact: ranges and image with the same stamp make a perception (our simulator); latest: each image with the latest fresh ranges (real robots); empty: the profile's")
+            .checked(|v| match v { Value::String(s) if s.is_empty() => Ok(()),
+                Value::String(s) => Sync::parse(s).map(|_| ()), _ => Ok(()) }),
         Spec::new("sensor_timeout", Value::Double(1.0), "seconds without a perception after which the brain reports stale sensors (and, with sync latest, stops the wheels)").checked(positive),
         Spec::new("camera_width", Value::Integer(80), "image width the rule base expects; other sizes are rescaled").checked(positive),
         Spec::new("camera_height", Value::Integer(60), "image height the rule base expects").checked(positive),
@@ -85,7 +92,15 @@ async fn run(args: RosArgs) -> Result<()> {
         max_speed: params.f64("max_wheel_speed"),
         separation: params.f64("wheel_separation"),
     };
-    let sync = Sync::parse(&params.string("sync")).map_err(anyhow::Error::msg)?;
+    let profile = Profile::new(
+        &params.string("profile"),
+        &params.string("robot_name"),
+        &params.string("ir_prefix"),
+        &params.string("cmd_vel_type"),
+        &params.string("sync"),
+    )
+    .map_err(anyhow::Error::msg)?;
+    let sync = profile.sync;
     let sensor_timeout = Duration::from_secs_f64(params.f64("sensor_timeout"));
     let mut brain = Brain::new(
         learner,
@@ -101,14 +116,25 @@ async fn run(args: RosArgs) -> Result<()> {
     for w in warnings {
         sh.log(LogLevel::Warn, &w);
     }
+    // Lock-step needs every message; a real robot's stream may drop some (best effort also
+    // matches reliable publishers).
+    let sensor_qos = if sync == Sync::Exact {
+        reliable(5)
+    } else {
+        best_effort(5)
+    };
     let ranges = (0..8)
-        .map(|i| sh.subscription::<Range>(&format!("ir{i}"), reliable(5)))
+        .map(|i| sh.subscription::<Range>(&profile.ir_topics[i], sensor_qos.clone()))
         .collect::<Result<Vec<_>>>()?;
-    let image = sh.subscription::<Image>("camera/image_raw", reliable(5))?;
+    let image = sh.subscription::<Image>(&profile.camera, sensor_qos.clone())?;
     let reward = sh.subscription::<Float64>("cfcs/reward", reliable(10))?;
     // Best effort: receives from reliable (our simulator) and best-effort (ClockQoS) clocks.
     let clock = sh.subscription::<Clock>("/clock", best_effort(1))?;
-    let cmd = sh.publisher::<Twist>("cmd_vel", reliable(5))?;
+    let cmd = if profile.stamped {
+        Command::Stamped(sh.publisher::<TwistStamped>(&profile.cmd_vel, reliable(5))?)
+    } else {
+        Command::Twist(sh.publisher::<Twist>(&profile.cmd_vel, reliable(5))?)
+    };
     let rules = sh.publisher::<RuleBase>("cfcs/rules", reliable(5))?;
     let diag = sh.publisher::<DiagnosticArray>("/diagnostics", reliable(10))?;
     let end = sh.server::<EndEpisode>("cfcs/end_episode")?;
@@ -119,10 +145,11 @@ async fn run(args: RosArgs) -> Result<()> {
     sh.log(
         LogLevel::Info,
         &format!(
-            "{fq} up: {} rules, SLGA {}, learning {}, sync {:?}, domain {}",
+            "{fq} up: {} rules, SLGA {}, learning {}, profile {}, sync {:?}, domain {}",
             brain.learner().rules().len(),
             brain.learner().config().slga.enabled,
             brain.learner().learning(),
+            params.string("profile"),
             sync,
             node::domain_id()?
         ),
@@ -150,6 +177,7 @@ async fn run(args: RosArgs) -> Result<()> {
     let mut loads = load.receive_request_stream();
     let diag_period = params.f64("diagnostics_period");
     let mut diag_tick = period_timer(diag_period);
+    let mut watchdog = period_timer((sensor_timeout.as_secs_f64() / 4.0).min(0.25));
     let mut throttle = Throttle::new(Duration::from_secs(5));
     let mut stale_reported = false;
     let mut moving = false;
@@ -231,17 +259,26 @@ async fn run(args: RosArgs) -> Result<()> {
                 let _ = load.send_response(id, resp);
                 continue;
             }
-            _ = diag_tick.tick(), if diag_period > 0.0 => {
+            _ = watchdog.tick() => {
+                // Sensors silent: with a real robot (latest sync) stop the wheels once; in
+                // lock-step the world waits for us anyway, so nothing is sent.
                 let stale = brain.last_perception.is_none_or(|t| t.elapsed() > sensor_timeout);
                 if stale && !stale_reported {
                     if sync == Sync::Latest && moving {
-                        let _ = cmd.publish(Twist::default());
+                        cmd.publish(Twist::default(), now(sim_time));
                         moving = false;
                     }
                     stale_reported = true;
-                } else if !stale {
+                    if brain.last_perception.is_some() {
+                        sh.log(LogLevel::Warn, &format!("no complete perception for {:.1} s: sensors stale", sensor_timeout.as_secs_f64()));
+                    }
+                } else if !stale && stale_reported {
                     stale_reported = false;
                 }
+                continue;
+            }
+            _ = diag_tick.tick(), if diag_period > 0.0 => {
+                let stale = brain.last_perception.is_none_or(|t| t.elapsed() > sensor_timeout);
                 let _ = diag.publish(diagnostics(&mut brain, &fq, stale, now(sim_time)));
                 continue;
             }
@@ -251,7 +288,11 @@ async fn run(args: RosArgs) -> Result<()> {
                 if brain.learner().learning() != params.bool("learning") {
                     brain.set_learning(params.bool("learning"));
                 }
-                let _ = cmd.publish(o.twist);
+                if stale_reported {
+                    sh.log(LogLevel::Info, "sensors back: deciding again");
+                    stale_reported = false;
+                }
+                cmd.publish(o.twist, now(sim_time));
                 moving = o.twist != Twist::default();
                 if let Some(r) = o.rules {
                     let _ = rules.publish(r);
@@ -272,6 +313,28 @@ async fn run(args: RosArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The wheel command publisher of the profile.
+enum Command {
+    Twist(ros2_client::Publisher<Twist>),
+    Stamped(ros2_client::Publisher<TwistStamped>),
+}
+
+impl Command {
+    fn publish(&self, twist: Twist, stamp: Time) {
+        // A full history waits 100 ms at most; the next decision supersedes a lost command.
+        match self {
+            Command::Twist(p) => drop(p.publish(twist)),
+            Command::Stamped(p) => drop(p.publish(TwistStamped {
+                header: Header {
+                    stamp,
+                    frame_id: "base_link".into(),
+                },
+                twist,
+            })),
+        }
+    }
 }
 
 fn diagnostics(brain: &mut Brain, name: &str, stale: bool, stamp: Time) -> DiagnosticArray {
