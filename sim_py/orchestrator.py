@@ -78,7 +78,7 @@ def load_config(path):
 class Orchestrator:
     """The episode loop against a simulator and a brain in namespace `ns`."""
 
-    def __init__(self, node, ns="", call_timeout=30.0, executor=None):
+    def __init__(self, node, ns="", call_timeout=10.0, executor=None):
         self.node = node
         # A node belongs to one executor: reuse the caller's if it has one.
         self.executor = executor or SingleThreadedExecutor(context=node.context)
@@ -121,6 +121,9 @@ class Orchestrator:
 
     def call(self, client, req, what, retries=0):
         for attempt in range(retries + 1):
+            # A restarted node is a new server: wait until it is matched before sending.
+            if not self.spin_until(lambda: client.service_is_ready(), self.call_timeout):
+                continue
             fut = client.call_async(req)
             if self.spin_until(fut.done, self.call_timeout):
                 return fut.result()
@@ -148,8 +151,9 @@ class Orchestrator:
             raise NodeMissing(f"episode {episode} did not end within {episode_timeout:.0f} s: "
                               "is cfcs_brain answering the simulator's perceptions?")
         st = self.finals.pop(episode)
-        # Ending an episode is not idempotent (profit sharing): never retried.
-        e = self.call(self.end, EndEpisode.Request(reward=st.reward), "cfcs/end_episode")
+        # Numbered, so the brain answers a retry from cache instead of learning twice.
+        e = self.call(self.end, EndEpisode.Request(episode=episode, reward=st.reward),
+                      "cfcs/end_episode", retries=2)
         if not e.success:
             raise RuntimeError(f"cfcs/end_episode refused: {e.message}")
         return st, e

@@ -144,7 +144,7 @@ class NodeSetTest(Graph):
         self.assertGreater(st.steps, 0)
         self.assertLessEqual(st.steps, 40)
         end = node.create_client(EndEpisode, "/cfcs/end_episode")
-        e = self.c.call(end, EndEpisode.Request(reward=st.reward))
+        e = self.c.call(end, EndEpisode.Request(episode=1, reward=st.reward))
         self.assertTrue(e.success)
         self.assertEqual(e.decisions, st.steps, "one decision per simulated step")
         self.assertEqual(e.episodes, 1)

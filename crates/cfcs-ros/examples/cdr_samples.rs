@@ -101,7 +101,10 @@ fn main() {
     );
     line(
         "cfcs_msgs/srv/EndEpisode_Request",
-        &EndEpisodeRequest { reward: 100.0 },
+        &EndEpisodeRequest {
+            episode: 12,
+            reward: 100.0,
+        },
     );
     line(
         "cfcs_msgs/srv/EndEpisode_Response",

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use cfcs::{Decision, Image, Learner, Perception, IR_SENSORS};
 use thiserror::Error;
 
-use crate::convert::{decode_image, ir_of_range, rule_base_msg, Rejected, Wheels};
+use crate::convert::{check_image, decode_checked, ir_of_range, rule_base_msg, Rejected, Wheels};
 use crate::msg::{self, EndEpisodeResponse, Header, Range, Time, Twist};
 
 /// How ranges and images are paired into a perception.
@@ -99,6 +99,7 @@ pub struct Brain {
     last_matched: u32,
     tally: EpisodeTally,
     rules_period: u64,
+    last_end: Option<(u64, EndEpisodeResponse)>,
     /// Inputs refused, per reason.
     pub rejected: BTreeMap<&'static str, u64>,
     /// Perceptions seen again after they were answered (lock-step resends).
@@ -127,6 +128,7 @@ impl Brain {
             last_matched: 0,
             tally: EpisodeTally::default(),
             rules_period: 100,
+            last_end: None,
             rejected: BTreeMap::new(),
             duplicates: 0,
             latency: Latency::default(),
@@ -194,14 +196,20 @@ impl Brain {
     /// The camera reported `img`. Returns a decision when it completes a perception.
     pub fn on_image(&mut self, img: &msg::Image, now: Instant) -> Result<Option<Output>, Rejected> {
         let stamp = img.header.stamp;
+        // A bad image is refused whatever its stamp; a good one already answered is a resend
+        // and must not overwrite the image of the perception being assembled.
+        let layout = match check_image(img) {
+            Ok(l) => l,
+            Err(e) => {
+                self.reject(&e);
+                return Err(e);
+            }
+        };
         if self.answered.is_some_and(|a| stamp <= a) && self.sync == Sync::Exact {
             self.duplicates += 1;
             return Ok(None);
         }
-        if let Err(e) = decode_image(img, self.perception.image_mut()) {
-            self.reject(&e);
-            return Err(e);
-        }
+        decode_checked(img, layout, self.perception.image_mut());
         self.image = Some(stamp);
         Ok(self.try_decide(now))
     }
@@ -273,8 +281,23 @@ impl Brain {
         true
     }
 
-    /// Ends the episode: adds `reward`, then profit sharing and extraction.
-    pub fn end_episode(&mut self, reward: f64) -> EndEpisodeResponse {
+    /// Ends episode `episode` (0: unnumbered): adds `reward`, then profit sharing and
+    /// extraction. Asked again for the episode it just ended, it returns the same response and
+    /// learns nothing (a retried request whose response was lost).
+    pub fn end_episode(&mut self, episode: u64, reward: f64) -> EndEpisodeResponse {
+        if let Some((e, r)) = &self.last_end {
+            if episode != 0 && *e == episode {
+                return r.clone();
+            }
+        }
+        let r = self.end_episode_now(reward);
+        if episode != 0 && r.success {
+            self.last_end = Some((episode, r.clone()));
+        }
+        r
+    }
+
+    fn end_episode_now(&mut self, reward: f64) -> EndEpisodeResponse {
         let ok = self.reward(reward);
         let report = self.learner.end_episode();
         let t = std::mem::take(&mut self.tally);
@@ -311,6 +334,7 @@ impl Brain {
     pub fn load(&mut self, path: &Path) -> Result<(), StateFileError> {
         self.learner = read_state(path)?;
         self.last = None;
+        self.last_end = None;
         self.tally = EpisodeTally::default();
         Ok(())
     }
@@ -391,6 +415,25 @@ mod tests {
     }
 
     #[test]
+    fn a_repeated_episode_end_learns_once() {
+        let mut sim = lock_step_sim();
+        let (_, s) = sim.reset(1, 1);
+        let mut b = brain();
+        feed(&mut b, &s.ranges, &s.image, true).unwrap();
+        let first = b.end_episode(7, 100.0);
+        let state = b.learner().save_json();
+        assert_eq!(b.end_episode(7, 100.0), first, "the same response");
+        assert_eq!(b.learner().save_json(), state, "nothing learned twice");
+        assert_eq!(b.end_episode(8, 0.0).episodes, 2);
+        assert_eq!(b.end_episode(0, 0.0).episodes, 3);
+        assert_eq!(
+            b.end_episode(0, 0.0).episodes,
+            4,
+            "unnumbered ends are never deduplicated"
+        );
+    }
+
+    #[test]
     fn mismatched_stamps_wait() {
         let mut sim = lock_step_sim();
         let (_, s) = sim.reset(1, 1);
@@ -419,7 +462,36 @@ mod tests {
         };
         assert!(b.on_image(&img, Instant::now()).is_err());
         assert_eq!(b.rejected_total(), 2);
-        assert!(!b.end_episode(f64::NAN).success);
+        assert!(!b.end_episode(0, f64::NAN).success);
+    }
+
+    proptest::proptest! {
+        /// Hostile sensor messages between good ones never poison learning: every command is
+        /// finite and every strength stays finite.
+        #[test]
+        fn hostile_inputs_never_poison_learning(
+            bad in proptest::collection::vec((0usize..8, proptest::num::f32::ANY, 0u32..100, 0usize..20000), 1..30),
+        ) {
+            let mut sim = lock_step_sim();
+            let (_, mut s) = sim.reset(2, 1);
+            let mut b = brain();
+            for (i, range, w, len) in bad {
+                let mut r = s.ranges[i].clone();
+                r.range = range;
+                let _ = b.on_range(i, &r, Instant::now());
+                let img = msg::Image { width: w, height: 60, step: w * 3, encoding: "rgb8".into(), data: vec![7; len], ..Default::default() };
+                let _ = b.on_image(&img, Instant::now());
+                if let Some(o) = feed(&mut b, &s.ranges, &s.image, false) {
+                    proptest::prop_assert!(o.twist.linear.x.is_finite() && o.twist.angular.z.is_finite());
+                    match sim.command(&o.twist, Instant::now()).0 {
+                        CommandEffect::Stepped(n) => s = *n,
+                        _ => { let (_, n) = sim.reset(2, 2); s = n; }
+                    }
+                }
+            }
+            b.end_episode(0, 100.0);
+            proptest::prop_assert!(b.learner().rules().rules().iter().all(|r| r.strength.is_finite()));
+        }
     }
 
     #[test]

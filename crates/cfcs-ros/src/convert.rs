@@ -16,6 +16,9 @@ pub enum Rejected {
     /// REP 117 NaN: an invalid reading.
     #[error("range is NaN (invalid reading)")]
     InvalidRange,
+    /// A finite range below min_range (REP 117: to be discarded).
+    #[error("range {0} is below min_range {1}")]
+    BelowMin(f32, f32),
     /// max_range unusable.
     #[error("max_range {0} is not a positive finite number")]
     BadMaxRange(f32),
@@ -34,6 +37,7 @@ impl Rejected {
             Rejected::NotFinite(_) => "non_finite",
             Rejected::InvalidRange => "range_nan",
             Rejected::BadMaxRange(_) => "bad_max_range",
+            Rejected::BelowMin(..) => "range_below_min",
             Rejected::Encoding(_) => "image_encoding",
             Rejected::ImageLayout(_) => "image_layout",
         }
@@ -119,6 +123,9 @@ pub fn ir_of_range(r: &Range) -> Result<f32, Rejected> {
     if r.range.is_nan() {
         return Err(Rejected::InvalidRange);
     }
+    if r.range.is_finite() && r.min_range.is_finite() && r.range < r.min_range {
+        return Err(Rejected::BelowMin(r.range, r.min_range));
+    }
     cfcs_experiment::sensing::ir_reading(r.range, r.max_range)
         .ok_or(Rejected::BadMaxRange(r.max_range))
 }
@@ -134,9 +141,18 @@ fn channels(encoding: &str) -> Option<(usize, [usize; 3])> {
     })
 }
 
-/// Decodes `img` into `out` (RGB, `out`'s size), rescaling by nearest neighbour when the sizes
-/// differ. mono8 becomes grey (colour genes then see no hue: a documented degradation).
-pub fn decode_image(img: &msg::Image, out: &mut cfcs::Image) -> Result<(), Rejected> {
+/// An image's pixel layout, checked against its declared size, step and data length.
+#[derive(Clone, Copy, Debug)]
+pub struct Layout {
+    bpp: usize,
+    map: [usize; 3],
+    width: usize,
+    height: usize,
+    step: usize,
+}
+
+/// Checks that `img` can be decoded (encoding, dimensions, step, data length).
+pub fn check_image(img: &msg::Image) -> Result<Layout, Rejected> {
     let (bpp, map) =
         channels(&img.encoding).ok_or_else(|| Rejected::Encoding(img.encoding.clone()))?;
     let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
@@ -158,21 +174,39 @@ pub fn decode_image(img: &msg::Image, out: &mut cfcs::Image) -> Result<(), Rejec
             img.data.len()
         )));
     }
+    Ok(Layout {
+        bpp,
+        map,
+        width: w,
+        height: h,
+        step,
+    })
+}
+
+/// Decodes `img` into `out` (RGB, `out`'s size), rescaling by nearest neighbour when the sizes
+/// differ. mono8 becomes grey (colour genes then see no hue: a documented degradation).
+pub fn decode_image(img: &msg::Image, out: &mut cfcs::Image) -> Result<(), Rejected> {
+    let l = check_image(img)?;
+    decode_checked(img, l, out);
+    Ok(())
+}
+
+/// Decodes an image whose layout [`check_image`] returned.
+pub fn decode_checked(img: &msg::Image, l: Layout, out: &mut cfcs::Image) {
     let (ow, oh) = (out.width(), out.height());
     let buf = out.rgb_mut();
     for y in 0..oh {
-        let sy = y * h / oh;
-        let row = &img.data[sy * step..];
+        let sy = y * l.height / oh;
+        let row = &img.data[sy * l.step..];
         for x in 0..ow {
-            let sx = x * w / ow;
-            let px = &row[sx * bpp..sx * bpp + bpp];
+            let sx = x * l.width / ow;
+            let px = &row[sx * l.bpp..sx * l.bpp + l.bpp];
             let o = (y * ow + x) * 3;
-            buf[o] = px[map[0]];
-            buf[o + 1] = px[map[1]];
-            buf[o + 2] = px[map[2]];
+            buf[o] = px[l.map[0]];
+            buf[o + 1] = px[l.map[1]];
+            buf[o + 2] = px[l.map[2]];
         }
     }
-    Ok(())
 }
 
 /// The `sensor_msgs/Image` (rgb8) of an RGB buffer.
@@ -359,8 +393,77 @@ mod tests {
         assert_eq!(ir_of_range(&m), Ok(1.0));
         m.range = f32::NAN;
         assert_eq!(ir_of_range(&m), Err(Rejected::InvalidRange));
+        m.range = -0.001;
+        assert_eq!(ir_of_range(&m), Err(Rejected::BelowMin(-0.001, 0.0)));
+        m.range = f32::NEG_INFINITY;
+        assert_eq!(
+            ir_of_range(&m),
+            Ok(1.0),
+            "REP 117: -Inf is too close to measure"
+        );
         m.range = 0.01;
         m.max_range = f32::INFINITY;
         assert!(ir_of_range(&m).is_err());
+    }
+
+    fn any_f32() -> impl Strategy<Value = f32> {
+        prop_oneof![
+            Just(f32::NAN),
+            Just(f32::INFINITY),
+            Just(f32::NEG_INFINITY),
+            Just(f32::MAX),
+            Just(-0.0f32),
+            -1.0f32..1.0,
+            any::<f32>(),
+        ]
+    }
+
+    fn any_f64() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            Just(f64::NAN),
+            Just(f64::INFINITY),
+            Just(f64::NEG_INFINITY),
+            Just(1e300),
+            -1.0f64..1.0,
+            any::<f64>(),
+        ]
+    }
+
+    proptest! {
+        /// Any Range: refused with a reason, or a reading in [0, 1].
+        #[test]
+        fn hostile_ranges(range in any_f32(), min in any_f32(), max in any_f32()) {
+            let r = Range { range, min_range: min, max_range: max, ..Default::default() };
+            if let Ok(x) = ir_of_range(&r) {
+                prop_assert!((0.0..=1.0).contains(&x), "{x}");
+            }
+        }
+
+        /// Any twist: refused if not finite, else wheel actions in [-1, 1].
+        #[test]
+        fn hostile_twists(v in any_f64(), w in any_f64()) {
+            let mut t = Twist::default();
+            t.linear.x = v;
+            t.angular.z = w;
+            match wheels().from_twist(&t) {
+                Ok((l, r)) => prop_assert!(v.is_finite() && w.is_finite() && l.abs() <= 1.0 && r.abs() <= 1.0),
+                Err(_) => prop_assert!(!v.is_finite() || !w.is_finite()),
+            }
+        }
+
+        /// Any image: decoded when its layout is consistent, refused otherwise; never a panic.
+        #[test]
+        fn hostile_images(
+            width in 0u32..40, height in 0u32..40, step in 0u32..200,
+            enc in prop_oneof![Just("rgb8"), Just("bgr8"), Just("rgba8"), Just("bgra8"), Just("mono8"), Just("16UC1"), Just("")],
+            len in 0usize..6000, fill in any::<u8>(),
+        ) {
+            let m = msg::Image { width, height, step, encoding: enc.to_string(), data: vec![fill; len], ..Default::default() };
+            let mut out = cfcs::Image::black(8, 6);
+            let bpp = match enc { "rgb8" | "bgr8" => 3, "rgba8" | "bgra8" => 4, "mono8" => 1, _ => 0 };
+            let consistent = bpp > 0 && width > 0 && height > 0 && step as usize >= width as usize * bpp
+                && len >= step as usize * (height as usize - 1) + width as usize * bpp;
+            prop_assert_eq!(decode_image(&m, &mut out).is_ok(), consistent);
+        }
     }
 }

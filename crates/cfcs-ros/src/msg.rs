@@ -502,6 +502,8 @@ impl RosService for ResetEpisode {
 /// `cfcs_msgs/EndEpisode` request.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EndEpisodeRequest {
+    /// The episode's number (0: unnumbered); a repeat of the last one is answered from cache.
+    pub episode: u64,
     /// Reward added before profit sharing.
     pub reward: f64,
 }

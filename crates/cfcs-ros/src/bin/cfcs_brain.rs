@@ -34,6 +34,7 @@ fn specs() -> Vec<Spec> {
         Spec::new("config_file", Value::String(String::new()), "experiment TOML (as `cfcs train --config`); its learner section is used. Empty: defaults"),
         Spec::new("learning", Value::Bool(true), "false: act only, learn nothing (needs state_file)").dynamic(),
         Spec::new("state_file", Value::String(String::new()), "learner state to load at start (from save_state, a checkpoint or `cfcs train`)"),
+        Spec::new("resume", Value::Bool(false), "start from checkpoint_path when it exists (after a crash), else as configured"),
         Spec::new("checkpoint_path", Value::String(String::new()), "file for periodic checkpoints and the default of save_state/load_state (empty: none)"),
         Spec::new("checkpoint_every", Value::Integer(0), "episodes between checkpoints (0: none)").checked(non_negative),
         Spec::new("rules_period", Value::Integer(100), "decisions between /cfcs/rules messages, also sent at each episode end (0: episode ends only)").checked(non_negative),
@@ -55,12 +56,22 @@ fn specs() -> Vec<Spec> {
     v
 }
 
-fn make_learner(params: &Params) -> Result<Learner> {
+fn make_learner(params: &Params) -> Result<(Learner, Option<String>)> {
+    let checkpoint = params.string("checkpoint_path");
+    if params.bool("resume") && !checkpoint.is_empty() && Path::new(&checkpoint).exists() {
+        let mut l = read_state(Path::new(&checkpoint))?;
+        l.set_learning(params.bool("learning"));
+        let why = format!(
+            "resumed from checkpoint {checkpoint} ({} episodes)",
+            l.counters().episodes
+        );
+        return Ok((l, Some(why)));
+    }
     let state = params.string("state_file");
     if !state.is_empty() {
         let mut l = read_state(Path::new(&state))?;
         l.set_learning(params.bool("learning"));
-        return Ok(l);
+        return Ok((l, Some(format!("loaded {state}"))));
     }
     if !params.bool("learning") {
         bail!("learning is false but no state_file is given: a brain that does not learn needs a trained rule base");
@@ -70,10 +81,8 @@ fn make_learner(params: &Params) -> Result<Learner> {
         f => ExperimentConfig::from_file(Path::new(f))?,
     };
     cfg.learner.slga.enabled = params.bool("slga");
-    Ok(Learner::from_seed(
-        cfg.learner,
-        learner_seed(params.i64("seed") as u64),
-    )?)
+    let l = Learner::from_seed(cfg.learner, learner_seed(params.i64("seed") as u64))?;
+    Ok((l, None))
 }
 
 fn state_path(req: &str, params: &Params) -> Option<PathBuf> {
@@ -87,7 +96,7 @@ fn state_path(req: &str, params: &Params) -> Option<PathBuf> {
 
 async fn run(args: RosArgs) -> Result<()> {
     let (params, warnings) = Params::new(specs(), &args.params)?;
-    let learner = make_learner(&params)?;
+    let (learner, origin) = make_learner(&params)?;
     let wheels = Wheels {
         max_speed: params.f64("max_wheel_speed"),
         separation: params.f64("wheel_separation"),
@@ -141,6 +150,9 @@ async fn run(args: RosArgs) -> Result<()> {
     let save = sh.server::<StateFile>("cfcs/save_state")?;
     let load = sh.server::<StateFile>("cfcs/load_state")?;
     tokio::spawn(sh.node.spinner()?.spin());
+    if let Some(o) = &origin {
+        sh.log(LogLevel::Info, o);
+    }
     let fq = sh.args.fully_qualified_node();
     sh.log(
         LogLevel::Info,
@@ -214,7 +226,7 @@ async fn run(args: RosArgs) -> Result<()> {
             }
             Some(r) = ends.next() => {
                 let Ok((id, req)) = r else { continue };
-                let resp = brain.end_episode(req.reward);
+                let resp = brain.end_episode(req.episode, req.reward);
                 if !resp.success && throttle.hit("end_reward") {
                     sh.log(LogLevel::Warn, &resp.message);
                 }

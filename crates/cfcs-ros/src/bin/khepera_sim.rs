@@ -32,7 +32,7 @@ fn specs() -> Vec<Spec> {
         Spec::new("world", Value::String(String::new()),
             "world name (fig4, obstacles) or TOML file; overrides the config file's"),
         Spec::new("real_time_factor", Value::Double(1.0), "real_time mode: simulated seconds per wall second").checked(positive),
-        Spec::new("cmd_timeout", Value::Double(0.5), "real_time mode: seconds after which a silent cmd_vel stops the wheels").checked(positive),
+        Spec::new("cmd_timeout", Value::Double(0.5), "real_time mode: seconds after which a silent cmd_vel stops the wheels (may change at run time)").checked(positive).dynamic(),
         Spec::new("resend_period", Value::Double(0.5), "lock_step mode: seconds after which an unanswered perception is sent again").checked(positive),
         Spec::new("frame_prefix", Value::String(String::new()), "prefix of frame ids, e.g. robot1/"),
         Spec::new("seed", Value::Integer(0), "real_time mode: run seed of the episode started at launch (episode 0)"),
@@ -155,7 +155,6 @@ async fn run(args: RosArgs) -> Result<()> {
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let diag_period = params.f64("diagnostics_period");
     let mut diag = period_timer(diag_period);
-    let cmd_timeout = Duration::from_secs_f64(params.f64("cmd_timeout"));
     let resend = Duration::from_secs_f64(params.f64("resend_period"));
     let mut last_sent = Instant::now();
     let mut throttle = Throttle::new(Duration::from_secs(5));
@@ -206,7 +205,7 @@ async fn run(args: RosArgs) -> Result<()> {
             }
             _ = ticker.tick() => {
                 match mode {
-                    ClockMode::RealTime => match core.tick(Instant::now(), cmd_timeout) {
+                    ClockMode::RealTime => match core.tick(Instant::now(), Duration::from_secs_f64(params.f64("cmd_timeout"))) {
                         Some(CommandEffect::Stepped(s)) => pubs.sensors(&s),
                         Some(CommandEffect::Ended(st, odom, clock)) => pubs.ended(st, *odom, clock),
                         _ => if let Some(s) = core.last_sensors() { pubs.sensors(s) },

@@ -1,0 +1,232 @@
+"""Faults: hostile messages at both nodes, invalid parameters, a brain SIGKILLed and restarted
+mid-run (resuming from its checkpoint while the orchestrator carries on), checkpoints killed
+mid-write, and four graphs at once without cross-talk. Each test prints what it measured."""
+
+import json
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+
+from graph import BIN, ROOT, Client, Proc, fresh_domain, node_env
+
+import orchestrator
+from cfcs_msgs.msg import EpisodeStatus
+from cfcs_msgs.srv import StateFile
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Image, Range
+
+QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+TINY = "interval_episodes = 4\nmax_intervals = 2\n[sim.episode]\nmax_steps = 40\n"
+
+
+def tiny_config(tmp, text=TINY):
+    path = os.path.join(tmp, "tiny.toml")
+    with open(path, "w") as f:
+        f.write(text)
+    return path
+
+
+def finite_twist(t):
+    return all(math.isfinite(v) for v in (t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z))
+
+
+def diag_values(diags, name):
+    for d in reversed(diags):
+        for s in d.status:
+            if s.name.endswith(name):
+                return {k.key: k.value for k in s.values}
+    return {}
+
+
+class HostileInputTest(unittest.TestCase):
+    def test_nodes_survive_hostile_messages(self):
+        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-ros-test-")
+        cfg = tiny_config(tmp)
+        common = ["--ros-args", "-p", f"config_file:={cfg}", "-p", "diagnostics_period:=0.2"]
+        sim, brain = Proc("khepera_sim", common, d, tmp), Proc("cfcs_brain", common, d, tmp)
+        c = Client(d)
+        try:
+            n = c.node
+            cmds, odoms, diags = [], [], []
+            n.create_subscription(Twist, "/cmd_vel", cmds.append, QOS)
+            n.create_subscription(Odometry, "/odom", odoms.append, QOS)
+            n.create_subscription(DiagnosticArray, "/diagnostics", diags.append, QOS)
+            ir = n.create_publisher(Range, "/ir1", QOS)
+            cam = n.create_publisher(Image, "/camera/image_raw", QOS)
+            cmd = n.create_publisher(Twist, "/cmd_vel", QOS)
+            sent = {"ranges": 0, "images": 0, "twists": 0}
+            bad_ranges = [float("nan"), -1.0, float("-inf")]
+            bad_images = [Image(width=80, height=60, step=240, encoding="rgb8", data=bytes(100)),  # truncated
+                          Image(width=80, height=60, step=100, encoding="rgb8", data=bytes(14400)),  # step
+                          Image(width=80, height=60, step=240, encoding="yuv422", data=bytes(14400)),
+                          Image(width=0, height=0, step=0, encoding="rgb8")]
+            bad_twists = [(float("nan"), 0.0), (0.0, float("inf")), (1e300, -1e300)]
+
+            def hostile():
+                i = sent["ranges"]
+                ir.publish(Range(max_range=0.05, range=bad_ranges[i % 3]))
+                cam.publish(bad_images[i % 4])
+                t = Twist()
+                t.linear.x, t.angular.z = bad_twists[i % 3]
+                cmd.publish(t)
+                for k in sent:
+                    sent[k] += 1
+            n.create_timer(0.05, hostile)
+            orch = orchestrator.Orchestrator(n, executor=c.executor)
+            orch.wait_for_nodes(20)
+            s = orchestrator.train(orch, orchestrator.load_config(cfg), 1, "ccs", os.path.join(tmp, "out"), progress=False)
+            c.spin_until(lambda: False, 0.6)
+            self.assertEqual(s["run"]["episodes"], 8, "the episode loop went on")
+            self.assertIsNone(brain.p.poll(), "brain alive")
+            self.assertIsNone(sim.p.poll(), "sim alive")
+            brain_twists = [t for t in cmds if (t.linear.x, t.angular.z) not in
+                            {(a, b) for a, b in bad_twists} and finite_twist(t)]
+            self.assertGreater(len(brain_twists), 0)
+            ours = [t for t in cmds if not any(math.isnan(v) or math.isinf(v) or abs(v) > 1e100 for v in (t.linear.x, t.angular.z))]
+            self.assertTrue(all(finite_twist(t) for t in ours))
+            self.assertTrue(all(math.isfinite(o.pose.pose.position.x) and math.isfinite(o.pose.pose.position.y)
+                                and 0 <= o.pose.pose.position.x <= 1 and 0 <= o.pose.pose.position.y <= 1 for o in odoms))
+            b, sv = diag_values(diags, "brain"), diag_values(diags, "simulator")
+            for key in ("rejected_range_nan", "rejected_range_below_min", "rejected_image_layout", "rejected_image_encoding"):
+                self.assertGreater(int(b.get(key, "0")), 0, f"{key}: {b}")
+            self.assertGreater(int(sv.get("rejected_commands", "0")), 0, sv)
+            print(f"\n  hostile: sent {sent}; brain refused {b['rejected_inputs']} "
+                  f"({ {k[9:]: v for k, v in b.items() if k.startswith('rejected_') and k != 'rejected_inputs'} }), "
+                  f"sim refused {sv['rejected_commands']} twists; both alive, all odometry finite and in the arena")
+            # Invalid parameter values are refused with a reason and the old value kept.
+            setp = n.create_client(SetParameters, "/khepera_sim/set_parameters")
+            v = lambda x: Parameter(name="cmd_timeout", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=x))
+            r = c.call(setp, SetParameters.Request(parameters=[v(-1.0), v(float("nan")), v(0.3)]))
+            self.assertFalse(r.results[0].successful)
+            self.assertIn("must be > 0", r.results[0].reason)
+            self.assertFalse(r.results[1].successful)
+            self.assertIn("not finite", r.results[1].reason)
+            self.assertTrue(r.results[2].successful, r.results[2].reason)
+        finally:
+            self.assertEqual(sim.stop()[0], 0)
+            self.assertEqual(brain.stop()[0], 0)
+            c.close()
+
+
+class BrainRestartTest(unittest.TestCase):
+    def test_sigkilled_brain_resumes_from_its_checkpoint(self):
+        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-ros-test-")
+        cfg = tiny_config(tmp, "interval_episodes = 5\nmax_intervals = 2\n[sim.episode]\nmax_steps = 40\n")
+        ckpt = os.path.join(tmp, "checkpoint.json")
+        bargs = ["--ros-args", "-p", f"config_file:={cfg}", "-p", f"checkpoint_path:={ckpt}",
+                 "-p", "checkpoint_every:=3", "-p", "resume:=true"]
+        sim = Proc("khepera_sim", ["--ros-args", "-p", f"config_file:={cfg}"], d, tmp)
+        procs = {"brain": Proc("cfcs_brain", bargs, d, tmp)}
+        c = Client(d)
+        killed = {}
+
+        def on_status(m):
+            # Kill the brain in the middle of episode 6 (checkpoint after episode 3).
+            if m.episode == 6 and m.outcome == EpisodeStatus.RUNNING and not killed:
+                killed["at"] = time.monotonic()
+                procs["brain"].stop(signal.SIGKILL)
+                procs["brain"] = Proc("cfcs_brain", bargs, d, tmp)
+        try:
+            c.node.create_subscription(EpisodeStatus, "/episode_status", on_status, QOS)
+            orch = orchestrator.Orchestrator(c.node, executor=c.executor)
+            orch.wait_for_nodes(20)
+
+            t0 = time.monotonic()
+            s = orchestrator.train(orch, orchestrator.load_config(cfg), 2, "ccs", os.path.join(tmp, "out"), progress=False)
+            self.assertIn("at", killed, "the brain was never killed")
+            self.assertEqual(s["run"]["episodes"], 10, "the orchestrator carried on to the end")
+            # The brain's own count of episodes learned.
+            r = c.call(c.node.create_client(StateFile, "/cfcs/save_state"), StateFile.Request(path=os.path.join(tmp, "final.json")))
+            self.assertTrue(r.success, r.message)
+            with open(os.path.join(tmp, "final.json")) as f:
+                learned = json.load(f)["counters"]["episodes"]
+            lost = s["run"]["episodes"] - learned
+            print(f"\n  restart: brain SIGKILLed in episode 6, restarted from the checkpoint of episode 3; "
+                  f"run finished {s['run']['episodes']} episodes in {time.monotonic() - t0:.1f} s, "
+                  f"brain learned {learned}: {lost} episodes of learning lost")
+            self.assertEqual(lost, 2, "episodes 4 and 5 (after the last checkpoint) are lost, no more")
+            self.assertIn("resumed from checkpoint", open(procs["brain"].log_path).read())
+        finally:
+            sim.stop()
+            procs["brain"].stop()
+            c.close()
+
+
+class CheckpointKillTest(unittest.TestCase):
+    def test_checkpoint_killed_mid_write_is_never_corrupt(self):
+        tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
+        ckpt = os.path.join(tmp, "state.json")
+        rounds, leftovers = 8, 0
+        rng = random.Random(5)
+        for k in range(rounds):
+            d = fresh_domain()
+            b = Proc("cfcs_brain", ["--ros-args", "-p", f"checkpoint_path:={ckpt}", "-p", "resume:=true"], d, tmp)
+            c = Client(d)
+            try:
+                save = c.node.create_client(StateFile, "/cfcs/save_state")
+                self.assertTrue(save.wait_for_service(timeout_sec=20))
+                # Saves back to back, then SIGKILL at a random moment among them.
+                futs = [save.call_async(StateFile.Request(path="")) for _ in range(40)]
+                c.spin_until(lambda: any(f.done() for f in futs), 10)
+                c.spin_until(lambda: False, rng.uniform(0.0, 0.05))
+                b.stop(signal.SIGKILL)
+            finally:
+                c.close()
+            with open(ckpt) as f:
+                state = json.load(f)  # never a partial file
+            self.assertIn("rules", state)
+            left = [x for x in os.listdir(tmp) if x.startswith(".state.json.tmp-")]
+            leftovers += len(left)
+            for x in left:
+                os.remove(os.path.join(tmp, x))
+        print(f"\n  checkpoints: {rounds} SIGKILLs during back-to-back saves; the checkpoint parsed every time; "
+              f"{leftovers} kills landed mid-write (a temporary file left, the checkpoint intact)")
+
+
+class ParallelGraphsTest(unittest.TestCase):
+    def test_four_graphs_at_once_without_cross_talk(self):
+        tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
+        cfg = tiny_config(tmp, "interval_episodes = 3\nmax_intervals = 2\n[sim.episode]\nmax_steps = 30\n")
+        graphs = []
+        for seed in (1, 2, 3, 4):
+            d = fresh_domain()
+            common = ["--ros-args", "-p", f"config_file:={cfg}"]
+            graphs.append((seed, d, Proc("khepera_sim", common, d, tmp),
+                           Proc("cfcs_brain", common + ["-p", f"seed:={seed}"], d, tmp)))
+        t0 = time.monotonic()
+        orchs = [(seed, subprocess.Popen([sys.executable, os.path.join(ROOT, "sim_py", "orchestrator.py"),
+                                          "--config", cfg, "--seed", str(seed), "--save-state", "",
+                                          "--out", os.path.join(tmp, f"ros{seed}")], env=node_env(d),
+                                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+                 for seed, d, _, _ in graphs]
+        try:
+            for seed, p in orchs:
+                _, err = p.communicate(timeout=240)
+                self.assertEqual(p.returncode, 0, err)
+            wall = time.monotonic() - t0
+            for seed, *_ in graphs:
+                out = os.path.join(tmp, f"in{seed}")
+                subprocess.run([os.path.join(BIN, "cfcs"), "train", "--config", cfg, "--seed", str(seed),
+                                "--out", out], check=True, capture_output=True)
+                with open(os.path.join(tmp, f"ros{seed}", "episodes.csv")) as a, open(os.path.join(out, "episodes.csv")) as b:
+                    self.assertEqual(a.read(), b.read(), f"graph of seed {seed} saw another graph's messages")
+            print(f"\n  parallel: 4 graphs (12 processes) at once in {wall:.1f} s, each equal to its in-process run")
+        finally:
+            for _, _, s, b in graphs:
+                s.stop()
+                b.stop()
+
+
+if __name__ == "__main__":
+    unittest.main()
