@@ -33,6 +33,34 @@ def node_env(domain):
     return env
 
 
+# A short run: two intervals of four episodes of at most 40 steps.
+TINY = "interval_episodes = 4\nmax_intervals = 2\n[sim.episode]\nmax_steps = 40\n"
+
+
+def write_config(tmp, text=TINY):
+    """An experiment TOML in `tmp`; returns its path."""
+    path = os.path.join(tmp, "tiny.toml")
+    with open(path, "w") as f:
+        f.write(text)
+    return path
+
+
+def in_process_files(config, seed, out):
+    """`cfcs train` of (config, seed) into `out`; returns its episodes.csv and intervals.csv."""
+    subprocess.run([os.path.join(BIN, "cfcs"), "train", "--config", config, "--seed", str(seed),
+                    "--out", out], check=True, capture_output=True)
+    return read_run(out)
+
+
+def read_run(out):
+    """The episodes.csv and intervals.csv of a run directory."""
+    files = {}
+    for f in ("episodes.csv", "intervals.csv"):
+        with open(os.path.join(out, f)) as h:
+            files[f] = h.read()
+    return files
+
+
 class Proc:
     """A node process with its log."""
 

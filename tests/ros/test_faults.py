@@ -13,7 +13,7 @@ import tempfile
 import time
 import unittest
 
-from graph import BIN, ROOT, Client, Proc, fresh_domain, node_env
+from graph import ROOT, Client, Proc, fresh_domain, in_process_files, node_env, read_run, write_config
 
 import orchestrator
 from cfcs_msgs.msg import EpisodeStatus
@@ -27,14 +27,6 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image, Range
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-TINY = "interval_episodes = 4\nmax_intervals = 2\n[sim.episode]\nmax_steps = 40\n"
-
-
-def tiny_config(tmp, text=TINY):
-    path = os.path.join(tmp, "tiny.toml")
-    with open(path, "w") as f:
-        f.write(text)
-    return path
 
 
 def finite_twist(t):
@@ -52,7 +44,7 @@ def diag_values(diags, name):
 class HostileInputTest(unittest.TestCase):
     def test_nodes_survive_hostile_messages(self):
         d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-ros-test-")
-        cfg = tiny_config(tmp)
+        cfg = write_config(tmp)
         common = ["--ros-args", "-p", f"config_file:={cfg}", "-p", "diagnostics_period:=0.2"]
         sim, brain = Proc("khepera_sim", common, d, tmp), Proc("cfcs_brain", common, d, tmp)
         c = Client(d)
@@ -122,7 +114,7 @@ class HostileInputTest(unittest.TestCase):
 class BrainRestartTest(unittest.TestCase):
     def test_sigkilled_brain_resumes_from_its_checkpoint(self):
         d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-ros-test-")
-        cfg = tiny_config(tmp, "interval_episodes = 5\nmax_intervals = 2\n[sim.episode]\nmax_steps = 40\n")
+        cfg = write_config(tmp, "interval_episodes = 5\nmax_intervals = 2\n[sim.episode]\nmax_steps = 40\n")
         ckpt = os.path.join(tmp, "checkpoint.json")
         bargs = ["--ros-args", "-p", f"config_file:={cfg}", "-p", f"checkpoint_path:={ckpt}",
                  "-p", "checkpoint_every:=3", "-p", "resume:=true"]
@@ -197,7 +189,7 @@ class CheckpointKillTest(unittest.TestCase):
 class ParallelGraphsTest(unittest.TestCase):
     def test_four_graphs_at_once_without_cross_talk(self):
         tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
-        cfg = tiny_config(tmp, "interval_episodes = 3\nmax_intervals = 2\n[sim.episode]\nmax_steps = 30\n")
+        cfg = write_config(tmp, "interval_episodes = 3\nmax_intervals = 2\n[sim.episode]\nmax_steps = 30\n")
         graphs = []
         for seed in (1, 2, 3, 4):
             d = fresh_domain()
@@ -216,11 +208,9 @@ class ParallelGraphsTest(unittest.TestCase):
                 self.assertEqual(p.returncode, 0, err)
             wall = time.monotonic() - t0
             for seed, *_ in graphs:
-                out = os.path.join(tmp, f"in{seed}")
-                subprocess.run([os.path.join(BIN, "cfcs"), "train", "--config", cfg, "--seed", str(seed),
-                                "--out", out], check=True, capture_output=True)
-                with open(os.path.join(tmp, f"ros{seed}", "episodes.csv")) as a, open(os.path.join(out, "episodes.csv")) as b:
-                    self.assertEqual(a.read(), b.read(), f"graph of seed {seed} saw another graph's messages")
+                self.assertEqual(read_run(os.path.join(tmp, f"ros{seed}")),
+                                 in_process_files(cfg, seed, os.path.join(tmp, f"in{seed}")),
+                                 f"graph of seed {seed} saw another graph's messages")
             print(f"\n  parallel: 4 graphs (12 processes) at once in {wall:.1f} s, each equal to its in-process run")
         finally:
             for _, _, s, b in graphs:

@@ -11,7 +11,8 @@ import tempfile
 import time
 import unittest
 
-from graph import BIN, ROOT, Client, Proc, fresh_domain, node_env
+from graph import (BIN, ROOT, Client, Proc, fresh_domain, in_process_files, node_env, read_run,
+                   write_config)
 
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
@@ -24,12 +25,6 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Log
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, Range
-
-TINY = """interval_episodes = 4
-max_intervals = 2
-[sim.episode]
-max_steps = 40
-"""
 
 EXPECTED_TOPICS = {
     "/ir0": "sensor_msgs/msg/Range", "/ir7": "sensor_msgs/msg/Range",
@@ -49,17 +44,21 @@ class Graph(unittest.TestCase):
     """One sim and one brain in a fresh domain, shared by the tests of a class."""
     brain_params = []
     sim_params = []
+    ros_args = []  # both nodes, e.g. remappings
+
+    @classmethod
+    def brain_args(cls):
+        return ["-p", f"config_file:={cls.config}"] + cls.brain_params
 
     @classmethod
     def setUpClass(cls):
         cls.domain = fresh_domain()
         cls.tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
-        cls.config = os.path.join(cls.tmp, "tiny.toml")
-        with open(cls.config, "w") as f:
-            f.write(TINY)
-        common = ["--ros-args", "-p", f"config_file:={cls.config}"]
-        cls.sim = Proc("khepera_sim", common + cls.sim_params, cls.domain, cls.tmp)
-        cls.brain = Proc("cfcs_brain", common + cls.brain_params, cls.domain, cls.tmp)
+        cls.config = write_config(cls.tmp)
+        common = ["--ros-args"] + cls.ros_args
+        cls.sim = Proc("khepera_sim", common + ["-p", f"config_file:={cls.config}"] + cls.sim_params,
+                       cls.domain, cls.tmp)
+        cls.brain = Proc("cfcs_brain", common + cls.brain_args(), cls.domain, cls.tmp)
         cls.c = Client(cls.domain)
 
     @classmethod
@@ -211,41 +210,24 @@ class EquivalenceTest(Graph):
         t0 = time.monotonic()
         s = orchestrator.train(orch, cfg, 4, "ccs", out_ros, progress=False)
         dt = time.monotonic() - t0
-        out_in = os.path.join(self.tmp, "inproc")
-        subprocess.run([os.path.join(BIN, "cfcs"), "train", "--config", self.config, "--seed", "4",
-                        "--out", out_in], check=True, capture_output=True)
         print(f"\n  equivalence: {s['run']['episodes']} episodes, {s['run']['steps']} steps over DDS in {dt:.1f} s")
-        for f in ("episodes.csv", "intervals.csv"):
-            with open(os.path.join(out_ros, f)) as a, open(os.path.join(out_in, f)) as b:
-                self.assertEqual(a.read(), b.read(), f"{f}: over DDS (first) vs in process")
+        self.assertEqual(read_run(out_ros), in_process_files(self.config, 4, os.path.join(self.tmp, "inproc")),
+                         "over DDS (first) vs in process")
 
 
-class NamespacedGraphTest(unittest.TestCase):
+class NamespacedGraphTest(Graph):
     """A graph under /robot1 with a remapped camera topic and the brain's parameters from a ROS
     params file (use_sim_time on): names, parameters, the episode loop, sim-time stamps, /rosout."""
+    ros_args = ["-r", "__ns:=/robot1", "-r", "camera/image_raw:=cam"]
 
     @classmethod
-    def setUpClass(cls):
-        cls.domain = fresh_domain()
-        cls.tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
-        cls.config = os.path.join(cls.tmp, "tiny.toml")
-        with open(cls.config, "w") as f:
-            f.write(TINY)
+    def brain_args(cls):
         params = os.path.join(cls.tmp, "brain.yaml")
         with open(params, "w") as f:
             f.write(f"/**:\n  ros__parameters:\n    config_file: {cls.config}\n"
                     "cfcs_brain:\n  ros__parameters:\n    seed: 4\n    use_sim_time: true\n"
                     "    diagnostics_period: 0.2\n")
-        ns = ["--ros-args", "-r", "__ns:=/robot1", "-r", "camera/image_raw:=cam"]
-        cls.sim = Proc("khepera_sim", ns + ["-p", f"config_file:={cls.config}"], cls.domain, cls.tmp)
-        cls.brain = Proc("cfcs_brain", ns + ["--params-file", params], cls.domain, cls.tmp)
-        cls.c = Client(cls.domain)
-
-    @classmethod
-    def tearDownClass(cls):
-        cls.sim.stop()
-        cls.brain.stop()
-        cls.c.close()
+        return ["--params-file", params]
 
     def test_names_params_loop_and_sim_time(self):
         import orchestrator
@@ -272,11 +254,8 @@ class NamespacedGraphTest(unittest.TestCase):
         orch.wait_for_nodes(20)
         out = os.path.join(self.tmp, "ros")
         orchestrator.train(orch, orchestrator.load_config(self.config), 4, "ccs", out, progress=False)
-        out_in = os.path.join(self.tmp, "inproc")
-        subprocess.run([os.path.join(BIN, "cfcs"), "train", "--config", self.config, "--seed", "4",
-                        "--out", out_in], check=True, capture_output=True)
-        with open(os.path.join(out, "episodes.csv")) as a, open(os.path.join(out_in, "episodes.csv")) as b:
-            self.assertEqual(a.read(), b.read(), "namespaced and remapped graph, same episodes")
+        self.assertEqual(read_run(out), in_process_files(self.config, 4, os.path.join(self.tmp, "inproc")),
+                         "namespaced and remapped graph, same episodes")
         # use_sim_time: the brain stamps /diagnostics with the simulator's clock (seconds since
         # the first step, 0.1 s per step), not the wall clock.
         brain_diag = lambda: [d for d in diags if any(st.name == "/robot1/cfcs_brain: brain" for st in d.status)]
