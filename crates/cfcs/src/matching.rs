@@ -43,6 +43,7 @@ pub struct Matcher {
     ir_half_width: f32,
     t_norm: TNorm,
     scratch: PyramidScratch,
+    by_ir: Vec<(f32, usize)>,
 }
 
 impl Matcher {
@@ -58,6 +59,7 @@ impl Matcher {
             ir_half_width: cfg.rules.ir_half_width,
             t_norm: cfg.matching.t_norm,
             scratch: PyramidScratch::default(),
+            by_ir: Vec::new(),
         }
     }
 
@@ -114,15 +116,31 @@ impl Matcher {
     ) -> Option<(usize, MatchDegree)> {
         let mut best: Option<(usize, MatchDegree)> = None;
         let hint = hint.filter(|&h| h < rules.len());
-        let order = hint
-            .into_iter()
-            .chain((0..rules.len()).filter(|&i| Some(i) != hint));
-        for i in order {
+        // The hint first, then the other rules by decreasing IR degree: the total cannot exceed
+        // the IR degree, so a strong early match lets the camera's branch and bound prune more
+        // and ends the scan at the first rule whose IR degree is below it. The tie rule is a
+        // total order, so the order changes nothing but the work.
+        let mut by_ir = std::mem::take(&mut self.by_ir);
+        by_ir.clear();
+        for (i, rule) in rules.rules().iter().enumerate() {
+            let ir = self.ir_degree(rule, p);
+            if ir > 0.0 && Some(i) != hint {
+                by_ir.push((ir, i));
+            }
+        }
+        by_ir.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        let hinted = hint.map(|h| (self.ir_degree(&rules[h], p), h));
+        for &(ir, i) in hinted.iter().chain(by_ir.iter()) {
             let rule = &rules[i];
             let best_total = best.map_or(0.0, |(_, d)| d.total);
-            let ir = self.ir_degree(rule, p);
-            if ir <= 0.0 || ir < best_total {
+            if ir <= 0.0 {
                 continue;
+            }
+            if ir < best_total {
+                if Some(i) == hint {
+                    continue;
+                }
+                break;
             }
             let floor = match self.t_norm {
                 TNorm::Min => best_total,
@@ -143,6 +161,7 @@ impl Matcher {
                 best = Some((i, MatchDegree { ir, camera, total }));
             }
         }
+        self.by_ir = by_ir;
         best
     }
 }
