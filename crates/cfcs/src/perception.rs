@@ -117,23 +117,45 @@ impl Image {
 /// Per-tile colour bounding boxes of an image, computed once per perception and shared by all
 /// rules: they let the pyramid matching skip every tile that cannot beat the best degree found
 /// so far, which keeps it exact without a full image scan per rule.
+///
+/// Stored channel by channel (structure of arrays) so that the matching bounds a row of tiles
+/// with vector arithmetic.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ImageSummary {
     /// Tiles along x.
     pub tiles_x: usize,
     /// Tiles along y.
     pub tiles_y: usize,
-    /// Per tile (row-major), the channel-wise minimum and maximum, as 0..=255 values.
-    pub boxes: Vec<([f32; 3], [f32; 3])>,
+    /// Per channel, per tile (row-major), the minimum, as a 0..=255 value.
+    pub lo: [Vec<f32>; 3],
+    /// Per channel, per tile (row-major), the maximum, as a 0..=255 value.
+    pub hi: [Vec<f32>; 3],
 }
 
 impl ImageSummary {
     /// Summarises `image` in tiles of [`TILE`] pixels.
     pub fn of(image: &Image) -> Self {
+        let mut s = Self {
+            tiles_x: 0,
+            tiles_y: 0,
+            lo: Default::default(),
+            hi: Default::default(),
+        };
+        s.update(image);
+        s
+    }
+
+    /// Recomputes the summary of `image` in place, reusing the buffers.
+    pub fn update(&mut self, image: &Image) {
         let tiles_x = image.width.div_ceil(TILE);
         let tiles_y = image.height.div_ceil(TILE);
-        let mut lo = vec![[255u8; 3]; tiles_x * tiles_y];
-        let mut hi = vec![[0u8; 3]; tiles_x * tiles_y];
+        let n = tiles_x * tiles_y;
+        self.tiles_x = tiles_x;
+        self.tiles_y = tiles_y;
+        for k in 0..3 {
+            self.lo[k].resize(n, 0.0);
+            self.hi[k].resize(n, 0.0);
+        }
         // Element-wise min/max of whole rows over each band of TILE rows (one long loop the
         // compiler vectorises), then a reduction of each tile's pixels to one colour box.
         let row_bytes = image.width * 3;
@@ -150,25 +172,27 @@ impl ImageSummary {
             }
             let tiles = acc_lo.chunks(TILE * 3).zip(acc_hi.chunks(TILE * 3));
             for (t, (tl, th)) in tiles.enumerate() {
-                let (l, h) = (&mut lo[ty * tiles_x + t], &mut hi[ty * tiles_x + t]);
+                let (mut l, mut h) = ([255u8; 3], [0u8; 3]);
                 for (pl, ph) in tl.chunks_exact(3).zip(th.chunks_exact(3)) {
                     for k in 0..3 {
                         l[k] = l[k].min(pl[k]);
                         h[k] = h[k].max(ph[k]);
                     }
                 }
+                for k in 0..3 {
+                    self.lo[k][ty * tiles_x + t] = f32::from(l[k]);
+                    self.hi[k][ty * tiles_x + t] = f32::from(h[k]);
+                }
             }
         }
-        let boxes = lo
-            .iter()
-            .zip(&hi)
-            .map(|(l, h)| (l.map(f32::from), h.map(f32::from)))
-            .collect();
-        Self {
-            tiles_x,
-            tiles_y,
-            boxes,
-        }
+    }
+
+    /// The colour box of tile `t` (row-major index): channel-wise minimum and maximum.
+    pub fn tile_box(&self, t: usize) -> ([f32; 3], [f32; 3]) {
+        (
+            [self.lo[0][t], self.lo[1][t], self.lo[2][t]],
+            [self.hi[0][t], self.hi[1][t], self.hi[2][t]],
+        )
     }
 }
 
@@ -193,7 +217,7 @@ impl Perception {
     /// in-process experiment renders straight into [`Perception::image_mut`] then calls this).
     pub fn refresh(&mut self, ir: [f32; IR_SENSORS]) -> Result<(), PerceptionError> {
         self.ir = sanitise_ir(ir)?;
-        self.summary = ImageSummary::of(&self.image);
+        self.summary.update(&self.image);
         Ok(())
     }
 
@@ -263,8 +287,8 @@ mod tests {
         img.set_pixel(17, 9, [5, 250, 7]);
         let s = ImageSummary::of(&img);
         assert_eq!((s.tiles_x, s.tiles_y), (3, 2));
-        assert_eq!(s.boxes[0], ([0.0; 3], [200.0, 10.0, 30.0]));
-        assert_eq!(s.boxes[5], ([0.0; 3], [5.0, 250.0, 7.0]));
-        assert_eq!(s.boxes[1], ([0.0; 3], [0.0; 3]));
+        assert_eq!(s.tile_box(0), ([0.0; 3], [200.0, 10.0, 30.0]));
+        assert_eq!(s.tile_box(5), ([0.0; 3], [5.0, 250.0, 7.0]));
+        assert_eq!(s.tile_box(1), ([0.0; 3], [0.0; 3]));
     }
 }

@@ -50,10 +50,16 @@ pub struct PyramidShape {
     pub t_norm: TNorm,
 }
 
-/// Reusable buffer of the tile search, so that matching allocates nothing per step.
+/// Reusable buffers of the tile search, so that matching allocates nothing per step.
 #[derive(Clone, Debug, Default)]
 pub struct PyramidScratch {
     candidates: Vec<(f32, u32)>,
+    /// Per tile column of the support, the scaled column distance bound.
+    tile_dx: Vec<f32>,
+    /// Per tile of one row of the support, its bound.
+    row_bounds: Vec<f32>,
+    /// Per pixel column of the support, the scaled column distance.
+    pixel_dx: Vec<f32>,
 }
 
 /// The pixel index range `[lo, hi]` whose centres lie strictly inside `centre +- half` on an
@@ -64,6 +70,16 @@ fn support(centre: f32, half: f32, n: usize) -> Option<(usize, usize)> {
     let lo = ((centre - half) * nf - 0.5).ceil().max(0.0);
     let hi = ((centre + half) * nf - 0.5).floor().min(nf - 1.0);
     (lo <= hi).then_some((lo as usize, hi as usize))
+}
+
+/// The larger of two values, as one `maxss`/`maxps` (no NaN handling: none reach it).
+#[inline(always)]
+fn fmax(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
 }
 
 /// Distance from `x` to the interval `[a, b]`.
@@ -180,60 +196,90 @@ impl Pyramid {
         let (wf, hf) = (w as f32, h as f32);
         let pr = Prepared::new(self, shape);
         let t = shape.t_norm;
+        let (tx_lo, tx_hi) = (x_lo / TILE, x_hi / TILE);
 
-        scratch.candidates.clear();
+        // Bounds of every tile of the support, a row of tiles at a time with straight-line
+        // arithmetic over the channel arrays (vectorised), keeping those that reach `floor`.
+        let PyramidScratch {
+            candidates,
+            tile_dx,
+            row_bounds,
+            pixel_dx,
+        } = scratch;
+        candidates.clear();
+        tile_dx.clear();
+        tile_dx.extend((tx_lo..=tx_hi).map(|tx| {
+            let (c0, c1) = ((tx * TILE).max(x_lo), (tx * TILE + TILE - 1).min(x_hi));
+            to_interval(self.u, (c0 as f32 + 0.5) / wf, (c1 as f32 + 0.5) / wf) * pr.inv_u
+        }));
+        let [gr, gg, gb] = pr.g255;
         for ty in y_lo / TILE..=y_hi / TILE {
             let (r0, r1) = ((ty * TILE).max(y_lo), (ty * TILE + TILE - 1).min(y_hi));
             let dy = to_interval(self.v, (r0 as f32 + 0.5) / hf, (r1 as f32 + 0.5) / hf) * pr.inv_v;
-            for tx in x_lo / TILE..=x_hi / TILE {
-                let (c0, c1) = ((tx * TILE).max(x_lo), (tx * TILE + TILE - 1).min(x_hi));
-                let dx =
-                    to_interval(self.u, (c0 as f32 + 0.5) / wf, (c1 as f32 + 0.5) / wf) * pr.inv_u;
-                let pos_bound = 1.0 - dx.max(dy);
-                let (lo, hi) = sum.boxes[ty * sum.tiles_x + tx];
-                let mut dc = 0.0f32;
-                for k in 0..3 {
-                    dc = dc.max(to_interval(pr.g255[k], lo[k], hi[k]));
-                }
-                let col_bound = 1.0 - dc * pr.inv_cw;
-                if pos_bound <= 0.0 || col_bound <= 0.0 {
-                    continue;
-                }
-                let bound = t.apply(pos_bound, col_bound);
-                if bound >= floor {
-                    scratch
-                        .candidates
-                        .push((bound, (ty * sum.tiles_x + tx) as u32));
+            let range = ty * sum.tiles_x + tx_lo..=ty * sum.tiles_x + tx_hi;
+            row_bounds.clear();
+            row_bounds.extend(
+                tile_dx
+                    .iter()
+                    .zip(&sum.lo[0][range.clone()])
+                    .zip(&sum.hi[0][range.clone()])
+                    .zip(&sum.lo[1][range.clone()])
+                    .zip(&sum.hi[1][range.clone()])
+                    .zip(&sum.lo[2][range.clone()])
+                    .zip(&sum.hi[2][range.clone()])
+                    .map(|((((((&dx, &lr), &hr), &lg), &hg), &lb), &hb)| {
+                        let pos_bound = 1.0 - fmax(dx, dy);
+                        let dc = fmax(
+                            fmax(fmax(lr - gr, gr - hr), fmax(lg - gg, gg - hg)),
+                            fmax(fmax(lb - gb, gb - hb), 0.0),
+                        );
+                        let col_bound = 1.0 - dc * pr.inv_cw;
+                        let bound = t.apply(pos_bound, col_bound);
+                        // Flag a tile that cannot hold a positive value as -1.
+                        if pos_bound > 0.0 && col_bound > 0.0 {
+                            bound
+                        } else {
+                            -1.0
+                        }
+                    }),
+            );
+            for (i, &bound) in row_bounds.iter().enumerate() {
+                if bound >= floor && bound >= 0.0 {
+                    candidates.push((bound, (range.start() + i) as u32));
                 }
             }
         }
         // The best-bound tile first, to raise the running best early; then the others in
         // order, each skipped when its bound cannot beat the running best. Exact, and cheaper
         // than sorting the candidates.
-        let Some(first) = (0..scratch.candidates.len())
-            .max_by(|&a, &b| scratch.candidates[a].0.total_cmp(&scratch.candidates[b].0))
+        let Some(first) =
+            (0..candidates.len()).max_by(|&a, &b| candidates[a].0.total_cmp(&candidates[b].0))
         else {
             return 0.0;
         };
-        scratch.candidates.swap(0, first);
+        candidates.swap(0, first);
 
+        // Scaled column distances of the support's pixel columns, once per call.
+        pixel_dx.clear();
+        pixel_dx.extend((x_lo..=x_hi).map(|x| pr.dx(x, wf)));
         let rgb = img.rgb();
         let mut best = -1.0f32;
-        for &(bound, tile) in &scratch.candidates {
+        for &(bound, tile) in candidates.iter() {
             if bound <= best {
                 continue;
             }
             let (tx, ty) = (tile as usize % sum.tiles_x, tile as usize / sum.tiles_x);
             let (c0, c1) = ((tx * TILE).max(x_lo), (tx * TILE + TILE - 1).min(x_hi));
             let (r0, r1) = ((ty * TILE).max(y_lo), (ty * TILE + TILE - 1).min(y_hi));
+            let dxs = &pixel_dx[c0 - x_lo..=c1 - x_lo];
             for y in r0..=r1 {
                 let dy = pr.dy(y, hf);
                 if 1.0 - dy <= best || 1.0 - dy < floor {
                     continue;
                 }
                 let row = &rgb[(y * w + c0) * 3..(y * w + c1 + 1) * 3];
-                for (i, px) in row.chunks_exact(3).enumerate() {
-                    let pos = 1.0 - pr.dx(c0 + i, wf).max(dy);
+                for (px, &dx) in row.chunks_exact(3).zip(dxs) {
+                    let pos = 1.0 - dx.max(dy);
                     if pos <= best || pos < floor {
                         continue;
                     }

@@ -320,7 +320,16 @@ proptest! {
         for t in [TNorm::Min, TNorm::Product] {
             let d = pyr.degree_above(&p, &shape(t), 0.0, &mut s);
             prop_assert!((0.0..=1.0).contains(&d));
-            prop_assert_eq!(d, pyr.degree_naive(&p, &shape(t)));
+            let exact = pyr.degree_naive(&p, &shape(t));
+            prop_assert_eq!(d, exact);
+            // Above a floor: exact when the degree reaches it, below it otherwise.
+            let floor: f32 = rng.random();
+            let above = pyr.degree_above(&p, &shape(t), floor, &mut s);
+            if exact >= floor {
+                prop_assert_eq!(above, exact);
+            } else {
+                prop_assert!(above < floor);
+            }
         }
     }
 

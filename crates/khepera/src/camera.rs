@@ -63,9 +63,9 @@ pub struct Camera {
     b_terms: Vec<f32>,
     /// Scratch: the floor table index of each pixel of one row.
     row_index: Vec<u16>,
-    /// Lit floor colour (rgb and a pad byte) by squared distance to the light, for the world
-    /// in `floor_key`.
-    floor_lut: Vec<[u8; 4]>,
+    /// Lit floor colour by squared distance to the light, for the world in `floor_key`; a
+    /// fixed-size table so that a masked index needs no bounds check.
+    floor_lut: Box<[Rgb; FLOOR_LUT]>,
     /// One image row of sky, for the world in `floor_key`.
     sky_row: Vec<u8>,
     floor_key: Option<(Rgb, Rgb, Illumination)>,
@@ -102,7 +102,7 @@ impl Camera {
             inv_cos,
             b_terms: vec![0.0; params.width],
             row_index: vec![0; params.width],
-            floor_lut: Vec::new(),
+            floor_lut: Box::new([[0; 3]; FLOOR_LUT]),
             sky_row: Vec::new(),
             floor_key: None,
             columns,
@@ -197,16 +197,12 @@ impl Camera {
             {
                 let along = depth * inv_cos;
                 let d2 = a_term + along * (b + along);
-                // Clamp as floats and convert through i32: vectorises (f32 -> usize does not).
-                *idx = (d2 * lut_scale + 0.5).clamp(0.0, (FLOOR_LUT - 1) as f32) as i32 as u16;
+                *idx = lut_index(d2 * lut_scale + 0.5);
             }
-            // Four-byte stores, each pixel's fourth byte overwritten by the next pixel; the last
-            // pixel of the row gets three.
-            let last = w - 1;
-            for (c, &i) in self.row_index[..last].iter().enumerate() {
-                row[3 * c..3 * c + 4].copy_from_slice(&self.floor_lut[i as usize]);
+            let lut = &*self.floor_lut;
+            for (px, &i) in row.chunks_exact_mut(3).zip(&self.row_index) {
+                px.copy_from_slice(&lut[i as usize & (FLOOR_LUT - 1)]);
             }
-            row[3 * last..].copy_from_slice(&self.floor_lut[self.row_index[last] as usize][..3]);
         }
         // Solids over their rows, far to near.
         let stride = w * 3;
@@ -234,13 +230,10 @@ impl Camera {
             return;
         }
         let il = world.light.illumination;
-        self.floor_lut = (0..FLOOR_LUT)
-            .map(|i| {
-                let d2 = i as f32 * FLOOR_LUT_MAX_D2 / (FLOOR_LUT - 1) as f32;
-                let [r, g, b] = scale(world.floor_colour, il.factor(d2));
-                [r, g, b, 0]
-            })
-            .collect();
+        for (i, entry) in self.floor_lut.iter_mut().enumerate() {
+            let d2 = i as f32 * FLOOR_LUT_MAX_D2 / (FLOOR_LUT - 1) as f32;
+            *entry = scale(world.floor_colour, il.factor(d2));
+        }
         self.sky_row = world.sky_colour.repeat(self.params.width);
         self.floor_key = Some(key);
     }
@@ -301,6 +294,20 @@ impl Camera {
     }
 }
 
+/// `floor(x.clamp(0, FLOOR_LUT - 1))` as a table index, in arithmetic that vectorises on any
+/// x86-64 (a float-to-int cast saturates, which compiles to scalar code, and SSE2 has no
+/// vector floor). Adding 2^23 rounds to the nearest integer and leaves it in the low mantissa
+/// bits; one less when that rounded up gives the floor. A NaN gives some index in range.
+#[inline(always)]
+fn lut_index(x: f32) -> u16 {
+    const TWO_23: f32 = 8_388_608.0;
+    const _: () = assert!(FLOOR_LUT.is_power_of_two() && FLOOR_LUT <= 1 << 16);
+    let y = x.clamp(0.0, (FLOOR_LUT - 1) as f32);
+    let shifted = y + TWO_23;
+    let rounded_up = (shifted - TWO_23 > y) as u16;
+    (shifted.to_bits() as u16).wrapping_sub(rounded_up) & (FLOOR_LUT as u16 - 1)
+}
+
 /// Scales a colour by a brightness factor.
 #[inline]
 fn scale(c: Rgb, f: f32) -> Rgb {
@@ -311,4 +318,39 @@ fn scale(c: Rgb, f: f32) -> Rgb {
 /// Darkens a colour with distance, a depth cue: full colour at 0 m, 55 % at 1.5 m and beyond.
 fn shade(c: Rgb, z: f32) -> Rgb {
     scale(c, (1.0 - 0.3 * z).clamp(0.55, 1.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The table index is exactly the saturating cast of the clamped value, ties included.
+    #[test]
+    fn lut_index_is_the_clamped_floor() {
+        let reference = |x: f32| x.clamp(0.0, (FLOOR_LUT - 1) as f32) as i32 as u16;
+        let mut xs = vec![
+            f32::NEG_INFINITY,
+            -1e9,
+            -1.0,
+            -0.0,
+            2047.5,
+            1e9,
+            f32::INFINITY,
+        ];
+        for i in 0..=2 * FLOOR_LUT {
+            let x = i as f32 / 2.0;
+            xs.extend([x, x.next_down(), x.next_up()]);
+        }
+        let mut z = 0x1234_5678_u32;
+        for _ in 0..100_000 {
+            z ^= z << 13;
+            z ^= z >> 17;
+            z ^= z << 5;
+            xs.push(z as f32 / u32::MAX as f32 * 2100.0 - 20.0);
+        }
+        for x in xs {
+            assert_eq!(lut_index(x), reference(x), "x = {x}");
+        }
+        assert!((lut_index(f32::NAN) as usize) < FLOOR_LUT);
+    }
 }
