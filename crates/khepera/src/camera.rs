@@ -70,9 +70,11 @@ pub struct Camera {
     sky_row: Vec<u8>,
     floor_key: Option<(Rgb, Rgb, Illumination)>,
     hits: Vec<(f32, usize)>,
-    /// Per column, the solids entered as (perpendicular depth, top, bottom, shaded colour),
-    /// far first; kept for the light's depth test.
-    spans: Vec<Vec<(f32, f32, f32, Rgb)>>,
+    /// Per column, the solids the ray enters, far first; kept for the light's depth test.
+    spans: Vec<Vec<Span>>,
+    /// Per column, the first image row of floor not hidden by a solid standing across the
+    /// horizon.
+    floor_from: Vec<usize>,
 }
 
 impl Camera {
@@ -109,6 +111,7 @@ impl Camera {
             floor_depth,
             hits: Vec::new(),
             spans: vec![Vec::new(); params.width],
+            floor_from: vec![0; params.width],
             params,
         }
     }
@@ -146,7 +149,8 @@ impl Camera {
             let (ex, ey) = (px - light[0], py - light[1]);
             il.factor(ex * ex + ey * ey)
         };
-        let row_of = |v: f32| ((v - 0.5).ceil().max(0.0) as usize).min(h);
+        // The first row whose centre is at or below `v`, in 0..=h.
+        let row_of = |v: f32| (ceil(v - 0.5).max(0) as usize).min(h);
         let split = row_of(horizon);
         // Per column: the ray's solids as spans, and the floor term of the squared distance
         // to the light of a ground point `along` metres down the ray:
@@ -167,17 +171,30 @@ impl Camera {
                 let top = horizon - self.focal * (s.height - cam_h) / z;
                 let bottom = horizon + self.focal * cam_h / z;
                 let f = lit(pose.x + d * dxr, pose.y + d * dyr);
-                spans.push((z, top, bottom, scale(shade(s.colour, z), f)));
+                spans.push(Span {
+                    z,
+                    top,
+                    bottom,
+                    rows: (row_of(top), row_of(bottom)),
+                    colour: scale(shade(s.colour, z), f),
+                });
             }
             // Painter's order: far to near, so nearer solids cover farther ones. Insertion sort:
             // a column enters one to three solids.
             for i in 1..spans.len() {
                 let mut j = i;
-                while j > 0 && spans[j - 1].0 < spans[j].0 {
+                while j > 0 && spans[j - 1].z < spans[j].z {
                     spans.swap(j - 1, j);
                     j -= 1;
                 }
             }
+            // A solid whose span starts at or above the horizon hides the floor down to its
+            // bottom; the floor above a lower solid is drawn and then painted over.
+            self.floor_from[c] = spans
+                .iter()
+                .filter(|s| s.rows.0 <= split)
+                .map(|s| s.rows.1)
+                .fold(split, usize::max);
         }
         // Sky and lit floor, row-major so that the arithmetic runs over contiguous columns. The
         // lit floor colour comes from a table over the squared distance to the light.
@@ -200,19 +217,20 @@ impl Camera {
                 *idx = lut_index(d2 * lut_scale + 0.5);
             }
             let lut = &*self.floor_lut;
-            for (px, &i) in row.chunks_exact_mut(3).zip(&self.row_index) {
-                px.copy_from_slice(&lut[i as usize & (FLOOR_LUT - 1)]);
+            let visible = self.floor_from.iter().map(|&f| y >= f);
+            for ((px, &i), visible) in row.chunks_exact_mut(3).zip(&self.row_index).zip(visible) {
+                if visible {
+                    px.copy_from_slice(&lut[i as usize & (FLOOR_LUT - 1)]);
+                }
             }
         }
         // Solids over their rows, far to near.
         let stride = w * 3;
         for c in 0..w {
-            for &(_, top, bottom, colour) in &self.spans[c] {
-                let (y0, y1) = (row_of(top), row_of(bottom));
-                if y1 > y0 {
-                    for px in out[y0 * stride + 3 * c..].chunks_mut(stride).take(y1 - y0) {
-                        px[..3].copy_from_slice(&colour);
-                    }
+            for span in &self.spans[c] {
+                for y in span.rows.0..span.rows.1 {
+                    let i = y * stride + 3 * c;
+                    out[i..i + 3].copy_from_slice(&span.colour);
                 }
             }
         }
@@ -274,7 +292,7 @@ impl Camera {
                 let yc = y as f32 + 0.5;
                 if spans
                     .iter()
-                    .any(|&(z, top, bottom, _)| z < forward && yc >= top && yc < bottom)
+                    .any(|s| s.z < forward && yc >= s.top && yc < s.bottom)
                 {
                     continue; // a nearer solid hides the light here
                 }
@@ -306,6 +324,29 @@ fn lut_index(x: f32) -> u16 {
     let shifted = y + TWO_23;
     let rounded_up = (shifted - TWO_23 > y) as u16;
     (shifted.to_bits() as u16).wrapping_sub(rounded_up) & (FLOOR_LUT as u16 - 1)
+}
+
+/// One solid in one image column.
+#[derive(Clone, Copy, Debug)]
+struct Span {
+    /// Perpendicular depth (m).
+    z: f32,
+    /// Top edge (image rows, fractional).
+    top: f32,
+    /// Bottom edge (image rows, fractional).
+    bottom: f32,
+    /// The rows whose centres lie in `[top, bottom)`, as a half-open range.
+    rows: (usize, usize),
+    /// Shaded and lit colour.
+    colour: Rgb,
+}
+
+/// `x.ceil()` as an integer, saturating at the `i32` range (NaN gives 0), without the libm
+/// call that `ceil` compiles to on baseline x86-64.
+#[inline(always)]
+fn ceil(x: f32) -> i32 {
+    let t = x as i32;
+    t.saturating_add(((t as f32) < x) as i32)
 }
 
 /// Scales a colour by a brightness factor.
@@ -352,5 +393,25 @@ mod tests {
             assert_eq!(lut_index(x), reference(x), "x = {x}");
         }
         assert!((lut_index(f32::NAN) as usize) < FLOOR_LUT);
+    }
+
+    #[test]
+    fn ceil_is_the_saturating_ceiling() {
+        let mut xs = vec![
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            3e9,
+            -3e9,
+            -0.0,
+            0.0,
+        ];
+        for i in -400..400 {
+            let x = i as f32 / 4.0;
+            xs.extend([x, x.next_down(), x.next_up()]);
+        }
+        for x in xs {
+            assert_eq!(ceil(x), x.ceil() as i32, "x = {x}");
+        }
     }
 }

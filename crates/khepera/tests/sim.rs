@@ -379,3 +379,42 @@ fn regression_no_overlap_after_sliding_along_a_wall() {
         assert!(s.scene().clearance(Point2::new(q.x, q.y), r) >= 0.0);
     }
 }
+
+/// FNV-1a over the images of a grid of poses and lights in both built-in worlds. The renderer's
+/// optimisations must leave every pixel as it was: this hash was taken from the plain renderer
+/// (before the vectorised floor and the skipped hidden pixels); change it only together with a
+/// deliberate change of what the camera sees.
+#[test]
+fn camera_images_are_pixel_stable() {
+    let mut hash = 0xcbf2_9ce4_8422_2325u64;
+    for world in [WorldSpec::fig4(), WorldSpec::from_toml(OBSTACLES).unwrap()] {
+        let mut s = Sim::new(world, quiet());
+        s.reset(1);
+        let cam = s.params().camera.clone();
+        let mut img = vec![0u8; cam.width * cam.height * 3];
+        for (k, light) in [[0.5, 0.85], [0.15, 0.2], [0.9, 0.6]]
+            .into_iter()
+            .enumerate()
+        {
+            s.set_light(light);
+            for i in 0..7 {
+                for j in 0..7 {
+                    for a in 0..8 {
+                        s.set_pose(Pose {
+                            x: 0.04 + 0.153 * i as f32,
+                            y: 0.04 + 0.153 * j as f32,
+                            theta: a as f32 * 0.785 + 0.1 * k as f32,
+                        });
+                        s.render(&mut img);
+                        for &b in &img {
+                            hash = (hash ^ b as u64).wrapping_mul(0x100_0000_01b3);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(hash, GOLDEN, "images changed: {hash:#x}");
+}
+
+const GOLDEN: u64 = 0xb587_8065_2b82_6941;
