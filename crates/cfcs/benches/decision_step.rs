@@ -87,6 +87,13 @@ fn bench(c: &mut Criterion) {
         let img = p.image().clone();
         b.iter(|| black_box(Perception::new([0.0; 6], img.clone()).unwrap()))
     });
+    g.bench_function("perception_refresh_60x80", |b| {
+        let mut q = p.clone();
+        b.iter(|| {
+            q.refresh(black_box([0.0; 6])).unwrap();
+            black_box(q.summary().tiles_x)
+        })
+    });
     g.finish();
 }
 

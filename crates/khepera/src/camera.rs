@@ -14,7 +14,7 @@ use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use crate::robot::{wrap_angle, Pose};
-use crate::scene::Scene;
+use crate::scene::{Scene, Wedge};
 use crate::world::{Illumination, Rgb, WorldSpec};
 
 /// Entries of the lit-floor table.
@@ -70,6 +70,8 @@ pub struct Camera {
     sky_row: Vec<u8>,
     floor_key: Option<(Rgb, Rgb, Illumination)>,
     hits: Vec<(f32, usize)>,
+    /// Per solid, the directions its ray hits can come from (per frame).
+    wedges: Vec<Wedge>,
     /// Per column, the solids the ray enters, far first; kept for the light's depth test.
     spans: Vec<Vec<Span>>,
     /// Per column, the first image row of floor not hidden by a solid standing across the
@@ -110,6 +112,7 @@ impl Camera {
             columns,
             floor_depth,
             hits: Vec::new(),
+            wedges: Vec::new(),
             spans: vec![Vec::new(); params.width],
             floor_from: vec![0; params.width],
             params,
@@ -157,11 +160,13 @@ impl Camera {
         // |cam + along * dir - L|^2 = A + along * (B_c + along).
         let (ex, ey) = (pose.x - light[0], pose.y - light[1]);
         let a_term = ex * ex + ey * ey;
+        scene.wedges_from(origin, &mut self.wedges);
         for c in 0..w {
             let (a, cos_a) = self.columns[c];
             let th = pose.theta + a;
             let (dyr, dxr) = th.sin_cos();
-            scene.cast_ray_all(origin, Vector2::new(dxr, dyr), max, &mut self.hits);
+            let dir = Vector2::new(dxr, dyr);
+            scene.cast_ray_all_in(&self.wedges, origin, dir, max, &mut self.hits);
             self.b_terms[c] = 2.0 * (dxr * ex + dyr * ey);
             let spans = &mut self.spans[c];
             spans.clear();

@@ -2,6 +2,7 @@
 //! arena and the obstacles, each with its colour and height for the camera.
 
 use nalgebra::{Isometry2, Point2, Vector2};
+use parry2d::bounding_volume::Aabb;
 use parry2d::query::{self, Ray};
 use parry2d::shape::{Ball, SharedShape};
 
@@ -35,7 +36,33 @@ pub struct Scene {
     pub size: [f32; 2],
     /// The smallest extent of any solid (m): the sweep's samples are spaced finer than this.
     pub thinnest: f32,
+    /// Per solid, its axis-aligned bounding box.
+    aabbs: Vec<Aabb>,
 }
+
+/// The directions in which a ray from one origin can hit one solid, from
+/// [`Scene::wedges_from`]: every direction when the origin is in or next to the solid's
+/// bounding box, else the wedge the box subtends, widened by [`WEDGE_MARGIN`].
+#[derive(Clone, Copy, Debug)]
+pub struct Wedge {
+    solid: usize,
+    /// Unit vectors along the clockwise and the counter-clockwise edge, or None for all.
+    edges: Option<(Vector2<f32>, Vector2<f32>)>,
+}
+
+impl Wedge {
+    /// Whether a ray along `dir` can hit the solid.
+    #[inline]
+    fn admits(&self, dir: &Vector2<f32>) -> bool {
+        self.edges
+            .is_none_or(|(cw, ccw)| cw.perp(dir) >= 0.0 && dir.perp(&ccw) >= 0.0)
+    }
+}
+
+/// Angle (rad) by which each wedge is widened on both sides, and distance (m) within which an
+/// origin counts as next to a box: far above the rounding of the wedge's own arithmetic, so
+/// that culling never drops a hit.
+pub const WEDGE_MARGIN: f32 = 1e-3;
 
 impl Scene {
     /// Builds the geometry of a world description.
@@ -92,10 +119,15 @@ impl Scene {
             solids.push(solid);
             thinnest = thinnest.min(extent);
         }
+        let aabbs = solids
+            .iter()
+            .map(|s| s.shape.compute_aabb(&s.iso))
+            .collect();
         Self {
             solids,
             size: spec.size,
             thinnest,
+            aabbs,
         }
     }
 
@@ -135,6 +167,66 @@ impl Scene {
         for (i, s) in self.solids.iter().enumerate() {
             if let Some(toi) = s.shape.cast_ray(&s.iso, &ray, max, true) {
                 out.push((toi, i));
+            }
+        }
+    }
+
+    /// The wedge of directions in which each solid can be hit from `origin`, for casting many
+    /// rays from one point with [`Scene::cast_ray_all_in`] (the camera's columns).
+    pub fn wedges_from(&self, origin: Point2<f32>, out: &mut Vec<Wedge>) {
+        out.clear();
+        for (solid, aabb) in self.aabbs.iter().enumerate() {
+            let near = (0..2).all(|k| {
+                origin[k] > aabb.mins[k] - WEDGE_MARGIN && origin[k] < aabb.maxs[k] + WEDGE_MARGIN
+            });
+            let edges = (!near).then(|| {
+                // The box's corners by angle from the direction to its centre, which lies
+                // inside the wedge: the extreme two bound it.
+                let m = aabb.center() - origin;
+                let (mut lo, mut hi) = ((f32::INFINITY, m), (f32::NEG_INFINITY, m));
+                for corner in aabb.vertices() {
+                    let v = corner - origin;
+                    let a = m.perp(&v).atan2(m.dot(&v));
+                    if a < lo.0 {
+                        lo = (a, v);
+                    }
+                    if a > hi.0 {
+                        hi = (a, v);
+                    }
+                }
+                (hi.0 - lo.0 < 3.0).then(|| {
+                    let (s, c) = WEDGE_MARGIN.sin_cos();
+                    let turn = |v: Vector2<f32>, s: f32| {
+                        let u = v.normalize();
+                        Vector2::new(c * u.x - s * u.y, s * u.x + c * u.y)
+                    };
+                    (turn(lo.1, -s), turn(hi.1, s))
+                })
+            });
+            out.push(Wedge {
+                solid,
+                edges: edges.flatten(),
+            });
+        }
+    }
+
+    /// As [`Scene::cast_ray_all`] from the origin the `wedges` were computed for, skipping the
+    /// solids the ray cannot hit: the same hits in the same order.
+    #[inline]
+    pub fn cast_ray_all_in(
+        &self,
+        wedges: &[Wedge],
+        origin: Point2<f32>,
+        dir: Vector2<f32>,
+        max: f32,
+        out: &mut Vec<(f32, usize)>,
+    ) {
+        out.clear();
+        let ray = Ray::new(origin, dir);
+        for w in wedges.iter().filter(|w| w.admits(&dir)) {
+            let s = &self.solids[w.solid];
+            if let Some(toi) = s.shape.cast_ray(&s.iso, &ray, max, true) {
+                out.push((toi, w.solid));
             }
         }
     }
@@ -330,5 +422,22 @@ mod tests {
         assert!(touched);
         assert!(p.y > 0.55, "slid along the wall: {p}");
         assert!(s.clearance(p, r) >= 0.0);
+    }
+
+    /// From the arena's centre each wall subtends a quarter turn (plus the wall thickness at
+    /// the corners), so the wedges admit well under half of the (ray, wall) pairs.
+    #[test]
+    fn wedges_cull_from_the_centre() {
+        let scene = Scene::new(&WorldSpec::fig4());
+        let mut wedges = Vec::new();
+        scene.wedges_from(Point2::new(0.5, 0.5), &mut wedges);
+        let admitted: usize = (0..360)
+            .map(|k| {
+                let a = (k as f32).to_radians();
+                let dir = Vector2::new(a.cos(), a.sin());
+                wedges.iter().filter(|w| w.admits(&dir)).count()
+            })
+            .sum();
+        assert!((360..4 * 360 / 2).contains(&admitted), "{admitted}");
     }
 }

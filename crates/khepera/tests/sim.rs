@@ -355,6 +355,29 @@ proptest! {
             prop_assert!(c >= 0.0, "clearance {} at {:?} from {:?} ({:?}), clearance before {}", c, q, before, res, s.scene().clearance(Point2::new(before.x, before.y), r));
         }
     }
+
+    /// Culling by wedges never changes a fan of rays' hits, from anywhere (inside solids,
+    /// against their faces, outside the arena).
+    #[test]
+    fn wedge_culling_keeps_every_hit(
+        obstacles in any::<bool>(),
+        x in -0.2f32..1.2,
+        y in -0.2f32..1.2,
+        theta in -4.0f32..4.0,
+    ) {
+        let world = if obstacles { WorldSpec::from_toml(OBSTACLES).unwrap() } else { WorldSpec::fig4() };
+        let scene = Sim::new(world, quiet()).scene().clone();
+        let o = Point2::new(x, y);
+        let (mut wedges, mut all, mut culled) = (Vec::new(), Vec::new(), Vec::new());
+        scene.wedges_from(o, &mut wedges);
+        for k in 0..720 {
+            let a = theta + k as f32 * std::f32::consts::TAU / 720.0;
+            let dir = nalgebra::Vector2::new(a.cos(), a.sin());
+            scene.cast_ray_all(o, dir, 4.0, &mut all);
+            scene.cast_ray_all_in(&wedges, o, dir, 4.0, &mut culled);
+            prop_assert_eq!(&all, &culled, "ray {} from {:?}", a, o);
+        }
+    }
 }
 
 /// The case the property test found on a fresh machine: the shape cast left the robot 22 um
