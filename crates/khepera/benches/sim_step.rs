@@ -48,6 +48,22 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("camera_60x80/{name}"), |b| {
             b.iter(|| cam_sim.render(black_box(&mut img)))
         });
+        // The camera over poses spread through the arena, as in training (near walls too).
+        let poses: Vec<khepera::Pose> = (0..97u32)
+            .map(|k| khepera::Pose {
+                x: 0.03 + 0.94 * ((k * 37 % 97) as f32 / 96.0),
+                y: 0.03 + 0.94 * ((k * 61 % 97) as f32 / 96.0),
+                theta: k as f32 * 2.4,
+            })
+            .collect();
+        let mut next = 0;
+        g.bench_function(format!("camera_60x80_spread/{name}"), |b| {
+            b.iter(|| {
+                next = (next + 1) % poses.len();
+                cam_sim.set_pose(poses[next]);
+                cam_sim.render(black_box(&mut img))
+            })
+        });
         g.bench_function(format!("ir_8/{name}"), |b| {
             b.iter(|| black_box(sim.read_ir()))
         });

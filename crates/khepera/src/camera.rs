@@ -62,7 +62,7 @@ pub struct Camera {
     /// Per column, the linear term of the floor's squared distance to the light (per frame).
     b_terms: Vec<f32>,
     /// Scratch: the floor table index of each pixel of one row.
-    row_index: Vec<u16>,
+    row_index: Vec<u32>,
     /// Lit floor colour by squared distance to the light, for the world in `floor_key`; a
     /// fixed-size table so that a masked index needs no bounds check.
     floor_lut: Box<[Rgb; FLOOR_LUT]>,
@@ -322,13 +322,13 @@ impl Camera {
 /// vector floor). Adding 2^23 rounds to the nearest integer and leaves it in the low mantissa
 /// bits; one less when that rounded up gives the floor. A NaN gives some index in range.
 #[inline(always)]
-fn lut_index(x: f32) -> u16 {
+fn lut_index(x: f32) -> u32 {
     const TWO_23: f32 = 8_388_608.0;
-    const _: () = assert!(FLOOR_LUT.is_power_of_two() && FLOOR_LUT <= 1 << 16);
+    const _: () = assert!(FLOOR_LUT.is_power_of_two() && FLOOR_LUT <= 1 << 22);
     let y = x.clamp(0.0, (FLOOR_LUT - 1) as f32);
     let shifted = y + TWO_23;
-    let rounded_up = (shifted - TWO_23 > y) as u16;
-    (shifted.to_bits() as u16).wrapping_sub(rounded_up) & (FLOOR_LUT as u16 - 1)
+    let rounded_up = (shifted - TWO_23 > y) as u32;
+    shifted.to_bits().wrapping_sub(rounded_up) & (FLOOR_LUT as u32 - 1)
 }
 
 /// One solid in one image column.
@@ -373,7 +373,7 @@ mod tests {
     /// The table index is exactly the saturating cast of the clamped value, ties included.
     #[test]
     fn lut_index_is_the_clamped_floor() {
-        let reference = |x: f32| x.clamp(0.0, (FLOOR_LUT - 1) as f32) as i32 as u16;
+        let reference = |x: f32| x.clamp(0.0, (FLOOR_LUT - 1) as f32) as u32;
         let mut xs = vec![
             f32::NEG_INFINITY,
             -1e9,
