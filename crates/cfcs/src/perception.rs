@@ -12,6 +12,10 @@ pub const IR_SENSORS: usize = 6;
 /// Edge of the square pixel tiles of [`ImageSummary`].
 pub const TILE: usize = 8;
 
+/// Tiles of padding after each row of [`ImageSummary`], so that the matching can read a
+/// fixed-width group of tiles from any tile of a row.
+pub const SUMMARY_PAD: usize = 3;
+
 /// An 8-bit RGB image, row-major, (0, 0) top-left, three bytes per pixel (ROS `rgb8`).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Image {
@@ -118,17 +122,20 @@ impl Image {
 /// rules: they let the pyramid matching skip every tile that cannot beat the best degree found
 /// so far, which keeps it exact without a full image scan per rule.
 ///
-/// Stored channel by channel (structure of arrays) so that the matching bounds a row of tiles
-/// with vector arithmetic.
+/// Stored channel by channel (structure of arrays), each row of tiles followed by
+/// [`SUMMARY_PAD`] padding entries, so that the matching bounds a row of tiles with vector
+/// arithmetic.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ImageSummary {
     /// Tiles along x.
     pub tiles_x: usize,
     /// Tiles along y.
     pub tiles_y: usize,
-    /// Per channel, per tile (row-major), the minimum, as a 0..=255 value.
+    /// Entries per row of tiles in `lo` and `hi`: `tiles_x + SUMMARY_PAD`.
+    pub stride: usize,
+    /// Per channel, the minimum of tile `(tx, ty)` at `ty * stride + tx`, as a 0..=255 value.
     pub lo: [Vec<f32>; 3],
-    /// Per channel, per tile (row-major), the maximum, as a 0..=255 value.
+    /// Per channel, the maximum of tile `(tx, ty)` at `ty * stride + tx`, as a 0..=255 value.
     pub hi: [Vec<f32>; 3],
 }
 
@@ -138,6 +145,7 @@ impl ImageSummary {
         let mut s = Self {
             tiles_x: 0,
             tiles_y: 0,
+            stride: 0,
             lo: Default::default(),
             hi: Default::default(),
         };
@@ -149,11 +157,14 @@ impl ImageSummary {
     pub fn update(&mut self, image: &Image) {
         let tiles_x = image.width.div_ceil(TILE);
         let tiles_y = image.height.div_ceil(TILE);
-        let n = tiles_x * tiles_y;
+        let stride = tiles_x + SUMMARY_PAD;
+        let n = stride * tiles_y;
         self.tiles_x = tiles_x;
         self.tiles_y = tiles_y;
+        self.stride = stride;
         for k in 0..3 {
-            self.lo[k].resize(n, 0.0);
+            // Padding: an empty box (never read as a tile).
+            self.lo[k].resize(n, 255.0);
             self.hi[k].resize(n, 0.0);
         }
         // Element-wise min/max of whole rows over each band of TILE rows (one long loop the
@@ -180,15 +191,17 @@ impl ImageSummary {
                     }
                 }
                 for k in 0..3 {
-                    self.lo[k][ty * tiles_x + t] = f32::from(l[k]);
-                    self.hi[k][ty * tiles_x + t] = f32::from(h[k]);
+                    self.lo[k][ty * stride + t] = f32::from(l[k]);
+                    self.hi[k][ty * stride + t] = f32::from(h[k]);
                 }
             }
         }
     }
 
-    /// The colour box of tile `t` (row-major index): channel-wise minimum and maximum.
+    /// The colour box of tile `t` (row-major index over `tiles_x` tiles per row):
+    /// channel-wise minimum and maximum.
     pub fn tile_box(&self, t: usize) -> ([f32; 3], [f32; 3]) {
+        let t = t / self.tiles_x * self.stride + t % self.tiles_x;
         (
             [self.lo[0][t], self.lo[1][t], self.lo[2][t]],
             [self.hi[0][t], self.hi[1][t], self.hi[2][t]],

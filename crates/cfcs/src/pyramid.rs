@@ -24,7 +24,12 @@
 use serde::{Deserialize, Serialize};
 
 use crate::config::TNorm;
-use crate::perception::{Perception, TILE};
+use crate::perception::{Perception, SUMMARY_PAD, TILE};
+
+const _: () = assert!(
+    SUMMARY_PAD + 1 >= LANES,
+    "a lane group may start at the last tile"
+);
 
 /// The camera condition: pyramid position and colour.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -56,10 +61,30 @@ pub struct PyramidScratch {
     candidates: Vec<(f32, u32)>,
     /// Per tile column of the support, the scaled column distance bound.
     tile_dx: Vec<f32>,
-    /// Per tile of one row of the support, its bound.
-    row_bounds: Vec<f32>,
     /// Per pixel column of the support, the scaled column distance.
     pixel_dx: Vec<f32>,
+    /// Normalised pixel centres of every column and every row, for the image size in
+    /// `centres_for`: the divisions of [`Prepared::dx`] and [`Prepared::dy`], done once.
+    column_centres: Vec<f32>,
+    row_centres: Vec<f32>,
+    centres_for: (usize, usize),
+}
+
+impl PyramidScratch {
+    /// Fills the pixel centre tables for a `w` x `h` image unless they are for that size.
+    fn ensure_centres(&mut self, w: usize, h: usize) {
+        if self.centres_for != (w, h) {
+            self.column_centres = (0..w).map(|x| centre(x, w as f32)).collect();
+            self.row_centres = (0..h).map(|y| centre(y, h as f32)).collect();
+            self.centres_for = (w, h);
+        }
+    }
+}
+
+/// Normalised centre of pixel `i` of `n`.
+#[inline]
+fn centre(i: usize, n: f32) -> f32 {
+    (i as f32 + 0.5) / n
 }
 
 /// The pixel index range `[lo, hi]` whose centres lie strictly inside `centre +- half` on an
@@ -71,6 +96,9 @@ fn support(centre: f32, half: f32, n: usize) -> Option<(usize, usize)> {
     let hi = ((centre + half) * nf - 0.5).floor().min(nf - 1.0);
     (lo <= hi).then_some((lo as usize, hi as usize))
 }
+
+/// Tiles bounded together: one SSE vector of `f32`.
+const LANES: usize = 4;
 
 /// The larger of two values, as one `maxss`/`maxps` (no NaN handling: none reach it).
 #[inline(always)]
@@ -118,16 +146,16 @@ impl Prepared {
         }
     }
 
-    /// Scaled row distance of the centre of row `y` of `h`.
+    /// Scaled row distance of the normalised row centre `cy`.
     #[inline]
-    fn dy(&self, y: usize, h: f32) -> f32 {
-        ((y as f32 + 0.5) / h - self.v).abs() * self.inv_v
+    fn dy(&self, cy: f32) -> f32 {
+        (cy - self.v).abs() * self.inv_v
     }
 
-    /// Scaled column distance of the centre of column `x` of `w`.
+    /// Scaled column distance of the normalised column centre `cx`.
     #[inline]
-    fn dx(&self, x: usize, w: f32) -> f32 {
-        ((x as f32 + 0.5) / w - self.u).abs() * self.inv_u
+    fn dx(&self, cx: f32) -> f32 {
+        (cx - self.u).abs() * self.inv_u
     }
 
     /// Colour membership of an rgb8 pixel.
@@ -147,8 +175,7 @@ impl Pyramid {
     pub fn position_membership(&self, x: f32, y: f32, shape: &PyramidShape) -> f32 {
         // The same arithmetic as matching, so that both give bit-identical values.
         let pr = Prepared::new(self, shape);
-        let d = ((x - pr.u).abs() * pr.inv_u).max((y - pr.v).abs() * pr.inv_v);
-        (1.0 - d).max(0.0)
+        (1.0 - pr.dx(x).max(pr.dy(y))).max(0.0)
     }
 
     /// Colour membership of an rgb8 pixel.
@@ -165,9 +192,9 @@ impl Pyramid {
         let pr = Prepared::new(self, shape);
         let mut best = 0.0f32;
         for y in 0..h {
-            let dy = pr.dy(y, h as f32);
+            let dy = pr.dy(centre(y, h as f32));
             for x in 0..w {
-                let pos = (1.0 - pr.dx(x, w as f32).max(dy)).max(0.0);
+                let pos = (1.0 - pr.dx(centre(x, w as f32)).max(dy)).max(0.0);
                 let col = pr.colour(&img.pixel(x, y)).max(0.0);
                 best = best.max(shape.t_norm.apply(pos, col));
             }
@@ -193,7 +220,7 @@ impl Pyramid {
         ) else {
             return 0.0;
         };
-        let (wf, hf) = (w as f32, h as f32);
+        scratch.ensure_centres(w, h);
         let pr = Prepared::new(self, shape);
         let t = shape.t_norm;
         let (tx_lo, tx_hi) = (x_lo / TILE, x_hi / TILE);
@@ -203,49 +230,62 @@ impl Pyramid {
         let PyramidScratch {
             candidates,
             tile_dx,
-            row_bounds,
             pixel_dx,
+            column_centres: cx,
+            row_centres: cy,
+            ..
         } = scratch;
         candidates.clear();
         tile_dx.clear();
         tile_dx.extend((tx_lo..=tx_hi).map(|tx| {
             let (c0, c1) = ((tx * TILE).max(x_lo), (tx * TILE + TILE - 1).min(x_hi));
-            to_interval(self.u, (c0 as f32 + 0.5) / wf, (c1 as f32 + 0.5) / wf) * pr.inv_u
+            to_interval(self.u, cx[c0], cx[c1]) * pr.inv_u
         }));
+        // Lanes of four tiles; a lane past the support has an infinite distance.
+        let groups = tile_dx.len().div_ceil(LANES);
+        tile_dx.resize(groups * LANES, f32::INFINITY);
         let [gr, gg, gb] = pr.g255;
+        let lane = |v: &[f32], at: usize| -> [f32; LANES] {
+            v[at..at + LANES]
+                .try_into()
+                .expect("summary rows are padded")
+        };
         for ty in y_lo / TILE..=y_hi / TILE {
             let (r0, r1) = ((ty * TILE).max(y_lo), (ty * TILE + TILE - 1).min(y_hi));
-            let dy = to_interval(self.v, (r0 as f32 + 0.5) / hf, (r1 as f32 + 0.5) / hf) * pr.inv_v;
-            let range = ty * sum.tiles_x + tx_lo..=ty * sum.tiles_x + tx_hi;
-            row_bounds.clear();
-            row_bounds.extend(
-                tile_dx
-                    .iter()
-                    .zip(&sum.lo[0][range.clone()])
-                    .zip(&sum.hi[0][range.clone()])
-                    .zip(&sum.lo[1][range.clone()])
-                    .zip(&sum.hi[1][range.clone()])
-                    .zip(&sum.lo[2][range.clone()])
-                    .zip(&sum.hi[2][range.clone()])
-                    .map(|((((((&dx, &lr), &hr), &lg), &hg), &lb), &hb)| {
-                        let pos_bound = 1.0 - fmax(dx, dy);
-                        let dc = fmax(
-                            fmax(fmax(lr - gr, gr - hr), fmax(lg - gg, gg - hg)),
-                            fmax(fmax(lb - gb, gb - hb), 0.0),
-                        );
-                        let col_bound = 1.0 - dc * pr.inv_cw;
-                        let bound = t.apply(pos_bound, col_bound);
-                        // Flag a tile that cannot hold a positive value as -1.
-                        if pos_bound > 0.0 && col_bound > 0.0 {
-                            bound
-                        } else {
-                            -1.0
-                        }
-                    }),
-            );
-            for (i, &bound) in row_bounds.iter().enumerate() {
-                if bound >= floor && bound >= 0.0 {
-                    candidates.push((bound, (range.start() + i) as u32));
+            let dy = to_interval(self.v, cy[r0], cy[r1]) * pr.inv_v;
+            for g in 0..groups {
+                let at = ty * sum.stride + tx_lo + g * LANES;
+                let (lr, lg, lb) = (
+                    lane(&sum.lo[0], at),
+                    lane(&sum.lo[1], at),
+                    lane(&sum.lo[2], at),
+                );
+                let (hr, hg, hb) = (
+                    lane(&sum.hi[0], at),
+                    lane(&sum.hi[1], at),
+                    lane(&sum.hi[2], at),
+                );
+                let dx = lane(tile_dx, g * LANES);
+                let bounds: [f32; LANES] = std::array::from_fn(|l| {
+                    let pos_bound = 1.0 - fmax(dx[l], dy);
+                    let dc = fmax(
+                        fmax(fmax(lr[l] - gr, gr - hr[l]), fmax(lg[l] - gg, gg - hg[l])),
+                        fmax(fmax(lb[l] - gb, gb - hb[l]), 0.0),
+                    );
+                    let col_bound = 1.0 - dc * pr.inv_cw;
+                    let bound = t.apply(pos_bound, col_bound);
+                    // Flag a tile that cannot hold a positive value as -1.
+                    if pos_bound > 0.0 && col_bound > 0.0 {
+                        bound
+                    } else {
+                        -1.0
+                    }
+                });
+                for (l, &bound) in bounds.iter().enumerate() {
+                    if bound >= floor && bound >= 0.0 {
+                        let tx = tx_lo + g * LANES + l;
+                        candidates.push((bound, (ty * sum.tiles_x + tx) as u32));
+                    }
                 }
             }
         }
@@ -261,7 +301,7 @@ impl Pyramid {
 
         // Scaled column distances of the support's pixel columns, once per call.
         pixel_dx.clear();
-        pixel_dx.extend((x_lo..=x_hi).map(|x| pr.dx(x, wf)));
+        pixel_dx.extend(cx[x_lo..=x_hi].iter().map(|&c| pr.dx(c)));
         let rgb = img.rgb();
         let mut best = -1.0f32;
         for &(bound, tile) in candidates.iter() {
@@ -273,7 +313,7 @@ impl Pyramid {
             let (r0, r1) = ((ty * TILE).max(y_lo), (ty * TILE + TILE - 1).min(y_hi));
             let dxs = &pixel_dx[c0 - x_lo..=c1 - x_lo];
             for y in r0..=r1 {
-                let dy = pr.dy(y, hf);
+                let dy = pr.dy(cy[y]);
                 if 1.0 - dy <= best || 1.0 - dy < floor {
                     continue;
                 }
