@@ -161,10 +161,16 @@ impl Prepared {
     /// Colour membership of an rgb8 pixel.
     #[inline]
     fn colour(&self, px: &[u8]) -> f32 {
-        let dc = (px[0] as f32 - self.g255[0])
-            .abs()
-            .max((px[1] as f32 - self.g255[1]).abs())
-            .max((px[2] as f32 - self.g255[2]).abs());
+        self.colour_of([px[0], px[1], px[2]].map(f32::from))
+    }
+
+    /// Colour membership of a pixel whose channels are given as floats in 0..=255.
+    #[inline(always)]
+    fn colour_of(&self, c: [f32; 3]) -> f32 {
+        let dc = fmax(
+            fmax((c[0] - self.g255[0]).abs(), (c[1] - self.g255[1]).abs()),
+            (c[2] - self.g255[2]).abs(),
+        );
         1.0 - dc * self.inv_cw
     }
 }
@@ -311,27 +317,34 @@ impl Pyramid {
             let (tx, ty) = (tile as usize % sum.tiles_x, tile as usize / sum.tiles_x);
             let (c0, c1) = ((tx * TILE).max(x_lo), (tx * TILE + TILE - 1).min(x_hi));
             let (r0, r1) = ((ty * TILE).max(y_lo), (ty * TILE + TILE - 1).min(y_hi));
-            let dxs = &pixel_dx[c0 - x_lo..=c1 - x_lo];
+            // The tile's columns as a full lane of TILE; a lane past them has an infinite
+            // distance, so a position membership of minus infinity.
+            let mut dxs = [f32::INFINITY; TILE];
+            dxs[..=c1 - c0].copy_from_slice(&pixel_dx[c0 - x_lo..=c1 - x_lo]);
             for y in r0..=r1 {
                 let dy = pr.dy(cy[y]);
                 if 1.0 - dy <= best || 1.0 - dy < floor {
                     continue;
                 }
+                // Every pixel of the row at once, without branches: the skips of a pixel-by-
+                // pixel scan only save work, they never change the maximum.
+                let mut ch = [[0.0f32; TILE]; 3];
                 let row = &rgb[(y * w + c0) * 3..(y * w + c1 + 1) * 3];
-                for (px, &dx) in row.chunks_exact(3).zip(dxs) {
-                    let pos = 1.0 - dx.max(dy);
-                    if pos <= best || pos < floor {
-                        continue;
-                    }
-                    let col = pr.colour(px);
-                    if col <= 0.0 {
-                        continue;
-                    }
-                    let val = t.apply(pos, col);
-                    if val > best {
-                        best = val;
+                for (i, px) in row.chunks_exact(3).enumerate() {
+                    for k in 0..3 {
+                        ch[k][i] = f32::from(px[k]);
                     }
                 }
+                let vals: [f32; TILE] = std::array::from_fn(|i| {
+                    let pos = 1.0 - fmax(dxs[i], dy);
+                    let col = pr.colour_of([ch[0][i], ch[1][i], ch[2][i]]);
+                    if col > 0.0 {
+                        t.apply(pos, col)
+                    } else {
+                        -1.0
+                    }
+                });
+                best = vals.iter().fold(best, |a, &v| fmax(a, v));
             }
         }
         best.max(0.0)
