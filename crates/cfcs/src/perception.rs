@@ -125,7 +125,7 @@ impl Image {
 /// Stored channel by channel (structure of arrays), each row of tiles followed by
 /// [`SUMMARY_PAD`] padding entries, so that the matching bounds a row of tiles with vector
 /// arithmetic.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct ImageSummary {
     /// Tiles along x.
     pub tiles_x: usize,
@@ -137,6 +137,16 @@ pub struct ImageSummary {
     pub lo: [Vec<f32>; 3],
     /// Per channel, the maximum of tile `(tx, ty)` at `ty * stride + tx`, as a 0..=255 value.
     pub hi: [Vec<f32>; 3],
+    /// Rows of the reduction: minimum and maximum accumulators and their ping-pong partners.
+    scratch: [Vec<u8>; 4],
+}
+
+impl PartialEq for ImageSummary {
+    /// Equal boxes (the scratch rows do not count).
+    fn eq(&self, o: &Self) -> bool {
+        (self.tiles_x, self.tiles_y, self.stride, &self.lo, &self.hi)
+            == (o.tiles_x, o.tiles_y, o.stride, &o.lo, &o.hi)
+    }
 }
 
 impl ImageSummary {
@@ -148,6 +158,7 @@ impl ImageSummary {
             stride: 0,
             lo: Default::default(),
             hi: Default::default(),
+            scratch: Default::default(),
         };
         s.update(image);
         s
@@ -163,15 +174,19 @@ impl ImageSummary {
         self.tiles_y = tiles_y;
         self.stride = stride;
         for k in 0..3 {
-            // Padding: an empty box (never read as a tile).
-            self.lo[k].resize(n, 255.0);
+            self.lo[k].resize(n, 0.0);
             self.hi[k].resize(n, 0.0);
         }
-        // Element-wise min/max of whole rows over each band of TILE rows (one long loop the
-        // compiler vectorises), then a reduction of each tile's pixels to one colour box.
+        // Element-wise min/max of whole rows over each band of TILE rows, then within each
+        // tile by halving: pixel `i` folds in pixel `i + 1`, then `i + 2`, then `i + 4`, so
+        // that the first pixel of each tile holds the extremes of all eight. Every pass is one
+        // loop over a row of bytes, which the compiler vectorises.
         let row_bytes = image.width * 3;
-        let mut acc_lo = vec![255u8; row_bytes];
-        let mut acc_hi = vec![0u8; row_bytes];
+        let full = image.width / TILE;
+        let [acc_lo, acc_hi, tmp_lo, tmp_hi] = &mut self.scratch;
+        for row in [&mut *acc_lo, &mut *acc_hi, &mut *tmp_lo, &mut *tmp_hi] {
+            row.resize(row_bytes, 0);
+        }
         for (ty, band) in image.rgb.chunks(row_bytes * TILE).enumerate() {
             acc_lo.copy_from_slice(&band[..row_bytes]);
             acc_hi.copy_from_slice(&band[..row_bytes]);
@@ -181,18 +196,33 @@ impl ImageSummary {
                     *h = (*h).max(b);
                 }
             }
-            let tiles = acc_lo.chunks(TILE * 3).zip(acc_hi.chunks(TILE * 3));
-            for (t, (tl, th)) in tiles.enumerate() {
-                let (mut l, mut h) = ([255u8; 3], [0u8; 3]);
-                for (pl, ph) in tl.chunks_exact(3).zip(th.chunks_exact(3)) {
-                    for k in 0..3 {
-                        l[k] = l[k].min(pl[k]);
-                        h[k] = h[k].max(ph[k]);
-                    }
-                }
+            let at = ty * stride;
+            // Padding: an empty box (never read as a tile).
+            for k in 0..3 {
+                self.lo[k][at + tiles_x..at + stride].fill(255.0);
+                self.hi[k][at + tiles_x..at + stride].fill(0.0);
+            }
+            // A partial last tile, before the halving mixes its pixels into the others.
+            if full < tiles_x {
+                let tail = full * TILE * 3..row_bytes;
+                let (l, h) = (&acc_lo[tail.clone()], &acc_hi[tail]);
                 for k in 0..3 {
-                    self.lo[k][ty * stride + t] = f32::from(l[k]);
-                    self.hi[k][ty * stride + t] = f32::from(h[k]);
+                    let lo = l.iter().skip(k).step_by(3).fold(255, |a, &b| a.min(b));
+                    let hi = h.iter().skip(k).step_by(3).fold(0, |a, &b| a.max(b));
+                    self.lo[k][at + full] = f32::from(lo);
+                    self.hi[k][at + full] = f32::from(hi);
+                }
+            }
+            fold(acc_lo, tmp_lo, 3, u8::min);
+            fold(acc_hi, tmp_hi, 3, u8::max);
+            fold(tmp_lo, acc_lo, 6, u8::min);
+            fold(tmp_hi, acc_hi, 6, u8::max);
+            fold(acc_lo, tmp_lo, 12, u8::min);
+            fold(acc_hi, tmp_hi, 12, u8::max);
+            for t in 0..full {
+                for k in 0..3 {
+                    self.lo[k][at + t] = f32::from(tmp_lo[t * TILE * 3 + k]);
+                    self.hi[k][at + t] = f32::from(tmp_hi[t * TILE * 3 + k]);
                 }
             }
         }
@@ -206,6 +236,20 @@ impl ImageSummary {
             [self.lo[0][t], self.lo[1][t], self.lo[2][t]],
             [self.hi[0][t], self.hi[1][t], self.hi[2][t]],
         )
+    }
+}
+
+/// `dst[i] = op(src[i], src[i + step])` for every `i` with `i + step` in range; the rest of
+/// `dst` is left as it was.
+#[inline(always)]
+fn fold(src: &[u8], dst: &mut [u8], step: usize, op: fn(u8, u8) -> u8) {
+    let n = src.len().saturating_sub(step);
+    for ((d, &a), &b) in dst[..n]
+        .iter_mut()
+        .zip(&src[..n])
+        .zip(&src[step.min(src.len())..])
+    {
+        *d = op(a, b);
     }
 }
 
@@ -291,6 +335,48 @@ mod tests {
         assert!(
             Perception::new([0.0, f32::INFINITY, 0.0, 0.0, 0.0, 0.0], Image::black(4, 4)).is_err()
         );
+    }
+
+    /// The summary equals a plain per-tile scan, for odd sizes and partial tiles too.
+    #[test]
+    fn summary_equals_a_plain_scan() {
+        let mut z = 0x9E37_79B9u32;
+        let mut next = || {
+            z ^= z << 13;
+            z ^= z >> 17;
+            z ^= z << 5;
+            z
+        };
+        let mut refreshed = Perception::new([0.0; 6], Image::black(1, 1)).unwrap();
+        for _ in 0..200 {
+            let (w, h) = (1 + next() as usize % 41, 1 + next() as usize % 27);
+            let rgb: Vec<u8> = (0..w * h * 3).map(|_| next() as u8).collect();
+            let img = Image::from_rgb(w, h, rgb).unwrap();
+            let s = ImageSummary::of(&img);
+            for ty in 0..s.tiles_y {
+                for tx in 0..s.tiles_x {
+                    let (mut lo, mut hi) = ([255.0f32; 3], [0.0f32; 3]);
+                    for y in ty * TILE..((ty + 1) * TILE).min(h) {
+                        for x in tx * TILE..((tx + 1) * TILE).min(w) {
+                            let p = img.pixel(x, y);
+                            for k in 0..3 {
+                                lo[k] = lo[k].min(p[k] as f32);
+                                hi[k] = hi[k].max(p[k] as f32);
+                            }
+                        }
+                    }
+                    assert_eq!(
+                        s.tile_box(ty * s.tiles_x + tx),
+                        (lo, hi),
+                        "{w}x{h} tile {tx},{ty}"
+                    );
+                }
+            }
+            // Refreshing a perception in place gives the same summary as a fresh one.
+            *refreshed.image_mut() = img.clone();
+            refreshed.refresh([0.0; 6]).unwrap();
+            assert_eq!(refreshed.summary(), &s);
+        }
     }
 
     #[test]
