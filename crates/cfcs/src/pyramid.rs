@@ -259,6 +259,9 @@ impl Pyramid {
         for ty in y_lo / TILE..=y_hi / TILE {
             let (r0, r1) = ((ty * TILE).max(y_lo), (ty * TILE + TILE - 1).min(y_hi));
             let dy = to_interval(self.v, cy[r0], cy[r1]) * pr.inv_v;
+            if 1.0 - dy < floor {
+                continue; // every bound of the row is at most 1 - dy
+            }
             for g in 0..groups {
                 let at = ty * sum.stride + tx_lo + g * LANES;
                 let (lr, lg, lb) = (
@@ -287,8 +290,13 @@ impl Pyramid {
                         -1.0
                     }
                 });
+                // Most groups hold no candidate: one test of all four lanes first.
+                let keep = floor.max(0.0);
+                if bounds.iter().all(|&b| b < keep) {
+                    continue;
+                }
                 for (l, &bound) in bounds.iter().enumerate() {
-                    if bound >= floor && bound >= 0.0 {
+                    if bound >= keep {
                         let tx = tx_lo + g * LANES + l;
                         candidates.push((bound, (ty * sum.tiles_x + tx) as u32));
                     }
