@@ -110,6 +110,16 @@ fn fmax(a: f32, b: f32) -> f32 {
     }
 }
 
+/// The smaller of two values, as one `minss`/`minps` (no NaN handling: none reach it).
+#[inline(always)]
+fn fmin(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
 /// Distance from `x` to the interval `[a, b]`.
 #[inline]
 fn to_interval(x: f32, a: f32, b: f32) -> f32 {
@@ -228,7 +238,10 @@ impl Pyramid {
         };
         scratch.ensure_centres(w, h);
         let pr = Prepared::new(self, shape);
-        let t = shape.t_norm;
+        // The t-norm as a select, so that the lane loops below stay branch-free; equal to
+        // `TNorm::apply` on every value they see (no NaN).
+        let product = shape.t_norm == TNorm::Product;
+        let combine = |a: f32, b: f32| if product { a * b } else { fmin(a, b) };
         let (tx_lo, tx_hi) = (x_lo / TILE, x_hi / TILE);
 
         // Bounds of every tile of the support, a row of tiles at a time with straight-line
@@ -282,7 +295,7 @@ impl Pyramid {
                         fmax(fmax(lb[l] - gb, gb - hb[l]), 0.0),
                     );
                     let col_bound = 1.0 - dc * pr.inv_cw;
-                    let bound = t.apply(pos_bound, col_bound);
+                    let bound = combine(pos_bound, col_bound);
                     // Flag a tile that cannot hold a positive value as -1.
                     if pos_bound > 0.0 && col_bound > 0.0 {
                         bound
@@ -347,7 +360,7 @@ impl Pyramid {
                     let pos = 1.0 - fmax(dxs[i], dy);
                     let col = pr.colour_of([ch[0][i], ch[1][i], ch[2][i]]);
                     if col > 0.0 {
-                        t.apply(pos, col)
+                        combine(pos, col)
                     } else {
                         -1.0
                     }
