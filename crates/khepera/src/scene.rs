@@ -162,9 +162,23 @@ impl Scene {
         max: f32,
         out: &mut Vec<(f32, usize)>,
     ) {
+        self.cast_ray_through(0..self.solids.len(), origin, dir, max, out);
+    }
+
+    /// The hits of the ray on the given solids, in their order.
+    #[inline]
+    fn cast_ray_through(
+        &self,
+        solids: impl Iterator<Item = usize>,
+        origin: Point2<f32>,
+        dir: Vector2<f32>,
+        max: f32,
+        out: &mut Vec<(f32, usize)>,
+    ) {
         out.clear();
         let ray = Ray::new(origin, dir);
-        for (i, s) in self.solids.iter().enumerate() {
+        for i in solids {
+            let s = &self.solids[i];
             if let Some(toi) = s.shape.cast_ray(&s.iso, &ray, max, true) {
                 out.push((toi, i));
             }
@@ -221,14 +235,8 @@ impl Scene {
         max: f32,
         out: &mut Vec<(f32, usize)>,
     ) {
-        out.clear();
-        let ray = Ray::new(origin, dir);
-        for w in wedges.iter().filter(|w| w.admits(&dir)) {
-            let s = &self.solids[w.solid];
-            if let Some(toi) = s.shape.cast_ray(&s.iso, &ray, max, true) {
-                out.push((toi, w.solid));
-            }
-        }
+        let solids = wedges.iter().filter(|w| w.admits(&dir)).map(|w| w.solid);
+        self.cast_ray_through(solids, origin, dir, max, out);
     }
 
     /// Signed distance from a disc of `radius` at `p` to the nearest solid: negative by the
