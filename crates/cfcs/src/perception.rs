@@ -197,7 +197,7 @@ impl ImageSummary {
                 }
             }
             let at = ty * stride;
-            // Padding: an empty box (never read as a tile).
+            // Padding: an empty box (the matching reads it only in lanes it masks out).
             for k in 0..3 {
                 self.lo[k][at + tiles_x..at + stride].fill(255.0);
                 self.hi[k][at + tiles_x..at + stride].fill(0.0);

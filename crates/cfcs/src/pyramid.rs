@@ -264,6 +264,8 @@ impl Pyramid {
         let groups = tile_dx.len().div_ceil(LANES);
         tile_dx.resize(groups * LANES, f32::INFINITY);
         let [gr, gg, gb] = pr.g255;
+        // A candidate's bound reaches the floor and is not the -1 flag.
+        let keep = floor.max(0.0);
         let lane = |v: &[f32], at: usize| -> [f32; LANES] {
             v[at..at + LANES]
                 .try_into()
@@ -304,7 +306,6 @@ impl Pyramid {
                     }
                 });
                 // Most groups hold no candidate: one test of all four lanes first.
-                let keep = floor.max(0.0);
                 if bounds.iter().all(|&b| b < keep) {
                     continue;
                 }
