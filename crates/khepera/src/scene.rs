@@ -209,12 +209,13 @@ impl Scene {
                     }
                 }
                 (hi.0 - lo.0 < 3.0).then(|| {
-                    let (s, c) = WEDGE_MARGIN.sin_cos();
-                    let turn = |v: Vector2<f32>, s: f32| {
+                    // Each edge as a unit vector turned outwards by the margin.
+                    let (sin, cos) = WEDGE_MARGIN.sin_cos();
+                    let turn = |v: Vector2<f32>, sin: f32| {
                         let u = v.normalize();
-                        Vector2::new(c * u.x - s * u.y, s * u.x + c * u.y)
+                        Vector2::new(cos * u.x - sin * u.y, sin * u.x + cos * u.y)
                     };
-                    (turn(lo.1, -s), turn(hi.1, s))
+                    (turn(lo.1, -sin), turn(hi.1, sin))
                 })
             });
             out.push(Wedge {
