@@ -142,7 +142,7 @@ class Orchestrator:
     def episode(self, run_seed, episode, episode_timeout):
         """Runs one episode; returns (final EpisodeStatus, EndEpisode response)."""
         self.finals.pop(episode, None)
-        # A reset is idempotent (same seed, same world, same stamp), so it may be retried.
+        # The simulator answers a retry from this client without restarting the episode.
         r = self.call(self.reset, ResetEpisode.Request(run_seed=run_seed, episode=episode),
                       "reset_episode", retries=2)
         if not r.success:

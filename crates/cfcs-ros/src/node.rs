@@ -9,9 +9,9 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context as _, Result};
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
-use ros2_client::dds::rustdds::Topic;
+use ros2_client::dds::rustdds::{DomainParticipant, DomainParticipantBuilder, Topic, GUID};
 use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::request_id::RmwRequestId;
 use ros2_client::ros2::LogLevel;
 use ros2_client::{
     Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Server, ServiceMapping,
@@ -208,12 +208,82 @@ pub fn init_tracing() {
         .try_init();
 }
 
+/// How long a service waits for the asking client's reply reader before replying anyway.
+pub const REPLY_WAIT: Duration = Duration::from_secs(5);
+
+/// A service server that replies only once it can be heard.
+///
+/// A client may send its request as soon as it has matched the server, while RustDDS has not
+/// yet matched the client's reply reader: a reply written then reaches nobody (volatile), and
+/// the client waits in vain. rmw_fastrtps waits for that match before replying; so does this,
+/// by the participant's discovery of a reply reader in the requesting client's participant.
+pub struct Service<S: RosService> {
+    server: Server<S::Request, S::Response>,
+    name: String,
+    reply_topic: String,
+    participant: DomainParticipant,
+}
+
+impl<S: RosService> Service<S>
+where
+    S::Request: serde::de::DeserializeOwned,
+    S::Response: serde::Serialize,
+{
+    /// The requests, as they arrive.
+    pub fn requests(
+        &self,
+    ) -> impl futures::stream::FusedStream<
+        Item = ros2_client::error::ReadResult<(RmwRequestId, S::Request)>,
+    > + '_ {
+        self.server.receive_request_stream()
+    }
+
+    /// Whether the client of request `id` has a reply reader known here.
+    fn client_heard(&self, id: &RmwRequestId) -> bool {
+        let prefix = GUID::from(id.writer_gid).prefix;
+        self.participant.discovered_readers().iter().any(|r| {
+            r.reader_proxy.remote_reader_guid.prefix == prefix
+                && r.subscription_topic_data.topic_name == self.reply_topic
+        })
+    }
+
+    /// Waits until the client of request `id` can hear the reply, at most `REPLY_WAIT`; if it
+    /// still cannot, returns the warning to log (the reply is sent anyway).
+    pub async fn await_client(&self, id: &RmwRequestId) -> Option<String> {
+        if self.client_heard(id) {
+            return None;
+        }
+        let t0 = Instant::now();
+        while t0.elapsed() < REPLY_WAIT {
+            tokio::time::sleep(Duration::from_millis(5)).await;
+            if self.client_heard(id) {
+                // Discovery records the reader just before the writer matches it.
+                tokio::time::sleep(Duration::from_millis(20)).await;
+                return None;
+            }
+        }
+        Some(format!(
+            "{}: the client's reply reader is still unknown after {} s; replying anyway",
+            self.name,
+            REPLY_WAIT.as_secs()
+        ))
+    }
+
+    /// Sends the reply to request `id`.
+    pub fn reply(&self, id: RmwRequestId, response: S::Response) -> Result<()> {
+        self.server
+            .send_response(id, response)
+            .map_err(|e| anyhow::anyhow!("{e:?}"))
+    }
+}
+
 /// A running node and the arguments that named it: creates its endpoints with resolved names.
 pub struct Shell {
     /// The ros2-client node.
     pub node: Node,
     /// Its ROS arguments.
     pub args: RosArgs,
+    participant: DomainParticipant,
 }
 
 impl Shell {
@@ -221,7 +291,15 @@ impl Shell {
     pub fn new(args: RosArgs, params: &Params) -> Result<(Context, Self)> {
         let ctx = context()?;
         let node = create_node(&ctx, &args, params)?;
-        Ok((ctx, Self { node, args }))
+        let participant = ctx.domain_participant();
+        Ok((
+            ctx,
+            Self {
+                node,
+                args,
+                participant,
+            },
+        ))
     }
 
     fn topic<M: RosType>(&mut self, topic: &str, qos: &QosProfile) -> Result<(String, Topic)> {
@@ -258,25 +336,33 @@ impl Shell {
     }
 
     /// A service server on `service` (resolved and remapped), with the mapping rclpy speaks.
-    pub fn server<S: RosService>(
-        &mut self,
-        service: &str,
-    ) -> Result<Server<S::Request, S::Response>>
+    pub fn server<S: RosService>(&mut self, service: &str) -> Result<Service<S>>
     where
         S::Request: serde::de::DeserializeOwned,
         S::Response: serde::Serialize,
     {
         let resolved = self.args.resolve(service);
+        let service_name = name(&resolved)?;
+        let node_name = NodeName::new(&self.args.namespace, &self.args.node).map_err(|e| {
+            anyhow::anyhow!("node name {}: {e:?}", self.args.fully_qualified_node())
+        })?;
         let qos = reliable(10);
-        self.node
+        let server = self
+            .node
             .create_server::<S::Request, S::Response>(
                 ServiceMapping::Enhanced,
-                &name(&resolved)?,
+                &service_name,
                 &S::type_name(),
                 qos.clone(),
                 qos,
             )
-            .with_context(|| format!("service {resolved}"))
+            .with_context(|| format!("service {resolved}"))?;
+        Ok(Service {
+            server,
+            name: resolved,
+            reply_topic: service_name.to_dds_name("rr", &node_name, "Reply"),
+            participant: self.participant.clone(),
+        })
     }
 
     /// Logs to `tracing` and `/rosout`.

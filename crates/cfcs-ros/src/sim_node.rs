@@ -69,6 +69,17 @@ pub enum CommandEffect {
     Ignored,
 }
 
+/// What a requested reset did.
+#[derive(Clone, Debug)]
+pub enum ResetEffect {
+    /// A new episode began: publish its status and its first sensors.
+    Started(EpisodeStatus, Box<Sensors>),
+    /// The same client asked again for the episode under way (a retried request whose reply
+    /// was lost): nothing changes, so the brain never lives an episode twice. Its status (the
+    /// final one if it ended) is published again.
+    Repeated(EpisodeStatus),
+}
+
 /// Counters for diagnostics.
 #[derive(Clone, Debug, Default)]
 pub struct SimCounters {
@@ -86,6 +97,8 @@ pub struct SimCounters {
     pub timeout_stops: u64,
     /// Lock-step perceptions sent again because no command answered them.
     pub resends: u64,
+    /// Reset requests answered as retries of the episode under way.
+    pub repeated_resets: u64,
 }
 
 /// The simulator node's state.
@@ -103,6 +116,8 @@ pub struct SimCore {
     command: (f32, f32),
     command_at: Option<std::time::Instant>,
     frame_prefix: String,
+    /// Who asked for the episode under way, and which one: (client, run seed, episode).
+    reset_by: Option<([u8; 16], u64, u64)>,
     /// Counters.
     pub counters: SimCounters,
 }
@@ -130,6 +145,7 @@ impl SimCore {
             command: (0.0, 0.0),
             command_at: None,
             frame_prefix: frame_prefix.to_string(),
+            reset_by: None,
             counters: SimCounters::default(),
         }
     }
@@ -166,6 +182,7 @@ impl SimCore {
 
     /// Starts episode `episode` of the run seeded `run_seed` (world seed as in process).
     pub fn reset(&mut self, run_seed: u64, episode: u64) -> (EpisodeStatus, Sensors) {
+        self.reset_by = None;
         self.seed = cfcs_experiment::experiment::episode_seed(run_seed, episode);
         self.episode = episode;
         self.sim.reset(self.seed);
@@ -175,6 +192,20 @@ impl SimCore {
         self.counters.episodes += 1;
         let s = self.sense();
         (self.status(), s)
+    }
+
+    /// A reset asked for by `client` (an id of the requesting endpoint): episode `episode` of
+    /// run `run_seed`, unless it is the episode that this same client last started, which is
+    /// a retry. A request from another client always resets.
+    pub fn request_reset(&mut self, client: [u8; 16], run_seed: u64, episode: u64) -> ResetEffect {
+        let key = Some((client, run_seed, episode));
+        if self.reset_by == key {
+            self.counters.repeated_resets += 1;
+            return ResetEffect::Repeated(self.status());
+        }
+        let (st, s) = self.reset(run_seed, episode);
+        self.reset_by = key;
+        ResetEffect::Started(st, Box::new(s))
     }
 
     /// The episode status now.
@@ -380,6 +411,41 @@ mod tests {
         );
         sim.reset(st.seed);
         assert_eq!(sim.pose(), c.sim().pose());
+    }
+
+    #[test]
+    fn a_retried_reset_does_not_restart_the_episode() {
+        let mut c = core(ClockMode::LockStep);
+        let w = c.wheels();
+        let (a, b) = ([1; 16], [2; 16]);
+        let ResetEffect::Started(st, _) = c.request_reset(a, 3, 1) else {
+            panic!("first request starts the episode")
+        };
+        assert_eq!(st.outcome, EpisodeStatus::RUNNING);
+        c.command(&w.to_twist(0.5, 0.5), Instant::now());
+        let moved = c.sim().pose();
+        // The same client again (a retry): the episode goes on where it was.
+        let ResetEffect::Repeated(again) = c.request_reset(a, 3, 1) else {
+            panic!("a retry does not reset")
+        };
+        assert_eq!((again.episode, again.steps), (1, 1));
+        assert_eq!(c.sim().pose(), moved);
+        assert_eq!(c.counters.repeated_resets, 1);
+        // Ended, then retried: the final status again.
+        while !matches!(
+            c.command(&w.to_twist(0.3, -0.3), Instant::now()).0,
+            CommandEffect::Ended(..)
+        ) {}
+        let ResetEffect::Repeated(fin) = c.request_reset(a, 3, 1) else {
+            panic!()
+        };
+        assert_eq!(fin.outcome, EpisodeStatus::TIMEOUT);
+        // Another client, another episode, or a direct reset: a new start.
+        assert!(matches!(c.request_reset(b, 3, 1), ResetEffect::Started(..)));
+        assert!(matches!(c.request_reset(b, 3, 2), ResetEffect::Started(..)));
+        c.reset(3, 2);
+        assert!(matches!(c.request_reset(b, 3, 2), ResetEffect::Started(..)));
+        assert_eq!(c.counters.episodes, 5);
     }
 
     #[test]

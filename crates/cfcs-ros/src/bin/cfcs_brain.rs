@@ -184,9 +184,9 @@ async fn run(args: RosArgs) -> Result<()> {
             Time::now()
         }
     };
-    let mut ends = end.receive_request_stream();
-    let mut saves = save.receive_request_stream();
-    let mut loads = load.receive_request_stream();
+    let mut ends = end.requests();
+    let mut saves = save.requests();
+    let mut loads = load.requests();
     let diag_period = params.f64("diagnostics_period");
     let mut diag_tick = period_timer(diag_period);
     let mut watchdog = period_timer((sensor_timeout.as_secs_f64() / 4.0).min(0.25));
@@ -226,13 +226,14 @@ async fn run(args: RosArgs) -> Result<()> {
             }
             Some(r) = ends.next() => {
                 let Ok((id, req)) = r else { continue };
+                if let Some(w) = end.await_client(&id).await { sh.log(LogLevel::Warn, &w); }
                 let resp = brain.end_episode(req.episode, req.reward);
                 if !resp.success && throttle.hit("end_reward") {
                     sh.log(LogLevel::Warn, &resp.message);
                 }
                 let _ = rules.publish(brain.rules_msg(Header { stamp: now(sim_time), frame_id: String::new() }));
                 let episodes = resp.episodes;
-                let _ = end.send_response(id, resp);
+                let _ = end.reply(id, resp);
                 if checkpoint_every > 0 && episodes % checkpoint_every == 0 {
                     if let Some(p) = state_path("", &params) {
                         match brain.save(&p) {
@@ -245,6 +246,7 @@ async fn run(args: RosArgs) -> Result<()> {
             }
             Some(r) = saves.next() => {
                 let Ok((id, req)) = r else { continue };
+                if let Some(w) = save.await_client(&id).await { sh.log(LogLevel::Warn, &w); }
                 let resp = match state_path(&req.path, &params) {
                     None => StateFileResponse { success: false, message: "no path given and checkpoint_path is empty".into(), path: String::new() },
                     Some(p) => match brain.save(&p) {
@@ -252,11 +254,12 @@ async fn run(args: RosArgs) -> Result<()> {
                         Err(e) => StateFileResponse { success: false, message: format!("{e:#}"), path: p.display().to_string() },
                     },
                 };
-                let _ = save.send_response(id, resp);
+                let _ = save.reply(id, resp);
                 continue;
             }
             Some(r) = loads.next() => {
                 let Ok((id, req)) = r else { continue };
+                if let Some(w) = load.await_client(&id).await { sh.log(LogLevel::Warn, &w); }
                 let resp = match state_path(&req.path, &params) {
                     None => StateFileResponse { success: false, message: "no path given and checkpoint_path is empty".into(), path: String::new() },
                     Some(p) => match brain.load(&p) {
@@ -268,7 +271,7 @@ async fn run(args: RosArgs) -> Result<()> {
                         Err(e) => StateFileResponse { success: false, message: e.to_string(), path: p.display().to_string() },
                     },
                 };
-                let _ = load.send_response(id, resp);
+                let _ = load.reply(id, resp);
                 continue;
             }
             _ = watchdog.tick() => {

@@ -15,7 +15,7 @@ use cfcs_ros::msg::{
 };
 use cfcs_ros::node::{self, period_timer, reliable, shutdown_signal, Shell, Throttle};
 use cfcs_ros::params::{common_specs, non_negative, positive, Params, Spec};
-use cfcs_ros::sim_node::{ClockMode, CommandEffect, Phase, Sensors, SimCore};
+use cfcs_ros::sim_node::{ClockMode, CommandEffect, Phase, ResetEffect, Sensors, SimCore};
 use futures::StreamExt;
 use khepera::WorldSpec;
 use ros2_client::ros2::LogLevel;
@@ -92,6 +92,7 @@ fn diagnostics(core: &SimCore, name: &str) -> DiagnosticArray {
                 kv("ignored_commands", c.ignored_commands.to_string()),
                 kv("timeout_stops", c.timeout_stops.to_string()),
                 kv("resends", c.resends.to_string()),
+                kv("repeated_resets", c.repeated_resets.to_string()),
             ],
         }],
     }
@@ -160,7 +161,7 @@ async fn run(args: RosArgs) -> Result<()> {
     let mut throttle = Throttle::new(Duration::from_secs(5));
 
     let mut cmds = Box::pin(cmd.async_stream());
-    let mut resets = reset.receive_request_stream();
+    let mut resets = reset.requests();
     let stop = shutdown_signal();
     tokio::pin!(stop);
     loop {
@@ -194,13 +195,27 @@ async fn run(args: RosArgs) -> Result<()> {
                     Ok(x) => x,
                     Err(e) => { sh.log(LogLevel::Warn, &format!("reset_episode request unreadable: {e:?}")); continue; }
                 };
-                let (st, s) = core.reset(req.run_seed, req.episode);
-                let seed = st.seed;
-                let _ = pubs.status.publish(st);
-                pubs.sensors(&s);
-                last_sent = Instant::now();
-                if let Err(e) = reset.send_response(id, ResetEpisodeResponse { success: true, message: String::new(), seed }) {
-                    sh.log(LogLevel::Warn, &format!("reset_episode response not sent: {e:?}"));
+                // Only once the reply can be heard: a lost reply makes the client retry.
+                if let Some(w) = reset.await_client(&id).await {
+                    sh.log(LogLevel::Warn, &w);
+                }
+                let (seed, message) = match core.request_reset(*id.writer_gid.as_bytes(), req.run_seed, req.episode) {
+                    ResetEffect::Started(st, s) => {
+                        let seed = st.seed;
+                        let _ = pubs.status.publish(st);
+                        pubs.sensors(&s);
+                        last_sent = Instant::now();
+                        (seed, String::new())
+                    }
+                    ResetEffect::Repeated(st) => {
+                        let seed = st.seed;
+                        sh.log(LogLevel::Info, &format!("reset_episode: episode {} of run {} repeated by its client: a retry, answered without restarting it", req.episode, req.run_seed));
+                        let _ = pubs.status.publish(st);
+                        (seed, "a retry of the episode under way: not restarted (ask for another episode number to restart)".into())
+                    }
+                };
+                if let Err(e) = reset.reply(id, ResetEpisodeResponse { success: true, message, seed }) {
+                    sh.log(LogLevel::Warn, &format!("reset_episode response not sent: {e:#}"));
                 }
             }
             _ = ticker.tick() => {
