@@ -19,6 +19,23 @@ def start(cmd, log):
     return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
 
+def wait_up(procs, logs, timeout=30.0):
+    """Waits until every node has logged its "up:" line (its endpoints exist); returns the name
+    of one that exited or was not up in `timeout` s, else None. The orchestrator's rclpy
+    participant is created only after this: Fast DDS and RustDDS participants started in the
+    same instant now and then never exchange their endpoints."""
+    deadline = time.monotonic() + timeout
+    for name, p in procs.items():
+        while True:
+            with open(logs[name].name) as f:
+                if " up: " in f.read():
+                    break
+            if p.poll() is not None or time.monotonic() > deadline:
+                return name
+            time.sleep(0.01)
+    return None
+
+
 def stop(procs, grace=10.0):
     """SIGINT every live process, wait up to `grace` s, then SIGKILL; returns exit codes."""
     for p in procs.values():
@@ -81,6 +98,11 @@ def main(argv=None):
     if a.max_intervals:
         orch_cmd += ["--max-intervals", str(a.max_intervals)]
     rc = 1
+    late = wait_up(procs, logs)
+    if late:
+        print(f"launch: {late} did not come up; see {out}/logs/{late}.log", file=sys.stderr)
+        stop(procs)
+        return 1
     orch = subprocess.Popen(orch_cmd, start_new_session=True)
     try:
         while orch.poll() is None:

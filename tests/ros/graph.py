@@ -84,9 +84,30 @@ class Proc:
         self.log.close()
         return rc, time.monotonic() - t0
 
+    def wait_up(self, timeout=30.0):
+        """Waits for the node's "up:" log line (its endpoints exist); raises with the log tail
+        if it exits or is not up in `timeout` s."""
+        deadline = time.monotonic() + timeout
+        while True:
+            with open(self.log_path) as f:
+                if " up: " in f.read():
+                    return
+            if self.p.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"{self.name} not up (exit {self.p.poll()}):\n{self.tail()}")
+            time.sleep(0.01)
+
     def tail(self, n=20):
         with open(self.log_path) as f:
             return "".join(f.readlines()[-n:])
+
+
+def up(*procs):
+    """Waits until every node in `procs` is up. A graph's rclpy participant is created only
+    after this: Fast DDS and RustDDS participants started in the same instant now and then
+    never exchange their endpoints (5 graphs in 620 here; none in 285 started in order),
+    which is also why sim_py/launch.py starts the orchestrator after the nodes are up."""
+    for p in procs:
+        p.wait_up()
 
 
 class Client:

@@ -9,7 +9,7 @@ import tempfile
 import time
 import unittest
 
-from graph import Client, Proc, fresh_domain
+from graph import Client, Proc, fresh_domain, up
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
@@ -67,6 +67,7 @@ class AnyRobotTest(unittest.TestCase):
         cls.tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
         cls.brain = Proc("cfcs_brain", ["--ros-args", "-p", "profile:=webots", "-p", "seed:=3",
                                         "-p", "diagnostics_period:=0.2"], cls.domain, cls.tmp)
+        up(cls.brain)
         cls.c = Client(cls.domain)
         cls.robot = WebotsKhepera(cls.c.node)
 

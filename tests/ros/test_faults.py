@@ -13,7 +13,8 @@ import tempfile
 import time
 import unittest
 
-from graph import ROOT, Client, Proc, fresh_domain, in_process_files, node_env, read_run, write_config
+from graph import (ROOT, Client, Proc, fresh_domain, in_process_files, node_env, read_run, up,
+                   write_config)
 
 import orchestrator
 from cfcs_msgs.msg import EpisodeStatus
@@ -47,6 +48,7 @@ class HostileInputTest(unittest.TestCase):
         cfg = write_config(tmp)
         common = ["--ros-args", "-p", f"config_file:={cfg}", "-p", "diagnostics_period:=0.2"]
         sim, brain = Proc("khepera_sim", common, d, tmp), Proc("cfcs_brain", common, d, tmp)
+        up(sim, brain)
         c = Client(d)
         try:
             n = c.node
@@ -120,6 +122,7 @@ class BrainRestartTest(unittest.TestCase):
                  "-p", "checkpoint_every:=3", "-p", "resume:=true"]
         sim = Proc("khepera_sim", ["--ros-args", "-p", f"config_file:={cfg}"], d, tmp)
         procs = {"brain": Proc("cfcs_brain", bargs, d, tmp)}
+        up(sim, procs["brain"])
         c = Client(d)
         killed = {}
 
@@ -164,6 +167,7 @@ class CheckpointKillTest(unittest.TestCase):
         for k in range(rounds):
             d = fresh_domain()
             b = Proc("cfcs_brain", ["--ros-args", "-p", f"checkpoint_path:={ckpt}", "-p", "resume:=true"], d, tmp)
+            up(b)
             c = Client(d)
             try:
                 save = c.node.create_client(StateFile, "/cfcs/save_state")
@@ -196,6 +200,8 @@ class ParallelGraphsTest(unittest.TestCase):
             common = ["--ros-args", "-p", f"config_file:={cfg}"]
             graphs.append((seed, d, Proc("khepera_sim", common, d, tmp),
                            Proc("cfcs_brain", common + ["-p", f"seed:={seed}"], d, tmp)))
+        for _, _, s, b in graphs:
+            up(s, b)
         t0 = time.monotonic()
         orchs = [(seed, subprocess.Popen([sys.executable, os.path.join(ROOT, "sim_py", "orchestrator.py"),
                                           "--config", cfg, "--seed", str(seed), "--save-state", "",

@@ -12,7 +12,7 @@ import time
 import unittest
 
 from graph import (BIN, ROOT, Client, Proc, fresh_domain, in_process_files, node_env, read_run,
-                   write_config)
+                   up, write_config)
 
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
@@ -59,6 +59,7 @@ class Graph(unittest.TestCase):
         cls.sim = Proc("khepera_sim", common + ["-p", f"config_file:={cls.config}"] + cls.sim_params,
                        cls.domain, cls.tmp)
         cls.brain = Proc("cfcs_brain", common + cls.brain_args(), cls.domain, cls.tmp)
+        up(cls.sim, cls.brain)
         cls.c = Client(cls.domain)
 
     @classmethod
@@ -162,8 +163,14 @@ class NodeSetTest(Graph):
         self.assertEqual((o.header.frame_id, o.child_frame_id), ("odom", "base_link"))
         q = o.pose.pose.orientation
         self.assertAlmostEqual(q.z * q.z + q.w * q.w, 1.0, places=6)
-        # The same (seed, episode) gives the same world; another episode another one.
-        self.assertEqual(self.c.call(reset, ResetEpisode.Request(run_seed=9, episode=1)).seed, r1.seed)
+        # A repeat from the same client is a retry: answered, the episode not restarted.
+        again = self.c.call(reset, ResetEpisode.Request(run_seed=9, episode=1))
+        self.assertEqual((again.success, again.seed), (True, r1.seed))
+        self.assertIn("retry", again.message)
+        # Another client asking for the same (seed, episode) restarts it, in the same world.
+        r2 = self.c.call(node.create_client(ResetEpisode, "/reset_episode"),
+                         ResetEpisode.Request(run_seed=9, episode=1))
+        self.assertEqual((r2.success, r2.message, r2.seed), (True, "", r1.seed))
         # Rule base and diagnostics.
         self.assertTrue(self.c.spin_until(lambda: got["rules"], 10))
         rb = got["rules"][-1]
