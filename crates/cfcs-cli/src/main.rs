@@ -130,13 +130,21 @@ fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Resu
         r.learner.rules().to_file().to_json(),
     )?;
     let summary = run_summary(&r);
-    let json = serde_json::json!({ "config": cfg, "arm": arm, "run": summary });
+    let world = world_of(&cfg)?;
+    let panel = trajectories_panel(&cfg, &r.learner, r.seed, &arm.name().to_uppercase())?;
+    let reached = panel.runs.iter().filter(|x| x.success).count();
+    let json = serde_json::json!({
+        "config": cfg,
+        "arm": arm,
+        "run": summary,
+        // Fig. 7's episodes: the trained learner with learning off.
+        "evaluation": { "episodes": panel.runs.len(), "successes": reached },
+    });
     std::fs::write(
         out.join("summary.json"),
         serde_json::to_string_pretty(&json)?,
     )?;
-    let world = world_of(&cfg)?;
-    let panel = trajectories_panel(&cfg, &r.learner, r.seed, &arm.name().to_uppercase())?;
+    let evaluated = panel.runs.len();
     khepera::render::draw_trajectories(&out.join("fig7_trajectories.png"), &world, &[panel])?;
     figures::fig6(
         &out.join("fig6_success.png"),
@@ -153,7 +161,7 @@ fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Resu
         },
     )?;
     println!(
-        "{} seed {seed}: criterion {} after {} episodes, {} steps in {:.1} s ({:.0} steps/s); results in {}",
+        "{} seed {seed}: criterion {} after {} episodes, {} steps in {:.1} s ({:.0} steps/s); learning off, {reached}/{evaluated} evaluation episodes reach the light; results in {}",
         arm.name(),
         r.criterion_interval.map_or("not reached".into(), |c| format!("held at interval {c}")),
         r.episodes.len(),
@@ -194,6 +202,11 @@ fn cmd_figures(config: Option<PathBuf>, dir: PathBuf, seed: u64, arm: Arm) -> Re
     if state.exists() {
         let learner = cfcs::Learner::load_json(&std::fs::read_to_string(&state)?)?;
         let panel = trajectories_panel(&cfg, &learner, seed, &arm.name().to_uppercase())?;
+        println!(
+            "learning off, {}/{} evaluation episodes reach the light",
+            panel.runs.iter().filter(|x| x.success).count(),
+            panel.runs.len()
+        );
         khepera::render::draw_trajectories(
             &dir.join("fig7_trajectories.png"),
             &world_of(&cfg)?,

@@ -193,6 +193,12 @@ fn the_binary_writes_every_file_and_figure() {
         assert!(tr.join(f).is_file(), "{f} missing");
     }
     assert_png(&tr.join("fig7_trajectories.png"));
+    // Fig. 7's evaluation episodes are counted in the summary.
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tr.join("summary.json")).unwrap()).unwrap();
+    let ev = &s["evaluation"];
+    assert_eq!(ev["episodes"], 2, "trajectory_episodes: {s}");
+    assert!(ev["successes"].as_u64().unwrap() <= 2);
     // The saved state and rule file load back.
     let state = std::fs::read_to_string(tr.join("learner_state.json")).unwrap();
     cfcs::Learner::load_json(&state).unwrap();
