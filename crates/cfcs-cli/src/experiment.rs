@@ -376,19 +376,27 @@ pub fn train(
     })
 }
 
-/// Runs `n` evaluation episodes of a trained learner with learning off (the learner is
-/// cloned, so training state is untouched) and returns their trajectories for Fig. 7.
-pub fn evaluate(cfg: &ExperimentConfig, learner: &Learner, seed: u64, n: u32) -> Result<Vec<Run>> {
+/// Runs `n` evaluation episodes (new worlds, from the evaluation stream of `seed`) of a copy of
+/// a trained learner, with learning on or off, and returns their trajectories. The learner
+/// itself is untouched. Fig. 7 shows the first few with learning off.
+pub fn evaluate(
+    cfg: &ExperimentConfig,
+    learner: &Learner,
+    seed: u64,
+    n: u32,
+    learning: bool,
+) -> Result<Vec<Run>> {
     let mut params = cfg.sim.clone();
     params.record_trajectory = true;
     let mut sim = Sim::new(world_of(cfg)?, params);
     let mut learner = learner.clone();
-    learner.set_learning(false);
+    learner.set_learning(learning);
     let mut p = perception_for(&sim);
     let mut runs = Vec::new();
     for e in 0..n {
         sim.reset(mix(seed, EVAL_STREAM, e as u64));
         let outcome = run_episode(&mut sim, &mut learner, &mut p, |_, _| {})?;
+        learner.end_episode();
         runs.push(Run {
             poses: sim.trajectory().to_vec(),
             light: sim.light(),

@@ -72,6 +72,26 @@ enum Cmd {
         #[arg(long, value_enum, default_value_t = Arm::Ccs)]
         arm: Arm,
     },
+    /// A saved learner (`learner_state.json`) on new episodes: how many reach the light. The
+    /// first `trajectory_episodes` with learning off are Fig. 7's.
+    Evaluate {
+        /// Experiment configuration (TOML) for the world and the simulator; defaults when absent.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Learner state written by `cfcs train`, the brain or its checkpoints.
+        #[arg(long)]
+        state: PathBuf,
+        /// Seed whose evaluation stream gives the episodes' worlds.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Number of episodes.
+        #[arg(long, default_value_t = 100)]
+        episodes: u32,
+        /// Keep learning during the episodes (rule GA, profit sharing, SLGA) instead of
+        /// evaluating the rule base frozen.
+        #[arg(long)]
+        learning: bool,
+    },
 }
 
 fn load(config: Option<&Path>) -> Result<ExperimentConfig> {
@@ -97,7 +117,7 @@ fn trajectories_panel(
     seed: u64,
     title: &str,
 ) -> Result<Panel> {
-    let runs = evaluate(cfg, learner, seed, cfg.trajectory_episodes)?;
+    let runs = evaluate(cfg, learner, seed, cfg.trajectory_episodes, false)?;
     let ok = runs.iter().filter(|x| x.success).count();
     Ok(Panel {
         title: format!(
@@ -214,6 +234,38 @@ fn cmd_figures(config: Option<PathBuf>, dir: PathBuf, seed: u64, arm: Arm) -> Re
         )?;
     }
     println!("figures written to {}", dir.display());
+    Ok(())
+}
+
+fn cmd_evaluate(
+    config: Option<PathBuf>,
+    state: PathBuf,
+    seed: u64,
+    episodes: u32,
+    learning: bool,
+) -> Result<()> {
+    let cfg = load(config.as_deref())?;
+    let text =
+        std::fs::read_to_string(&state).with_context(|| format!("reading {}", state.display()))?;
+    let learner = cfcs::Learner::load_json(&text)
+        .with_context(|| format!("loading the learner state {}", state.display()))?;
+    let runs = evaluate(&cfg, &learner, seed, episodes, learning)?;
+    let ok: Vec<_> = runs.iter().filter(|r| r.success).collect();
+    let steps: usize = ok.iter().map(|r| r.poses.len().saturating_sub(1)).sum();
+    println!(
+        "{}/{} episodes reach the light with learning {}{} (evaluation stream of seed {seed})",
+        ok.len(),
+        runs.len(),
+        if learning { "on" } else { "off" },
+        if ok.is_empty() {
+            String::new()
+        } else {
+            format!(
+                ", in {:.0} steps on average",
+                steps as f64 / ok.len() as f64
+            )
+        },
+    );
     Ok(())
 }
 
@@ -345,5 +397,12 @@ fn main() -> Result<()> {
             seed,
             arm,
         } => cmd_figures(config, run, seed, arm),
+        Cmd::Evaluate {
+            config,
+            state,
+            seed,
+            episodes,
+            learning,
+        } => cmd_evaluate(config, state, seed, episodes, learning),
     }
 }

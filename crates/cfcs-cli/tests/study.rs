@@ -198,7 +198,32 @@ fn the_binary_writes_every_file_and_figure() {
         serde_json::from_str(&std::fs::read_to_string(tr.join("summary.json")).unwrap()).unwrap();
     let ev = &s["evaluation"];
     assert_eq!(ev["episodes"], 2, "trajectory_episodes: {s}");
-    assert!(ev["successes"].as_u64().unwrap() <= 2);
+    let reached = ev["successes"].as_u64().unwrap();
+    assert!(reached <= 2);
+    // `cfcs evaluate` of the saved state on the same episodes counts the same.
+    let o = Command::new(env!("CARGO_BIN_EXE_cfcs"))
+        .args(["evaluate", "--seed", "3", "--episodes", "2", "--config"])
+        .arg(&cfg)
+        .arg("--state")
+        .arg(tr.join("learner_state.json"))
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let line = String::from_utf8(o.stdout).unwrap();
+    assert!(
+        line.starts_with(&format!(
+            "{reached}/2 episodes reach the light with learning off"
+        )),
+        "{line}"
+    );
+    // A state file that is not one fails with a message.
+    let o = Command::new(env!("CARGO_BIN_EXE_cfcs"))
+        .args(["evaluate", "--state"])
+        .arg(tr.join("intervals.csv"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("loading the learner state"));
     // The saved state and rule file load back.
     let state = std::fs::read_to_string(tr.join("learner_state.json")).unwrap();
     cfcs::Learner::load_json(&state).unwrap();
