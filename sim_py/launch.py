@@ -19,21 +19,18 @@ def start(cmd, log):
     return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
 
-def wait_up(procs, logs, timeout=30.0):
-    """Waits until every node has logged its "up:" line (its endpoints exist); returns the name
-    of one that exited or was not up in `timeout` s, else None. The orchestrator's rclpy
-    participant is created only after this: Fast DDS and RustDDS participants started in the
-    same instant now and then never exchange their endpoints."""
-    deadline = time.monotonic() + timeout
-    for name, p in procs.items():
-        while True:
-            with open(logs[name].name) as f:
-                if " up: " in f.read():
-                    break
-            if p.poll() is not None or time.monotonic() > deadline:
-                return name
-            time.sleep(0.01)
-    return None
+def wait_up(p, log_path, deadline):
+    """Whether the node process `p` logged its "up:" line (its endpoints exist) to `log_path`
+    before it exited or `deadline` (time.monotonic) passed. An rclpy participant is created only
+    after this: Fast DDS and RustDDS participants started in the same instant now and then never
+    exchange their endpoints."""
+    while True:
+        with open(log_path) as f:
+            if " up: " in f.read():
+                return True
+        if p.poll() is not None or time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
 
 
 def stop(procs, grace=10.0):
@@ -98,7 +95,8 @@ def main(argv=None):
     if a.max_intervals:
         orch_cmd += ["--max-intervals", str(a.max_intervals)]
     rc = 1
-    late = wait_up(procs, logs)
+    deadline = time.monotonic() + 30.0
+    late = next((n for n, p in procs.items() if not wait_up(p, logs[n].name, deadline)), None)
     if late:
         print(f"launch: {late} did not come up; see {out}/logs/{late}.log", file=sys.stderr)
         stop(procs)

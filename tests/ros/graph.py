@@ -16,6 +16,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 BIN = os.environ.get("CFCS_BIN_DIR", os.path.join(ROOT, "target", "debug"))
 sys.path.insert(0, os.path.join(ROOT, "sim_py"))
 
+import launch  # noqa: E402  (sim_py, for the nodes' start-up wait)
+
 _next_domain = [int(os.environ.get("CFCS_TEST_DOMAIN_BASE", "40"))]
 
 
@@ -87,14 +89,8 @@ class Proc:
     def wait_up(self, timeout=30.0):
         """Waits for the node's "up:" log line (its endpoints exist); raises with the log tail
         if it exits or is not up in `timeout` s."""
-        deadline = time.monotonic() + timeout
-        while True:
-            with open(self.log_path) as f:
-                if " up: " in f.read():
-                    return
-            if self.p.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f"{self.name} not up (exit {self.p.poll()}):\n{self.tail()}")
-            time.sleep(0.01)
+        if not launch.wait_up(self.p, self.log_path, time.monotonic() + timeout):
+            raise RuntimeError(f"{self.name} not up (exit {self.p.poll()}):\n{self.tail()}")
 
     def tail(self, n=20):
         with open(self.log_path) as f:

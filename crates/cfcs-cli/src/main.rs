@@ -111,6 +111,11 @@ fn bar(len: u64, template: &str) -> ProgressBar {
     pb
 }
 
+/// How many of `runs` reached the light.
+fn reached(runs: &[khepera::render::Run]) -> usize {
+    runs.iter().filter(|r| r.success).count()
+}
+
 fn trajectories_panel(
     cfg: &ExperimentConfig,
     learner: &cfcs::Learner,
@@ -118,7 +123,7 @@ fn trajectories_panel(
     title: &str,
 ) -> Result<Panel> {
     let runs = evaluate(cfg, learner, seed, cfg.trajectory_episodes, false)?;
-    let ok = runs.iter().filter(|x| x.success).count();
+    let ok = reached(&runs);
     Ok(Panel {
         title: format!(
             "{title} (seed {seed}): {ok}/{} evaluation episodes reach the light",
@@ -152,19 +157,18 @@ fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Resu
     let summary = run_summary(&r);
     let world = world_of(&cfg)?;
     let panel = trajectories_panel(&cfg, &r.learner, r.seed, &arm.name().to_uppercase())?;
-    let reached = panel.runs.iter().filter(|x| x.success).count();
+    let (evaluated, ok) = (panel.runs.len(), reached(&panel.runs));
     let json = serde_json::json!({
         "config": cfg,
         "arm": arm,
         "run": summary,
         // Fig. 7's episodes: the trained learner with learning off.
-        "evaluation": { "episodes": panel.runs.len(), "successes": reached },
+        "evaluation": { "episodes": evaluated, "successes": ok },
     });
     std::fs::write(
         out.join("summary.json"),
         serde_json::to_string_pretty(&json)?,
     )?;
-    let evaluated = panel.runs.len();
     khepera::render::draw_trajectories(&out.join("fig7_trajectories.png"), &world, &[panel])?;
     figures::fig6(
         &out.join("fig6_success.png"),
@@ -181,7 +185,7 @@ fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Resu
         },
     )?;
     println!(
-        "{} seed {seed}: criterion {} after {} episodes, {} steps in {:.1} s ({:.0} steps/s); learning off, {reached}/{evaluated} evaluation episodes reach the light; results in {}",
+        "{} seed {seed}: criterion {} after {} episodes, {} steps in {:.1} s ({:.0} steps/s); learning off, {ok}/{evaluated} evaluation episodes reach the light; results in {}",
         arm.name(),
         r.criterion_interval.map_or("not reached".into(), |c| format!("held at interval {c}")),
         r.episodes.len(),
@@ -224,7 +228,7 @@ fn cmd_figures(config: Option<PathBuf>, dir: PathBuf, seed: u64, arm: Arm) -> Re
         let panel = trajectories_panel(&cfg, &learner, seed, &arm.name().to_uppercase())?;
         println!(
             "learning off, {}/{} evaluation episodes reach the light",
-            panel.runs.iter().filter(|x| x.success).count(),
+            reached(&panel.runs),
             panel.runs.len()
         );
         khepera::render::draw_trajectories(
