@@ -98,10 +98,9 @@ class Proc:
 
 
 def up(*procs):
-    """Waits until every node in `procs` is up. A graph's rclpy participant is created only
-    after this: Fast DDS and RustDDS participants started in the same instant now and then
-    never exchange their endpoints (5 graphs in 620 here; none in 285 started in order),
-    which is also why sim_py/launch.py starts the orchestrator after the nodes are up."""
+    """Waits until every node in `procs` is up; a graph's rclpy participant is created only
+    after this, for the reason `launch.wait_up` gives (5 graphs in 620 here never matched
+    when created together; none in 285 created in order)."""
     for p in procs:
         p.wait_up()
 

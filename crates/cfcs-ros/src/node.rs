@@ -71,9 +71,14 @@ pub fn create_node(ctx: &Context, args: &RosArgs, params: &Params) -> Result<Nod
     opts = opts
         .parameter_validator(Box::new(move |n, v| pv.validate(n, v)))
         .parameter_set_action(Box::new(move |n, v| pa.apply(n, v)));
-    let name = NodeName::new(&args.namespace, &args.node)
-        .map_err(|e| anyhow::anyhow!("node name {}: {e:?}", args.fully_qualified_node()))?;
-    ctx.new_node(name, opts).context("creating the node")
+    ctx.new_node(node_name(args)?, opts)
+        .context("creating the node")
+}
+
+/// The ros2-client name of the node `args` name.
+fn node_name(args: &RosArgs) -> Result<NodeName> {
+    NodeName::new(&args.namespace, &args.node)
+        .map_err(|e| anyhow::anyhow!("node name {}: {e:?}", args.fully_qualified_node()))
 }
 
 /// A ros2-client `Name` for a resolved absolute name.
@@ -343,9 +348,7 @@ impl Shell {
     {
         let resolved = self.args.resolve(service);
         let service_name = name(&resolved)?;
-        let node_name = NodeName::new(&self.args.namespace, &self.args.node).map_err(|e| {
-            anyhow::anyhow!("node name {}: {e:?}", self.args.fully_qualified_node())
-        })?;
+        let node_name = node_name(&self.args)?;
         let qos = reliable(10);
         let server = self
             .node
