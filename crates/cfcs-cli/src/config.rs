@@ -42,8 +42,11 @@ pub struct ExperimentConfig {
     pub criterion: CriterionConfig,
     /// Intervals at the end of a run whose decisions feed Figs. 8 and 9.
     pub activation_intervals: usize,
-    /// Evaluation episodes (learning off) drawn in Fig. 7.
+    /// Evaluation episodes (learning off) drawn in Fig. 7: the first of the frozen evaluation.
     pub trajectory_episodes: u32,
+    /// Frozen evaluation after each run: this many new episodes with learning off, the same
+    /// worlds for both arms of a seed (its evaluation stream). 0 skips it.
+    pub frozen_episodes: u32,
     /// The learner.
     pub learner: CfcsConfig,
     /// The simulator.
@@ -59,6 +62,7 @@ impl Default for ExperimentConfig {
             criterion: CriterionConfig::default(),
             activation_intervals: 5,
             trajectory_episodes: 5,
+            frozen_episodes: 100,
             learner: CfcsConfig::default(),
             sim: SimParams {
                 record_trajectory: false,

@@ -131,10 +131,13 @@ pub const ANGLE_BINS: usize = 36;
 pub struct Activations {
     /// All fired rules: `[action kind][angle bin]`.
     pub all: Vec<Vec<u64>>,
-    /// Fired rules that are photo rules (camera degree >= IR degree).
+    /// Fired rules that matched and are photo rules (camera degree >= IR degree).
     pub photo: Vec<Vec<u64>>,
-    /// Fired rules that are IR rules.
+    /// Fired rules that matched and are IR rules.
     pub ir: Vec<Vec<u64>>,
+    /// Firings with no rule matching (the no-match policy's choice): neither photo nor IR.
+    #[serde(default)]
+    pub no_match: Vec<Vec<u64>>,
     /// Fired photo rules biased by the SLGA.
     pub biased_photo: Vec<Vec<u64>>,
     /// Fired IR rules biased by the SLGA.
@@ -155,6 +158,7 @@ impl Activations {
             all: z(),
             photo: z(),
             ir: z(),
+            no_match: z(),
             biased_photo: z(),
             biased_ir: z(),
         }
@@ -169,6 +173,10 @@ impl Activations {
     fn record(&mut self, bearing: f32, d: &cfcs::Decision) {
         let (k, b) = (kind_index(d.action.kind()), Self::bin(bearing));
         self.all[k][b] += 1;
+        if !d.matched {
+            self.no_match[k][b] += 1;
+            return;
+        }
         let photo = d.degree.is_photo();
         if photo {
             self.photo[k][b] += 1;
@@ -184,6 +192,12 @@ impl Activations {
         }
     }
 
+    /// Share of all firings at which no rule matched.
+    pub fn no_match_share(&self) -> f64 {
+        let sum = |v: &Vec<Vec<u64>>| v.iter().flatten().sum::<u64>() as f64;
+        sum(&self.no_match) / sum(&self.all).max(1.0)
+    }
+
     /// Adds another set of counts (an empty `Default` set takes the other's shape).
     pub fn merge(&mut self, o: &Activations) {
         if self.all.is_empty() {
@@ -194,6 +208,7 @@ impl Activations {
             (&mut self.all, &o.all),
             (&mut self.photo, &o.photo),
             (&mut self.ir, &o.ir),
+            (&mut self.no_match, &o.no_match),
             (&mut self.biased_photo, &o.biased_photo),
             (&mut self.biased_ir, &o.biased_ir),
         ] {
@@ -223,8 +238,14 @@ pub struct RunResult {
     pub activations: Activations,
     /// The trained learner.
     pub learner: Learner,
+    /// The rule base the learner started from.
+    pub initial_rules: cfcs::RuleBase,
+    /// The world seed of each training episode, in order.
+    pub episode_seeds: Vec<u64>,
     /// Decision steps in all.
     pub steps: u64,
+    /// Successes of the trained learner in `frozen_episodes` new episodes with learning off.
+    pub frozen_successes: u32,
     /// Wall time (s).
     pub seconds: f64,
 }
@@ -233,6 +254,26 @@ impl RunResult {
     /// Successes per interval.
     pub fn successes(&self) -> Vec<u32> {
         self.intervals.iter().map(|i| i.successes).collect()
+    }
+
+    /// Share of the training decisions at which no rule matched.
+    pub fn no_match_share(&self) -> f64 {
+        let c = self.learner.counters();
+        c.no_match_decisions as f64 / (c.steps as f64).max(1.0)
+    }
+
+    /// Share of the GA runs in which bias changed the rules replaced (None for FCS).
+    pub fn bias_changed_share(&self) -> Option<f64> {
+        let c = self.learner.counters();
+        (self.learner.config().slga.enabled && c.ga_runs > 0)
+            .then(|| c.bias_changed_ga_runs as f64 / c.ga_runs as f64)
+    }
+
+    /// Mean number of rules protected by bias at a GA run (None for FCS).
+    pub fn mean_protected_rules(&self) -> Option<f64> {
+        let c = self.learner.counters();
+        (self.learner.config().slga.enabled && c.ga_runs > 0)
+            .then(|| c.protected_rules as f64 / c.ga_runs as f64)
     }
 }
 
@@ -296,6 +337,8 @@ pub fn train(
     let start = Instant::now();
     let mut sim = Sim::new(world_of(cfg)?, cfg.sim.clone());
     let mut learner = Learner::from_seed(arm.learner_config(cfg), learner_seed(seed))?;
+    let initial_rules = learner.rules().clone();
+    let mut episode_seeds = Vec::new();
     let mut p = perception_for(&sim);
     let mut episodes = Vec::new();
     let mut intervals: Vec<IntervalRow> = Vec::new();
@@ -307,7 +350,9 @@ pub fn train(
         let (mut successes, mut steps_sum, mut success_steps) = (0u32, 0u64, 0u64);
         for k in 0..cfg.interval_episodes {
             let episode = (interval as u64 - 1) * cfg.interval_episodes as u64 + k as u64 + 1;
-            sim.reset(episode_seed(seed, episode));
+            let world_seed = episode_seed(seed, episode);
+            episode_seeds.push(world_seed);
+            sim.reset(world_seed);
             let (mut biased, mut covered) = (0, 0);
             let outcome = run_episode(&mut sim, &mut learner, &mut p, |bearing, d| {
                 acts.record(bearing, d);
@@ -363,7 +408,9 @@ pub fn train(
     for a in &recent {
         activations.merge(a);
     }
+    let frozen = evaluate(cfg, &learner, seed, cfg.frozen_episodes, false)?;
     Ok(RunResult {
+        frozen_successes: frozen.iter().filter(|r| r.success).count() as u32,
         arm,
         seed,
         episodes,
@@ -371,6 +418,8 @@ pub fn train(
         criterion_interval: criterion,
         activations,
         learner,
+        initial_rules,
+        episode_seeds,
         steps: steps_total,
         seconds: start.elapsed().as_secs_f64(),
     })

@@ -4,6 +4,7 @@
 //!   vertical lines;
 //! * `fig7_trajectories.png`: evaluation trajectories (learning off) of trained FCS and CCS
 //!   robots of one seed;
+//! * `fig_km_criterion.png`: Kaplan-Meier curves of the time to criterion, both arms;
 //! * `fig8_activated_rules.png`: fired rules against the view angle to the light, one line per
 //!   kind of action, for all rules, photo rules and IR rules (rows), FCS and CCS (columns);
 //! * `fig9_biased_rules.png`: the same for fired rules biased by the SLGA (photo, IR).
@@ -17,9 +18,9 @@ use khepera::WorldSpec;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::compare::RunSummary;
+use crate::compare::{RunSummary, Summary};
 use crate::config::ExperimentConfig;
-use crate::experiment::{Activations, ANGLE_BINS};
+use crate::experiment::{Activations, Arm, ANGLE_BINS};
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
@@ -140,43 +141,108 @@ fn success_panel(
     Ok(())
 }
 
-/// Fig. 6 from the per-run successes of both arms.
-pub fn fig6(
-    path: &Path,
-    cfg: &ExperimentConfig,
-    fcs: &[RunSummary],
-    ccs: &[RunSummary],
-) -> Result<()> {
+/// Fig. 6 from the per-run successes: one panel per arm given (FCS upper, CCS lower in a
+/// comparison; only the arm that ran for a single run).
+pub fn fig6(path: &Path, cfg: &ExperimentConfig, arms: &[(Arm, &[RunSummary])]) -> Result<()> {
     ensure_font()?;
-    let root = BitMapBackend::new(path, (900, 900)).into_drawing_area();
+    let root = BitMapBackend::new(path, (900, 450 * arms.len().max(1) as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err(path))?;
-    let areas = root.split_evenly((2, 1));
-    let title = |name: &str, runs: &[RunSummary]| {
+    let areas = root.split_evenly((arms.len().max(1), 1));
+    for ((arm, runs), area) in arms.iter().zip(&areas) {
         let reached = runs
             .iter()
             .filter(|r| r.criterion_interval.is_some())
             .count();
-        format!(
-            "{name}: successes per 100 episodes ({} seeds, {reached} reached the criterion)",
-            runs.len()
+        let title = format!(
+            "{}: successes per 100 episodes ({} seed{}, {reached} reached the criterion)",
+            arm.name().to_uppercase(),
+            runs.len(),
+            if runs.len() == 1 { "" } else { "s" }
+        );
+        let colour = ARM_COLOURS[(*arm == Arm::Ccs) as usize];
+        success_panel(area, &title, runs, cfg, colour, path)?;
+    }
+    root.present().map_err(draw_err(path))?;
+    Ok(())
+}
+
+/// The Kaplan-Meier curves of the time to criterion of both arms: the share of seeds that have
+/// not yet met the terminal criterion against the interval, censored runs marked at the cap.
+pub fn fig_km(path: &Path, cfg: &ExperimentConfig, s: &Summary) -> Result<()> {
+    ensure_font()?;
+    let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err(path))?;
+    let err = draw_err(path);
+    let cap = cfg.max_intervals as f64;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "Time to the terminal criterion (Kaplan-Meier, {} paired seeds; log-rank p = {:.3}, Wilcoxon p = {:.3})",
+                s.seeds.len(),
+                s.tests.log_rank_p,
+                s.tests.wilcoxon_p
+            ),
+            ("sans-serif", 18),
         )
-    };
-    success_panel(
-        &areas[0],
-        &title("FCS", fcs),
-        fcs,
-        cfg,
-        ARM_COLOURS[0],
-        path,
-    )?;
-    success_panel(
-        &areas[1],
-        &title("CCS", ccs),
-        ccs,
-        cfg,
-        ARM_COLOURS[1],
-        path,
-    )?;
+        .margin(14)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0f64..cap + 0.5, 0f64..1.02f64)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_desc("interval (100 episodes)")
+        .y_desc("share of seeds not yet at the criterion")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.1}"))
+        .draw()
+        .map_err(&err)?;
+    for (k, (arm, steps, runs)) in [
+        (Arm::Fcs, &s.kaplan_meier.fcs, &s.arms.fcs),
+        (Arm::Ccs, &s.kaplan_meier.ccs, &s.arms.ccs),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let colour = ARM_COLOURS[k];
+        let mut pts = vec![(0.0, 1.0)];
+        let mut last = 1.0;
+        for st in steps.iter() {
+            pts.push((st.time, last));
+            pts.push((st.time, st.survival));
+            last = st.survival;
+        }
+        pts.push((cap, last));
+        chart
+            .draw_series(LineSeries::new(pts, colour.stroke_width(3)))
+            .map_err(&err)?
+            .label(format!(
+                "{} ({}/{} reached)",
+                arm.name().to_uppercase(),
+                runs.reached,
+                runs.runs.len()
+            ))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+            });
+        let censored = runs.runs.len() - runs.reached;
+        if censored > 0 {
+            chart
+                .draw_series(std::iter::once(Cross::new(
+                    (cap, last),
+                    6,
+                    colour.stroke_width(2),
+                )))
+                .map_err(&err)?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(&err)?;
     root.present().map_err(draw_err(path))?;
     Ok(())
 }
@@ -234,19 +300,37 @@ fn activation_panel(
 }
 
 /// Fig. 8: fired rules by view angle and kind of action, all / photo / IR rules, FCS and CCS.
+/// Firings with no rule matching count in "all" only: a rule that did not match is neither a
+/// photo nor an IR rule.
 pub fn fig8(path: &Path, fcs: &Activations, ccs: &Activations) -> Result<()> {
     ensure_font()?;
     let root = BitMapBackend::new(path, (1200, 1200)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err(path))?;
     let areas = root.split_evenly((3, 2));
+    let all = |a: &Activations| {
+        format!(
+            "all fired rules ({:.0}% with no rule matching)",
+            100.0 * a.no_match_share()
+        )
+    };
     let rows = [
-        ("all rules", &fcs.all, &ccs.all),
-        ("photo rules", &fcs.photo, &ccs.photo),
-        ("IR rules", &fcs.ir, &ccs.ir),
+        (all(fcs), all(ccs), &fcs.all, &ccs.all),
+        (
+            "photo rules (matched firings)".to_string(),
+            "photo rules (matched firings)".to_string(),
+            &fcs.photo,
+            &ccs.photo,
+        ),
+        (
+            "IR rules (matched firings)".to_string(),
+            "IR rules (matched firings)".to_string(),
+            &fcs.ir,
+            &ccs.ir,
+        ),
     ];
-    for (r, (name, f, c)) in rows.iter().enumerate() {
-        activation_panel(&areas[2 * r], &format!("FCS: {name}"), f, path)?;
-        activation_panel(&areas[2 * r + 1], &format!("CCS: {name}"), c, path)?;
+    for (r, (nf, nc, f, c)) in rows.iter().enumerate() {
+        activation_panel(&areas[2 * r], &format!("FCS: {nf}"), f, path)?;
+        activation_panel(&areas[2 * r + 1], &format!("CCS: {nc}"), c, path)?;
     }
     root.present().map_err(draw_err(path))?;
     Ok(())
@@ -260,13 +344,13 @@ pub fn fig9(path: &Path, ccs: &Activations) -> Result<()> {
     let areas = root.split_evenly((1, 2));
     activation_panel(
         &areas[0],
-        "CCS: fired photo rules biased by the SLGA",
+        "CCS: fired photo rules biased by the SLGA (matched firings)",
         &ccs.biased_photo,
         path,
     )?;
     activation_panel(
         &areas[1],
-        "CCS: fired IR rules biased by the SLGA",
+        "CCS: fired IR rules biased by the SLGA (matched firings)",
         &ccs.biased_ir,
         path,
     )?;

@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use cfcs_experiment::compare::{run_all, run_summary, summarise, write_summary, RunSummary};
+use cfcs_experiment::compare::{
+    run_all, run_summary, summarise, write_summary, SeedRange, Summary,
+};
 use cfcs_experiment::config::ExperimentConfig;
 use cfcs_experiment::experiment::{evaluate, train, world_of, Arm, RunResult};
 use cfcs_experiment::{figures, output};
@@ -41,14 +43,16 @@ enum Cmd {
         #[arg(long, default_value = "results/train")]
         out: PathBuf,
     },
-    /// FCS against CCS on paired seeds 1..=N in parallel: summary.json, summary.md, CSVs, Figs. 6-9.
+    /// FCS against CCS on paired seeds in parallel: summary.json, summary.md, CSVs, Figs. 6-9 and
+    /// the Kaplan-Meier curves of the time to criterion.
     Compare {
         /// Experiment configuration (TOML); defaults when absent.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Number of paired seeds.
-        #[arg(long, default_value_t = 30)]
-        seeds: u64,
+        /// Paired seeds: `A..B` (inclusive), or a bare N for 1..N. Tuning used 1..30 only; the
+        /// README's study runs on the held-out 101..130.
+        #[arg(long, default_value = "1..30")]
+        seeds: SeedRange,
         /// Worker threads (default: all cores). Results do not depend on it.
         #[arg(long)]
         threads: Option<usize>,
@@ -133,6 +137,18 @@ fn trajectories_panel(
     })
 }
 
+/// The frozen evaluation of a learner: successes in `cfg.frozen_episodes` new episodes with
+/// learning off, as `cfcs train` and `cfcs compare` count them.
+fn frozen(cfg: &ExperimentConfig, learner: &cfcs::Learner, seed: u64) -> Result<usize> {
+    Ok(reached(&evaluate(
+        cfg,
+        learner,
+        seed,
+        cfg.frozen_episodes,
+        false,
+    )?))
+}
+
 fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Result<()> {
     let cfg = load(config.as_deref())?;
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
@@ -154,7 +170,7 @@ fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Resu
         out.join("rules.json"),
         r.learner.rules().to_file().to_json(),
     )?;
-    let summary = run_summary(&r);
+    let summary = run_summary(&r, &cfg);
     let world = world_of(&cfg)?;
     let panel = trajectories_panel(&cfg, &r.learner, r.seed, &arm.name().to_uppercase())?;
     let (evaluated, ok) = (panel.runs.len(), reached(&panel.runs));
@@ -164,6 +180,7 @@ fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Resu
         "run": summary,
         // Fig. 7's episodes: the trained learner with learning off.
         "evaluation": { "episodes": evaluated, "successes": ok },
+        "frozen": { "episodes": cfg.frozen_episodes, "successes": r.frozen_successes },
     });
     std::fs::write(
         out.join("summary.json"),
@@ -173,25 +190,19 @@ fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Resu
     figures::fig6(
         &out.join("fig6_success.png"),
         &cfg,
-        if arm == Arm::Fcs {
-            std::slice::from_ref(&summary)
-        } else {
-            &[]
-        },
-        if arm == Arm::Ccs {
-            std::slice::from_ref(&summary)
-        } else {
-            &[]
-        },
+        &[(arm, std::slice::from_ref(&summary))],
     )?;
     println!(
-        "{} seed {seed}: criterion {} after {} episodes, {} steps in {:.1} s ({:.0} steps/s); learning off, {ok}/{evaluated} evaluation episodes reach the light; results in {}",
+        "{} seed {seed}: criterion {} after {} episodes, {} steps in {:.1} s ({:.0} steps/s); no rule matched at {:.1}% of decisions; learning off, {ok}/{evaluated} Fig. 7 episodes and {}/{} frozen evaluation episodes reach the light; results in {}",
         arm.name(),
         r.criterion_interval.map_or("not reached".into(), |c| format!("held at interval {c}")),
         r.episodes.len(),
         r.steps,
         r.seconds,
         r.steps as f64 / r.seconds,
+        100.0 * r.no_match_share(),
+        r.frozen_successes,
+        cfg.frozen_episodes,
         out.display()
     );
     Ok(())
@@ -201,6 +212,17 @@ fn cmd_figures(config: Option<PathBuf>, dir: PathBuf, seed: u64, arm: Arm) -> Re
     let cfg = load(config.as_deref())?;
     let intervals = output::read_intervals(&dir.join("intervals.csv"))?;
     let successes: Vec<u32> = intervals.iter().map(|i| i.successes).collect();
+    let state = dir.join("learner_state.json");
+    let learner = if state.exists() {
+        Some(cfcs::Learner::load_json(&std::fs::read_to_string(&state)?)?)
+    } else {
+        None
+    };
+    let frozen_successes = match &learner {
+        Some(l) => frozen(&cfg, l, seed)? as u32,
+        None => 0,
+    };
+    let counters = learner.as_ref().map(|l| l.counters().clone());
     let summary = cfcs_experiment::compare::RunSummary {
         seed,
         criterion_interval: cfcs_experiment::criterion::criterion_interval(
@@ -212,24 +234,32 @@ fn cmd_figures(config: Option<PathBuf>, dir: PathBuf, seed: u64, arm: Arm) -> Re
             .iter()
             .map(|i| (i.mean_steps * cfg.interval_episodes as f64).round() as u64)
             .sum(),
+        frozen_successes,
+        frozen_episodes: if learner.is_some() {
+            cfg.frozen_episodes
+        } else {
+            0
+        },
+        no_match_share: counters.as_ref().map_or(0.0, |c| {
+            c.no_match_decisions as f64 / (c.steps as f64).max(1.0)
+        }),
+        bias_changed_share: None,
+        mean_protected_rules: None,
         seconds: 0.0,
         successes,
     };
-    let one = std::slice::from_ref(&summary);
-    let (fcs, ccs): (&[_], &[_]) = if arm == Arm::Fcs {
-        (one, &[])
-    } else {
-        (&[], one)
-    };
-    figures::fig6(&dir.join("fig6_success.png"), &cfg, fcs, ccs)?;
-    let state = dir.join("learner_state.json");
-    if state.exists() {
-        let learner = cfcs::Learner::load_json(&std::fs::read_to_string(&state)?)?;
-        let panel = trajectories_panel(&cfg, &learner, seed, &arm.name().to_uppercase())?;
+    figures::fig6(
+        &dir.join("fig6_success.png"),
+        &cfg,
+        &[(arm, std::slice::from_ref(&summary))],
+    )?;
+    if let Some(learner) = &learner {
+        let panel = trajectories_panel(&cfg, learner, seed, &arm.name().to_uppercase())?;
         println!(
-            "learning off, {}/{} evaluation episodes reach the light",
+            "learning off, {}/{} Fig. 7 episodes and {frozen_successes}/{} frozen evaluation episodes reach the light",
             reached(&panel.runs),
-            panel.runs.len()
+            panel.runs.len(),
+            cfg.frozen_episodes
         );
         khepera::render::draw_trajectories(
             &dir.join("fig7_trajectories.png"),
@@ -275,15 +305,16 @@ fn cmd_evaluate(
 
 fn cmd_compare(
     config: Option<PathBuf>,
-    n: u64,
+    seeds: SeedRange,
     threads: Option<usize>,
     out: PathBuf,
 ) -> Result<()> {
+    let seeds = seeds.seeds();
     let cfg = load(config.as_deref())?;
     let runs_dir = out.join("runs");
     std::fs::create_dir_all(&runs_dir)
         .with_context(|| format!("creating {}", runs_dir.display()))?;
-    let seeds: Vec<u64> = (1..=n).collect();
+    let n = seeds.len() as u64;
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {
         pool = pool.num_threads(t);
@@ -312,7 +343,7 @@ fn cmd_compare(
     for r in &results {
         output::write_run_csvs(&runs_dir, &format!("{}_seed{}", r.arm.name(), r.seed), r)?;
     }
-    draw_comparison(&cfg, &out, &summary.fcs.runs, &summary.ccs.runs, &results)?;
+    draw_comparison(&cfg, &out, &summary, &results)?;
     print!("{}", cfcs_experiment::compare::markdown(&summary));
     println!("Results and figures in {}", out.display());
     Ok(())
@@ -322,11 +353,18 @@ fn cmd_compare(
 fn draw_comparison(
     cfg: &ExperimentConfig,
     out: &Path,
-    fcs: &[RunSummary],
-    ccs: &[RunSummary],
+    summary: &Summary,
     results: &[RunResult],
 ) -> Result<()> {
-    figures::fig6(&out.join("fig6_success.png"), cfg, fcs, ccs)?;
+    figures::fig6(
+        &out.join("fig6_success.png"),
+        cfg,
+        &[
+            (Arm::Fcs, &summary.arms.fcs.runs),
+            (Arm::Ccs, &summary.arms.ccs.runs),
+        ],
+    )?;
+    figures::fig_km(&out.join("fig_km_criterion.png"), cfg, summary)?;
     let world = world_of(cfg)?;
     // Trained robots: among the seeds on which both arms met the criterion (else all seeds),
     // the one whose weaker arm ended best (successes in its last interval); first on ties.

@@ -1,8 +1,14 @@
-//! The statistics of the comparison: medians and quartiles, and a two-sided Mann-Whitney U test
-//! with its effect size.
+//! The statistics of the comparison. The seeds are paired (seed `s` gives both arms the same
+//! initial rule base and the same episodes) and the time to criterion is censored (a run that
+//! never meets it within the cap). So the primary tests are paired: Wilcoxon signed-rank on the
+//! censored criterion interval, the sign test, McNemar on reached / not reached; censoring is
+//! handled by Kaplan-Meier curves and the log-rank test; effect sizes carry percentile
+//! bootstrap intervals over the pairs. The unpaired Mann-Whitney U stays as a secondary line.
 
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use statrs::distribution::{ContinuousCDF, Normal};
+use statrs::distribution::{ChiSquared, ContinuousCDF, Normal};
 use statrs::statistics::{Data, OrderStatistics};
 
 /// Median, quartiles and extremes of a sample.
@@ -109,6 +115,230 @@ pub fn mann_whitney(a: &[f64], b: &[f64]) -> Option<MannWhitney> {
     })
 }
 
+/// Two-sided exact binomial test of `k` successes in `n` trials with p = 1/2: the probability
+/// of an outcome at most as likely as `k`. 1 when `n` is 0.
+pub fn binomial_two_sided(k: u64, n: u64) -> f64 {
+    if n == 0 {
+        return 1.0;
+    }
+    let ln_choose =
+        |n: u64, k: u64| -> f64 { (1..=k).map(|i| ((n - k + i) as f64 / i as f64).ln()).sum() };
+    let pmf = |i: u64| (ln_choose(n, i) - n as f64 * std::f64::consts::LN_2).exp();
+    let observed = pmf(k);
+    let p: f64 = (0..=n)
+        .map(pmf)
+        .filter(|&q| q <= observed * (1.0 + 1e-9))
+        .sum();
+    p.min(1.0)
+}
+
+/// The Wilcoxon signed-rank test of paired differences.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Wilcoxon {
+    /// Pairs with a non-zero difference (zero differences are dropped, Wilcoxon's method).
+    pub n: usize,
+    /// Pairs with a zero difference.
+    pub zeros: usize,
+    /// Sum of the (mid)ranks of the positive differences.
+    pub w_plus: f64,
+    /// Exact two-sided p-value of the permutation distribution of `w_plus` given the ranks
+    /// (ties included), 1 when no difference is non-zero.
+    pub p_value: f64,
+    /// Matched-pairs rank-biserial correlation, `(W+ - W-) / (W+ + W-)`, in [-1, 1].
+    pub rank_biserial: f64,
+}
+
+/// Wilcoxon signed-rank test of the differences `d`.
+pub fn wilcoxon(d: &[f64]) -> Wilcoxon {
+    let nonzero: Vec<f64> = d.iter().copied().filter(|x| *x != 0.0).collect();
+    let zeros = d.len() - nonzero.len();
+    let n = nonzero.len();
+    if n == 0 {
+        return Wilcoxon {
+            n,
+            zeros,
+            w_plus: 0.0,
+            p_value: 1.0,
+            rank_biserial: 0.0,
+        };
+    }
+    // Midranks of |d|, doubled so that they are integers.
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| nonzero[a].abs().total_cmp(&nonzero[b].abs()));
+    let mut rank2 = vec![0u64; n];
+    let mut i = 0;
+    while i < n {
+        let v = nonzero[order[i]].abs();
+        let j = i + order[i..]
+            .iter()
+            .take_while(|&&k| nonzero[k].abs() == v)
+            .count();
+        // Ranks i+1..=j, mean (i + 1 + j) / 2, doubled.
+        for &k in &order[i..j] {
+            rank2[k] = (i + 1 + j) as u64;
+        }
+        i = j;
+    }
+    let total2: u64 = rank2.iter().sum();
+    let w2_plus: u64 = (0..n).filter(|&k| nonzero[k] > 0.0).map(|k| rank2[k]).sum();
+    // Permutation distribution of the doubled W+: every sign pattern equally likely.
+    let mut ways = vec![0f64; total2 as usize + 1];
+    ways[0] = 1.0;
+    for &r in &rank2 {
+        for s in (r as usize..ways.len()).rev() {
+            ways[s] += ways[s - r as usize];
+        }
+    }
+    let all: f64 = ways.iter().sum();
+    // Two-sided: outcomes at least as far from the centre as the observed one.
+    let dev = (2 * w2_plus as i64 - total2 as i64).abs();
+    let p: f64 = ways
+        .iter()
+        .enumerate()
+        .filter(|&(s, _)| (2 * s as i64 - total2 as i64).abs() >= dev)
+        .map(|(_, w)| w)
+        .sum::<f64>()
+        / all;
+    let w_plus = w2_plus as f64 / 2.0;
+    let w_minus = (total2 - w2_plus) as f64 / 2.0;
+    Wilcoxon {
+        n,
+        zeros,
+        w_plus,
+        p_value: p.min(1.0),
+        rank_biserial: (w_plus - w_minus) / (w_plus + w_minus),
+    }
+}
+
+/// One step of a Kaplan-Meier curve.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct KmStep {
+    /// Time (interval).
+    pub time: f64,
+    /// Estimated probability of not having had the event by this time.
+    pub survival: f64,
+    /// Runs still at risk just before this time.
+    pub at_risk: usize,
+    /// Events at this time.
+    pub events: usize,
+}
+
+/// Kaplan-Meier estimate from `(time, event)` pairs (event false = censored at `time`): one step
+/// per distinct event time, in order.
+pub fn kaplan_meier(obs: &[(f64, bool)]) -> Vec<KmStep> {
+    let mut times: Vec<f64> = obs.iter().filter(|o| o.1).map(|o| o.0).collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    let mut survival = 1.0;
+    times
+        .into_iter()
+        .map(|t| {
+            let at_risk = obs.iter().filter(|o| o.0 >= t).count();
+            let events = obs.iter().filter(|o| o.1 && o.0 == t).count();
+            survival *= 1.0 - events as f64 / at_risk as f64;
+            KmStep {
+                time: t,
+                survival,
+                at_risk,
+                events,
+            }
+        })
+        .collect()
+}
+
+/// The log-rank test of two samples of `(time, event)` pairs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LogRank {
+    /// Chi-square statistic, one degree of freedom.
+    pub chi2: f64,
+    /// p-value.
+    pub p_value: f64,
+    /// Observed events in the first sample.
+    pub observed_a: usize,
+    /// Expected events in the first sample under the null.
+    pub expected_a: f64,
+}
+
+/// Log-rank (Mantel-Cox) test of `a` against `b`.
+pub fn log_rank(a: &[(f64, bool)], b: &[(f64, bool)]) -> LogRank {
+    let mut times: Vec<f64> = a.iter().chain(b).filter(|o| o.1).map(|o| o.0).collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    let (mut o_a, mut e_a, mut var) = (0usize, 0.0, 0.0);
+    for t in times {
+        let risk = |s: &[(f64, bool)]| s.iter().filter(|o| o.0 >= t).count() as f64;
+        let ev = |s: &[(f64, bool)]| s.iter().filter(|o| o.1 && o.0 == t).count();
+        let (na, nb) = (risk(a), risk(b));
+        let (da, db) = (ev(a), ev(b));
+        let (n, d) = (na + nb, (da + db) as f64);
+        o_a += da;
+        e_a += d * na / n;
+        if n > 1.0 {
+            var += d * (na / n) * (nb / n) * (n - d) / (n - 1.0);
+        }
+    }
+    let chi2 = if var > 0.0 {
+        (o_a as f64 - e_a).powi(2) / var
+    } else {
+        0.0
+    };
+    let p = if var > 0.0 {
+        1.0 - ChiSquared::new(1.0).expect("one dof").cdf(chi2)
+    } else {
+        1.0
+    };
+    LogRank {
+        chi2,
+        p_value: p,
+        observed_a: o_a,
+        expected_a: e_a,
+    }
+}
+
+/// An estimate with its percentile bootstrap 95% interval.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    /// The statistic on the sample.
+    pub value: f64,
+    /// 2.5th percentile of the bootstrap distribution.
+    pub low: f64,
+    /// 97.5th percentile of the bootstrap distribution.
+    pub high: f64,
+}
+
+/// Resamples drawn by [`bootstrap`].
+pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
+
+/// `stat` on `items` with a percentile bootstrap 95% interval over [`BOOTSTRAP_RESAMPLES`]
+/// resamples with replacement, drawn from a fixed seed so that the summary is deterministic.
+pub fn bootstrap<T: Clone>(items: &[T], stat: impl Fn(&[T]) -> f64) -> Option<Estimate> {
+    if items.is_empty() {
+        return None;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5EED);
+    let mut sample = items.to_vec();
+    let mut values: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+        .map(|_| {
+            for s in sample.iter_mut() {
+                *s = items[rng.random_range(0..items.len())].clone();
+            }
+            stat(&sample)
+        })
+        .collect();
+    values.sort_by(f64::total_cmp);
+    let at = |q: f64| values[((q * (values.len() - 1) as f64).round()) as usize];
+    Some(Estimate {
+        value: stat(items),
+        low: at(0.025),
+        high: at(0.975),
+    })
+}
+
+/// The median of `xs` (0 when empty).
+pub fn median(xs: &[f64]) -> f64 {
+    spread(xs).map_or(0.0, |s| s.median)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -146,6 +376,71 @@ mod tests {
         // a = [1, 2, 2, 3], b = [2, 3, 4, 5]: U_a = 1*4 + (0.5 + 3) * 2 + (0.5 + 2) = 13.5.
         let t = mann_whitney(&[1.0, 2.0, 2.0, 3.0], &[2.0, 3.0, 4.0, 5.0]).unwrap();
         assert_eq!(t.u, 13.5);
-        assert!(t.p_value > 0.05 && t.p_value < 0.5, "{}", t.p_value);
+        // mean 8, tie-corrected variance 16/12 * (9 - 30/56) = 11.2857, z = (5.5 - 0.5) / 3.3594.
+        assert!((t.z - 1.4884).abs() < 1e-3, "{}", t.z);
+        assert!((t.p_value - 0.1367).abs() < 1e-3, "{}", t.p_value);
+    }
+
+    #[test]
+    fn binomial_known_values() {
+        // 0 of 5: 2 / 32; 1 of 10: 2 * 11 / 1024.
+        assert!((binomial_two_sided(0, 5) - 0.0625).abs() < 1e-12);
+        assert!((binomial_two_sided(1, 10) - 22.0 / 1024.0).abs() < 1e-12);
+        assert_eq!(binomial_two_sided(5, 10), 1.0);
+        assert_eq!(binomial_two_sided(0, 0), 1.0);
+    }
+
+    #[test]
+    fn wilcoxon_known_values() {
+        // All 6 differences positive and distinct: W+ = 21, p = 2 / 64.
+        let w = wilcoxon(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 0.0]);
+        assert_eq!((w.n, w.zeros, w.w_plus), (6, 1, 21.0));
+        assert!((w.p_value - 2.0 / 64.0).abs() < 1e-12);
+        assert_eq!(w.rank_biserial, 1.0);
+        // d = [1, -2, 3, 4, -5, 6, 7, 8]: W+ = 1+3+4+6+7+8 = 29 of 36; 19 of the 256 sign
+        // patterns have W+ <= 7, so the exact two-sided p-value is 38 / 256.
+        let w = wilcoxon(&[1.0, -2.0, 3.0, 4.0, -5.0, 6.0, 7.0, 8.0]);
+        assert_eq!(w.w_plus, 29.0);
+        assert!((w.p_value - 38.0 / 256.0).abs() < 1e-12, "{}", w.p_value);
+        // Ties: |d| = [1, 1, 2], midranks 1.5, 1.5, 3.
+        let w = wilcoxon(&[1.0, -1.0, 2.0]);
+        assert_eq!(w.w_plus, 4.5);
+        assert_eq!(wilcoxon(&[0.0, 0.0]).p_value, 1.0);
+    }
+
+    #[test]
+    fn kaplan_meier_and_log_rank() {
+        // Events at 2, 3 (two), censored at 3 and 5.
+        let obs = [
+            (2.0, true),
+            (3.0, true),
+            (3.0, true),
+            (3.0, false),
+            (5.0, false),
+        ];
+        let km = kaplan_meier(&obs);
+        assert_eq!(km.len(), 2);
+        assert!((km[0].survival - 0.8).abs() < 1e-12);
+        // 0.8 * (1 - 2/4)
+        assert!((km[1].survival - 0.4).abs() < 1e-12);
+        assert_eq!(km[1].at_risk, 4);
+        let same = log_rank(&obs, &obs);
+        assert!(same.chi2.abs() < 1e-12 && (same.p_value - 1.0).abs() < 1e-12);
+        // Early events against late ones: a clear difference.
+        let a: Vec<(f64, bool)> = (1..=10).map(|t| (t as f64, true)).collect();
+        let b: Vec<(f64, bool)> = (11..=20).map(|t| (t as f64, true)).collect();
+        let lr = log_rank(&a, &b);
+        assert!(lr.p_value < 0.001, "{lr:?}");
+        assert_eq!(lr.observed_a, 10);
+    }
+
+    #[test]
+    fn bootstrap_is_deterministic_and_brackets_the_value() {
+        let xs: Vec<f64> = (0..30).map(|i| (i % 7) as f64).collect();
+        let mean = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
+        let a = bootstrap(&xs, mean).unwrap();
+        assert_eq!(Some(a), bootstrap(&xs, mean));
+        assert!(a.low <= a.value && a.value <= a.high && a.low < a.high);
+        assert!(bootstrap(&[] as &[f64], mean).is_none());
     }
 }

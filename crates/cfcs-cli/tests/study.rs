@@ -14,6 +14,7 @@ interval_episodes = 6
 max_intervals = 3
 activation_intervals = 2
 trajectory_episodes = 2
+frozen_episodes = 4
 [criterion]
 successes = 1
 run = 2
@@ -42,10 +43,10 @@ fn pool(n: usize) -> rayon::ThreadPool {
 
 /// The deterministic part of a summary (wall times and thread count removed).
 fn deterministic(mut s: Summary) -> Summary {
-    s.seconds = 0.0;
+    s.wall_seconds = 0.0;
     s.threads = 0;
     s.episodes_per_second = 0.0;
-    for r in s.fcs.runs.iter_mut().chain(s.ccs.runs.iter_mut()) {
+    for r in s.arms.fcs.runs.iter_mut().chain(s.arms.ccs.runs.iter_mut()) {
         r.seconds = 0.0;
     }
     s
@@ -75,8 +76,21 @@ fn arms_share_seeded_episodes_and_differ_only_by_the_slga() {
     let cfg = tiny();
     let f = train(&cfg, Arm::Fcs, 7, &mut |_| {}).unwrap();
     let c = train(&cfg, Arm::Ccs, 7, &mut |_| {}).unwrap();
-    // Paired: the same initial rule base (the learner draws it before anything else).
+    // Paired: the same initial rule base and the same worlds, episode for episode; the
+    // configurations differ only by the SLGA switch.
     assert!(!f.learner.config().slga.enabled && c.learner.config().slga.enabled);
+    assert_eq!(f.initial_rules, c.initial_rules);
+    assert_eq!(f.initial_rules.len(), cfg.learner.rules.rule_count);
+    let shorter = f.episode_seeds.len().min(c.episode_seeds.len());
+    assert!(shorter >= cfg.interval_episodes as usize);
+    assert_eq!(f.episode_seeds[..shorter], c.episode_seeds[..shorter]);
+    let mut fc = f.learner.config().clone();
+    fc.slga.enabled = true;
+    assert_eq!(&fc, c.learner.config());
+    // A different seed is a different pair.
+    let other = train(&cfg, Arm::Fcs, 8, &mut |_| {}).unwrap();
+    assert_ne!(other.initial_rules, f.initial_rules);
+    assert_ne!(other.episode_seeds[0], f.episode_seeds[0]);
     assert_eq!(f.episodes.len() as u64 % cfg.interval_episodes as u64, 0);
     assert!(f.episodes.iter().all(|e| e.biased_decisions == 0));
     // Criterion bookkeeping agrees with the interval rows.
@@ -108,9 +122,9 @@ fn summary_round_trips_and_matches_the_csvs() {
         write_run_csvs(dir.path(), &prefix, r).unwrap();
         let rows = read_intervals(&dir.path().join(format!("{prefix}_intervals.csv"))).unwrap();
         let arm = if r.arm == Arm::Fcs {
-            &back.fcs
+            &back.arms.fcs
         } else {
-            &back.ccs
+            &back.arms.ccs
         };
         let run = arm.runs.iter().find(|x| x.seed == r.seed).unwrap();
         assert_eq!(
@@ -120,7 +134,52 @@ fn summary_round_trips_and_matches_the_csvs() {
         assert_eq!(rows, r.intervals);
     }
     let md = std::fs::read_to_string(dir.path().join("summary.md")).unwrap();
-    assert!(md.contains("Mann-Whitney"));
+    assert!(md.contains("Mann-Whitney") && md.contains("Wilcoxon") && md.contains("McNemar"));
+    // The keys other tools read.
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    for arm in ["fcs", "ccs"] {
+        let a = &v["arms"][arm];
+        assert!(a["reached"].is_u64(), "{arm}");
+        assert!(a["frozen_success_median"].is_number(), "{arm}");
+        let nm = a["no_match_share_median"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&nm));
+    }
+    let b = v["arms"]["ccs"]["bias_changed_share_median"]
+        .as_f64()
+        .unwrap();
+    assert!((0.0..=1.0).contains(&b));
+    assert!(v["arms"]["fcs"]["bias_changed_share_median"].is_null());
+    for t in [
+        "wilcoxon_p",
+        "sign_test_p",
+        "mcnemar_p",
+        "log_rank_p",
+        "mann_whitney_p",
+    ] {
+        let p = v["tests"][t].as_f64().unwrap_or_else(|| panic!("{t}"));
+        assert!((0.0..=1.0).contains(&p), "{t} = {p}");
+    }
+    assert!(v["identical_pairs"].is_u64());
+    assert_eq!(v["seeds"], serde_json::json!([4, 5]));
+    assert!(v["wall_seconds"].is_number());
+    // Frozen evaluation: the same worlds for both arms of a pair, counted per run.
+    for r in &results {
+        let run = run_of(&back, r.arm, r.seed);
+        assert_eq!(run.frozen_successes, r.frozen_successes);
+        assert_eq!(run.frozen_episodes, cfg.frozen_episodes);
+        assert!(r.frozen_successes <= cfg.frozen_episodes);
+    }
+}
+
+fn run_of(s: &Summary, arm: Arm, seed: u64) -> &cfcs_experiment::compare::RunSummary {
+    let a = if arm == Arm::Fcs {
+        &s.arms.fcs
+    } else {
+        &s.arms.ccs
+    };
+    a.runs.iter().find(|x| x.seed == seed).unwrap()
 }
 
 #[test]
@@ -151,7 +210,7 @@ fn the_binary_writes_every_file_and_figure() {
     std::fs::write(&cfg, TINY).unwrap();
     let out = dir.path().join("study");
     let st = Command::new(env!("CARGO_BIN_EXE_cfcs"))
-        .args(["compare", "--seeds", "2", "--threads", "2", "--config"])
+        .args(["compare", "--seeds", "2..3", "--threads", "2", "--config"])
         .arg(&cfg)
         .arg("--out")
         .arg(&out)
@@ -163,6 +222,7 @@ fn the_binary_writes_every_file_and_figure() {
         "fig7_trajectories.png",
         "fig8_activated_rules.png",
         "fig9_biased_rules.png",
+        "fig_km_criterion.png",
     ] {
         assert_png(&out.join(f));
     }
@@ -170,7 +230,7 @@ fn the_binary_writes_every_file_and_figure() {
         "summary.json",
         "summary.md",
         "runs/ccs_seed2_episodes.csv",
-        "runs/fcs_seed1_intervals.csv",
+        "runs/fcs_seed3_intervals.csv",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }

@@ -54,6 +54,50 @@ pub enum NoMatchPolicy {
     Strongest,
 }
 
+/// How action selection ranks the rules that match ("ActionSelectionFromMatchedRules", Fig. 2).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Selection {
+    /// The literal reading of section 2.2: the rule with the best matching score fires;
+    /// strength only breaks ties. A rule's strength then never decides what the robot does.
+    BestMatch,
+    /// A Holland-style bid: the rule with the highest `degree * max(strength, floor)` fires
+    /// (ties: strength, then the lower index). The matching score still gates (a rule that does
+    /// not match cannot fire), but among matched rules the ones profit sharing has reinforced
+    /// win, as in Holland's bidding (Induction, the paper's reference 1).
+    Bid {
+        /// Weight of every rule whose strength is below it, > 0: such rules still fire, ranked
+        /// by degree, when nothing better matches.
+        floor: f64,
+    },
+}
+
+impl Selection {
+    /// The factor a rule's matching score is multiplied by to rank it, always > 0.
+    #[inline]
+    pub fn weight(self, strength: f64) -> f64 {
+        match self {
+            Selection::BestMatch => 1.0,
+            Selection::Bid { floor } => strength.max(floor),
+        }
+    }
+}
+
+/// How profit sharing changes a credited rule's strength.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum StrengthUpdate {
+    /// The paper's `Str_i = Str_i + Delta_i`: strengths accumulate without bound.
+    Cumulative,
+    /// `Str_i = Str_i + rate * (Delta_i - Str_i)`: the strength is a running average of the
+    /// rule's shares (Widrow-Hoff, as in ZCS and XCS), so it stays on the scale of one
+    /// episode's reward and old credit fades.
+    Averaged {
+        /// Learning rate in (0, 1].
+        rate: f64,
+    },
+}
+
 /// Shapes of the fuzzy numbers and initialisation of the rule base.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -64,6 +108,10 @@ pub struct RuleBaseConfig {
     pub ir_half_width: f32,
     /// Probability that an IR gene is the don't-care symbol at initialisation and in covering.
     pub dont_care_prob: f64,
+    /// Probability that an IR gene that is not don't care starts at 0, "nothing near", at
+    /// initialisation (else its location is uniform in [0, 1]). IR readings are 0 except within
+    /// 5 cm of a solid, so a uniform location of 0.3 or more can never match open space.
+    pub ir_far_prob: f64,
     /// Half-width of the camera pyramid along the image column axis (image width = 1).
     pub pyramid_half_width_u: f32,
     /// Half-width of the camera pyramid along the image row axis (image height = 1).
@@ -80,6 +128,7 @@ impl Default for RuleBaseConfig {
             rule_count: 100,
             ir_half_width: 0.3,
             dont_care_prob: 0.7,
+            ir_far_prob: 0.0,
             pyramid_half_width_u: 0.2,
             pyramid_half_width_v: 0.3,
             colour_half_width: 0.35,
@@ -96,6 +145,8 @@ pub struct MatchingConfig {
     pub t_norm: TNorm,
     /// What happens when every rule scores 0.
     pub no_match: NoMatchPolicy,
+    /// How matched rules are ranked.
+    pub selection: Selection,
 }
 
 impl Default for MatchingConfig {
@@ -103,6 +154,7 @@ impl Default for MatchingConfig {
         Self {
             t_norm: TNorm::Min,
             no_match: NoMatchPolicy::Strongest,
+            selection: Selection::BestMatch,
         }
     }
 }
@@ -113,12 +165,15 @@ impl Default for MatchingConfig {
 pub struct ProfitSharingConfig {
     /// The credit function A(i, E); the paper's equal share by default.
     pub credit: CreditFunction,
+    /// How a credited rule's strength changes.
+    pub update: StrengthUpdate,
 }
 
 impl Default for ProfitSharingConfig {
     fn default() -> Self {
         Self {
             credit: CreditFunction::Equal,
+            update: StrengthUpdate::Cumulative,
         }
     }
 }
@@ -213,6 +268,12 @@ pub struct SlgaConfig {
     pub window: usize,
     /// Which sequences are observed.
     pub observe: Observe,
+    /// Leave out of the observed sequence the decisions at which no rule matched (the
+    /// no-match policy's firings are not activations of a rule by the situation).
+    pub observe_matched_only: bool,
+    /// Collapse consecutive firings of the same rule into one activation: at 10 decisions per
+    /// second the raw sequence is long runs of one rule, so `N_m` would count dwell time.
+    pub collapse_repeats: bool,
     /// Number of the fittest individuals whose rules are protected from the rule GA (bias).
     pub bias_individuals: usize,
 }
@@ -228,6 +289,8 @@ impl Default for SlgaConfig {
             mutation_prob: 0.05,
             window: 300,
             observe: Observe::Rewarded,
+            observe_matched_only: false,
+            collapse_repeats: false,
             bias_individuals: 3,
         }
     }
@@ -315,6 +378,12 @@ impl CfcsConfig {
             "in [0, 1]",
         )?;
         check(
+            prob(r.ir_far_prob),
+            "rules.ir_far_prob",
+            r.ir_far_prob,
+            "in [0, 1]",
+        )?;
+        check(
             width(r.pyramid_half_width_u),
             "rules.pyramid_half_width_u",
             r.pyramid_half_width_u,
@@ -344,6 +413,22 @@ impl CfcsConfig {
                 "profit_sharing.credit.ratio",
                 ratio,
                 "in (0, 1]",
+            )?;
+        }
+        if let StrengthUpdate::Averaged { rate } = self.profit_sharing.update {
+            check(
+                rate > 0.0 && rate <= 1.0,
+                "profit_sharing.update.rate",
+                rate,
+                "in (0, 1]",
+            )?;
+        }
+        if let Selection::Bid { floor } = self.matching.selection {
+            check(
+                floor.is_finite() && floor > 0.0,
+                "matching.selection.floor",
+                floor,
+                "finite and > 0",
             )?;
         }
         let g = &self.rule_ga;

@@ -27,7 +27,7 @@ use crate::perception::Perception;
 use crate::profit_sharing::{EpisodeRecord, EpisodeReport};
 use crate::rule::{Action, Rule};
 use crate::rule_base::{RuleBase, RuleFile, RuleFileError};
-use crate::rule_ga::{genetic_search, weakest_unprotected};
+use crate::rule_ga::{genetic_search, victims, weakest_unprotected};
 use crate::slga::Slga;
 
 /// The RNG of the learner: ChaCha8, seeded, serialisable, identical on every platform.
@@ -35,6 +35,7 @@ pub type CfcsRng = ChaCha8Rng;
 
 /// Running counts, part of the saved state.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Counters {
     /// Decisions taken (the paper's Count).
     pub steps: u64,
@@ -50,6 +51,13 @@ pub struct Counters {
     pub rejected_rewards: u64,
     /// SLGA alleles repaired by regulation.
     pub regulated_alleles: u64,
+    /// Decisions at which no rule matched (the no-match policy decided).
+    pub no_match_decisions: u64,
+    /// GA runs in which bias changed the rules replaced: the rule GA's victims with the SLGA's
+    /// protection differ from those it would have chosen, on the same random draws, without.
+    pub bias_changed_ga_runs: u64,
+    /// Rules protected by bias, summed over GA runs (divide by `ga_runs` for the mean).
+    pub protected_rules: u64,
 }
 
 /// The outcome of one decision.
@@ -65,6 +73,8 @@ pub struct Decision {
     pub covered: bool,
     /// Whether the fired rule is protected by the SLGA.
     pub biased: bool,
+    /// Whether some rule matched the perception (false when the no-match policy decided).
+    pub matched: bool,
 }
 
 /// The whole learner state; what [`Learner::save_json`] writes.
@@ -80,6 +90,11 @@ struct State {
     counters: Counters,
     episode: EpisodeRecord,
     observed: VecDeque<usize>,
+    /// The episode's activated-rule sequence as extraction will observe it, when it observes
+    /// rewarded episodes (filtered as `slga.observe_matched_only` and `slga.collapse_repeats`
+    /// say).
+    #[serde(default)]
+    episode_sequence: Vec<usize>,
     biased: Vec<bool>,
     next_uid: u64,
     learning: bool,
@@ -135,6 +150,7 @@ impl Learner {
                 counters: Counters::default(),
                 episode: EpisodeRecord::default(),
                 observed: VecDeque::new(),
+                episode_sequence: Vec::new(),
                 biased: vec![false; n],
                 next_uid: n as u64,
                 learning: true,
@@ -204,16 +220,22 @@ impl Learner {
     fn step(&mut self, p: &Perception, explain: bool) -> (Decision, Option<Explanation>) {
         self.s.counters.steps += 1;
         let hint = self.s.episode.fired.last().map(|&(i, _)| i);
-        let (rule, degree, covered) = match self.matcher.best_match_hinted(&self.s.rules, p, hint) {
-            Some((i, d)) => (i, d, false),
-            None => self.no_match(p),
-        };
+        let (rule, degree, covered, matched) =
+            match self.matcher.best_match_hinted(&self.s.rules, p, hint) {
+                Some((i, d)) => (i, d, false, true),
+                None => {
+                    self.s.counters.no_match_decisions += 1;
+                    let (i, d, c) = self.no_match(p);
+                    (i, d, c, false)
+                }
+            };
         let decision = Decision {
             rule,
             action: self.s.rules[rule].action,
             degree,
             covered,
             biased: self.s.biased[rule],
+            matched,
         };
         let explanation = explain.then(|| self.explanation(p, &decision));
         if self.s.learning {
@@ -221,8 +243,17 @@ impl Learner {
             r.stats.activations += 1;
             let uid = r.stats.uid;
             self.s.episode.fire(rule, uid);
-            if self.s.config.slga.enabled && self.s.config.slga.observe == Observe::All {
-                self.observe(rule);
+            let slga = &self.s.config.slga;
+            if slga.enabled && (matched || !slga.observe_matched_only) {
+                match slga.observe {
+                    Observe::All => self.observe(rule),
+                    Observe::Rewarded => {
+                        let seq = &mut self.s.episode_sequence;
+                        if !(slga.collapse_repeats && seq.last() == Some(&rule)) {
+                            seq.push(rule);
+                        }
+                    }
+                }
             }
             if self.s.counters.steps % self.s.config.rule_ga.interval == 0 {
                 self.ga_block();
@@ -231,9 +262,14 @@ impl Learner {
         (decision, explanation)
     }
 
-    /// Appends a fired rule to the observed sequence, keeping its window.
+    /// Appends a fired rule to the observed sequence, keeping its window (and collapsing a
+    /// repeat of the last rule when `slga.collapse_repeats`).
     fn observe(&mut self, rule: usize) {
-        if self.s.observed.len() == self.s.config.slga.window {
+        let slga = &self.s.config.slga;
+        if slga.collapse_repeats && self.s.observed.back() == Some(&rule) {
+            return;
+        }
+        if self.s.observed.len() == slga.window {
             self.s.observed.pop_front();
         }
         self.s.observed.push_back(rule);
@@ -280,6 +316,22 @@ impl Learner {
                 .evaluate(s.observed.make_contiguous(), &s.rules, s.config.slga.gamma);
             s.biased = s.slga.biased_rules(s.config.slga.bias_individuals, n);
         }
+        if s.config.slga.enabled {
+            // What protection changed, seen on a copy of the random stream, so that measuring
+            // it shifts nothing.
+            let unprotected = vec![false; n];
+            let mut without = victims(
+                &s.rules,
+                &unprotected,
+                &s.config.rule_ga,
+                &mut s.rng.clone(),
+            );
+            let mut with = victims(&s.rules, &s.biased, &s.config.rule_ga, &mut s.rng.clone());
+            without.sort_unstable();
+            with.sort_unstable();
+            s.counters.bias_changed_ga_runs += (with != without) as u64;
+            s.counters.protected_rules += s.biased.iter().filter(|&&b| b).count() as u64;
+        }
         let replaced = genetic_search(
             &mut s.rules,
             &s.biased,
@@ -313,18 +365,22 @@ impl Learner {
     pub fn end_episode(&mut self) -> EpisodeReport {
         self.s.counters.episodes += 1;
         let slga = &self.s.config.slga;
+        let sequence = std::mem::take(&mut self.s.episode_sequence);
         if self.s.learning
             && slga.enabled
             && slga.observe == Observe::Rewarded
             && self.s.episode.reward > 0.0
         {
-            let fired: Vec<usize> = self.s.episode.fired.iter().map(|&(i, _)| i).collect();
-            for i in fired {
+            for i in sequence {
+                // The episode's own sequence is already collapsed; across episodes the window
+                // keeps a repeat at the seam, as `observe` decides.
                 self.observe(i);
             }
         }
-        let credit = self.s.config.profit_sharing.credit;
-        self.s.episode.distribute(&mut self.s.rules, credit)
+        let ps = &self.s.config.profit_sharing;
+        self.s
+            .episode
+            .distribute(&mut self.s.rules, ps.credit, ps.update)
     }
 
     /// Explanation of a decision against the current rule base.
@@ -337,14 +393,14 @@ impl Learner {
             .map(|(index, &degree)| MatchedRule {
                 index,
                 degree,
+                bid: self.matcher.bid(&self.s.rules[index], &degree),
                 strength: self.s.rules[index].strength,
                 biased: self.s.biased[index],
             })
             .collect();
         matched.sort_by(|a, b| {
-            b.degree
-                .total
-                .total_cmp(&a.degree.total)
+            b.bid
+                .total_cmp(&a.bid)
                 .then(b.strength.total_cmp(&a.strength))
                 .then(a.index.cmp(&b.index))
         });

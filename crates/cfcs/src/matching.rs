@@ -10,7 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{CfcsConfig, TNorm};
+use crate::config::{CfcsConfig, Selection, TNorm};
 use crate::perception::Perception;
 use crate::pyramid::{PyramidScratch, PyramidShape};
 use crate::rule::Rule;
@@ -42,8 +42,10 @@ pub struct Matcher {
     shape: PyramidShape,
     ir_half_width: f32,
     t_norm: TNorm,
+    selection: Selection,
     scratch: PyramidScratch,
-    by_ir: Vec<(f32, usize)>,
+    /// Scan order: (bound on the bid, IR degree, index).
+    by_bound: Vec<(f64, f32, usize)>,
 }
 
 impl Matcher {
@@ -58,8 +60,9 @@ impl Matcher {
             },
             ir_half_width: cfg.rules.ir_half_width,
             t_norm: cfg.matching.t_norm,
+            selection: cfg.matching.selection,
             scratch: PyramidScratch::default(),
-            by_ir: Vec::new(),
+            by_bound: Vec::new(),
         }
     }
 
@@ -95,12 +98,14 @@ impl Matcher {
         rules.rules().iter().map(|r| self.degree(r, p)).collect()
     }
 
-    /// The best-matching rule and its degrees, or `None` when every score is 0.
+    /// The rule that fires and its degrees, or `None` when every score is 0: the highest
+    /// score times the rule's selection weight ([`Selection::weight`]; 1 under the paper's
+    /// best-match reading), ties to the stronger rule, then the lower index.
     ///
     /// Branch and bound: a rule's score cannot exceed its IR degree, so the camera part is only
-    /// computed for rules whose IR degree can still reach the best score, and then only above
-    /// the floor that score implies. The result equals the arg-max of [`Matcher::all`] under the
-    /// tie rule (property-tested).
+    /// computed for rules whose IR degree can still beat the best bid, and then only above
+    /// the floor that bid implies. The result equals [`best_of`] over [`Matcher::all`]
+    /// (property-tested).
     pub fn best_match(&mut self, rules: &RuleBase, p: &Perception) -> Option<(usize, MatchDegree)> {
         self.best_match_hinted(rules, p, None)
     }
@@ -114,38 +119,51 @@ impl Matcher {
         p: &Perception,
         hint: Option<usize>,
     ) -> Option<(usize, MatchDegree)> {
-        let mut best: Option<(usize, MatchDegree)> = None;
+        // (index, degrees, bid)
+        let mut best: Option<(usize, MatchDegree, f64)> = None;
         let hint = hint.filter(|&h| h < rules.len());
-        // The hint first, then the other rules by decreasing IR degree: the total cannot exceed
-        // the IR degree, so a strong early match lets the camera's branch and bound prune more
-        // and ends the scan at the first rule whose IR degree is below it. The tie rule is a
-        // total order, so the order changes nothing but the work.
-        let mut by_ir = std::mem::take(&mut self.by_ir);
-        by_ir.clear();
+        // The hint first, then the other rules by decreasing bound `IR degree * weight`: the
+        // bid cannot exceed it, so a strong early match lets the camera's branch and bound
+        // prune more and ends the scan at the first rule whose bound is below the best bid. The
+        // tie rule is a total order, so the order changes nothing but the work.
+        let mut by_bound = std::mem::take(&mut self.by_bound);
+        by_bound.clear();
+        let literal = self.selection == Selection::BestMatch;
+        let bound = |ir: f32, rule: &Rule| ir as f64 * self.selection.weight(rule.strength);
         for (i, rule) in rules.rules().iter().enumerate() {
             let ir = self.ir_degree(rule, p);
             if ir > 0.0 && Some(i) != hint {
-                by_ir.push((ir, i));
+                by_bound.push((bound(ir, rule), ir, i));
             }
         }
-        by_ir.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-        let hinted = hint.map(|h| (self.ir_degree(&rules[h], p), h));
-        for &(ir, i) in hinted.iter().chain(by_ir.iter()) {
+        by_bound.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.2.cmp(&b.2)));
+        let hinted = hint.map(|h| {
+            let ir = self.ir_degree(&rules[h], p);
+            (bound(ir, &rules[h]), ir, h)
+        });
+        for &(key, ir, i) in hinted.iter().chain(by_bound.iter()) {
             let rule = &rules[i];
-            let best_total = best.map_or(0.0, |(_, d)| d.total);
+            let best_bid = best.map_or(0.0, |(_, _, b)| b);
             if ir <= 0.0 {
                 continue;
             }
-            if ir < best_total {
+            if key < best_bid {
                 if Some(i) == hint {
                     continue;
                 }
                 break;
             }
-            let floor = match self.t_norm {
-                TNorm::Min => best_total,
+            let weight = self.selection.weight(rule.strength);
+            // The camera degree this rule needs to tie the best bid.
+            let needed = if literal {
+                best_bid as f32
+            } else {
                 // A hair below the exact quotient so that rounding never hides a tie.
-                TNorm::Product => best_total / ir * (1.0 - 1e-6),
+                (best_bid / weight) as f32 * (1.0 - 1e-6)
+            };
+            let floor = match self.t_norm {
+                TNorm::Min => needed,
+                TNorm::Product => needed / ir * (1.0 - 1e-6),
             };
             let camera =
                 rule.condition
@@ -155,46 +173,40 @@ impl Matcher {
             if total <= 0.0 {
                 continue;
             }
-            if best
-                .is_none_or(|(j, d)| beats(total, rule.strength, i, d.total, rules[j].strength, j))
-            {
-                best = Some((i, MatchDegree { ir, camera, total }));
+            let bid = total as f64 * weight;
+            if best.is_none_or(|(j, _, b)| beats(bid, rule.strength, i, b, rules[j].strength, j)) {
+                best = Some((i, MatchDegree { ir, camera, total }, bid));
             }
         }
-        self.by_ir = by_ir;
-        best
+        self.by_bound = by_bound;
+        best.map(|(i, d, _)| (i, d))
+    }
+
+    /// The bid of a rule with these degrees under this matcher's selection.
+    pub fn bid(&self, rule: &Rule, d: &MatchDegree) -> f64 {
+        d.total as f64 * self.selection.weight(rule.strength)
     }
 }
 
-/// The tie rule as a total order: a higher score wins, then a higher strength, then the lower
+/// The tie rule as a total order: a higher bid wins, then a higher strength, then the lower
 /// index.
 #[inline]
-fn beats(
-    total: f32,
-    strength: f64,
-    i: usize,
-    best_total: f32,
-    best_strength: f64,
-    j: usize,
-) -> bool {
-    total > best_total
-        || (total == best_total
-            && (strength > best_strength || (strength == best_strength && i < j)))
+fn beats(bid: f64, strength: f64, i: usize, best_bid: f64, best_strength: f64, j: usize) -> bool {
+    bid > best_bid
+        || (bid == best_bid && (strength > best_strength || (strength == best_strength && i < j)))
 }
 
-/// The arg-max of a full list of degrees under the tie rule (score, then strength, then lower
-/// index); the reference [`Matcher::best_match`] is tested against.
-pub fn best_of(degrees: &[MatchDegree], rules: &RuleBase) -> Option<usize> {
+/// The arg-max of a full list of degrees under the selection and the tie rule (bid, then
+/// strength, then lower index); the reference [`Matcher::best_match`] is tested against.
+pub fn best_of(degrees: &[MatchDegree], rules: &RuleBase, selection: Selection) -> Option<usize> {
+    let bid = |i: usize| degrees[i].total as f64 * selection.weight(rules[i].strength);
     let mut best: Option<usize> = None;
     for (i, d) in degrees.iter().enumerate() {
         if d.total <= 0.0 {
             continue;
         }
         best = match best {
-            Some(j)
-                if degrees[j].total > d.total
-                    || (degrees[j].total == d.total && rules[j].strength >= rules[i].strength) =>
-            {
+            Some(j) if !beats(bid(i), rules[i].strength, i, bid(j), rules[j].strength, j) => {
                 Some(j)
             }
             _ => Some(i),
@@ -267,7 +279,10 @@ mod tests {
             rule(DC, GREY, 5.0),
         ]);
         assert_eq!(m.best_match(&rules, &p).unwrap().0, 1);
-        assert_eq!(best_of(&m.all(&rules, &p), &rules), Some(1));
+        assert_eq!(
+            best_of(&m.all(&rules, &p), &rules, Selection::BestMatch),
+            Some(1)
+        );
     }
 
     #[test]
@@ -278,7 +293,10 @@ mod tests {
         ir[0] = IrGene::At(1.0);
         let rules = RuleBase::new(vec![rule(DC, [1.0, 0.0, 0.0], 1.0), rule(ir, GREY, 1.0)]);
         assert_eq!(m.best_match(&rules, &p), None);
-        assert_eq!(best_of(&m.all(&rules, &p), &rules), None);
+        assert_eq!(
+            best_of(&m.all(&rules, &p), &rules, Selection::BestMatch),
+            None
+        );
     }
 
     #[test]

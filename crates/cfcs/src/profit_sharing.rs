@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::CreditFunction;
+use crate::config::{CreditFunction, StrengthUpdate};
 use crate::rule_base::RuleBase;
 
 /// Bound on strengths: profit sharing never leaves a rule's strength outside it, so strengths
@@ -52,7 +52,12 @@ impl EpisodeRecord {
 
     /// Distributes the episode's reward over `rules` and resets the record. A rule replaced by
     /// the GA during the episode (its uid changed) is not credited: its successor did not act.
-    pub fn distribute(&mut self, rules: &mut RuleBase, credit: CreditFunction) -> EpisodeReport {
+    pub fn distribute(
+        &mut self,
+        rules: &mut RuleBase,
+        credit: CreditFunction,
+        update: StrengthUpdate,
+    ) -> EpisodeReport {
         // Unique (index, uid) pairs in order of first activation.
         let mut seen: Vec<(usize, u64)> = Vec::new();
         for &f in &self.fired {
@@ -81,7 +86,13 @@ impl EpisodeRecord {
             }
             rule.stats.episodes += 1;
             if delta.is_finite() {
-                rule.strength = (rule.strength + delta).clamp(-STRENGTH_LIMIT, STRENGTH_LIMIT);
+                let next = match update {
+                    StrengthUpdate::Cumulative => rule.strength + delta,
+                    StrengthUpdate::Averaged { rate } => {
+                        rule.strength + rate * (delta - rule.strength)
+                    }
+                };
+                rule.strength = next.clamp(-STRENGTH_LIMIT, STRENGTH_LIMIT);
                 credited.push((i, delta));
             }
         }
@@ -126,7 +137,11 @@ mod tests {
         }
         ep.reward(0.0);
         ep.reward(9.0);
-        let rep = ep.distribute(&mut rules, CreditFunction::Equal);
+        let rep = ep.distribute(
+            &mut rules,
+            CreditFunction::Equal,
+            StrengthUpdate::Cumulative,
+        );
         assert_eq!(rep.distinct_rules, 3);
         assert_eq!(rep.steps, 5);
         // 9 / |E| = 3 for each activated rule, however often it fired.
@@ -146,10 +161,36 @@ mod tests {
             ep.fire(i, i as u64);
         }
         ep.reward(8.0);
-        ep.distribute(&mut rules, CreditFunction::Geometric { ratio: 0.5 });
+        ep.distribute(
+            &mut rules,
+            CreditFunction::Geometric { ratio: 0.5 },
+            StrengthUpdate::Cumulative,
+        );
         assert_eq!(rules[2].strength, 18.0);
         assert_eq!(rules[1].strength, 14.0);
         assert_eq!(rules[0].strength, 12.0);
+    }
+
+    #[test]
+    fn averaged_update_moves_strength_towards_the_share() {
+        let mut rules = base(2);
+        let mut ep = EpisodeRecord::default();
+        ep.fire(0, 0);
+        ep.reward(30.0);
+        let avg = StrengthUpdate::Averaged { rate: 0.25 };
+        ep.distribute(&mut rules, CreditFunction::Equal, avg);
+        // 10 + 0.25 * (30 - 10)
+        assert_eq!(rules[0].strength, 15.0);
+        for _ in 0..200 {
+            ep.fire(0, 0);
+            ep.reward(30.0);
+            ep.distribute(&mut rules, CreditFunction::Equal, avg);
+        }
+        assert!(
+            (rules[0].strength - 30.0).abs() < 1e-9,
+            "bounded by the share"
+        );
+        assert_eq!(rules[1].strength, 10.0);
     }
 
     #[test]
@@ -162,7 +203,11 @@ mod tests {
         r.stats.uid = 99;
         rules.replace(1, r);
         ep.reward(4.0);
-        let rep = ep.distribute(&mut rules, CreditFunction::Equal);
+        let rep = ep.distribute(
+            &mut rules,
+            CreditFunction::Equal,
+            StrengthUpdate::Cumulative,
+        );
         assert_eq!(rules[0].strength, 12.0);
         assert_eq!(rules[1].strength, 10.0);
         assert_eq!(rep.credited, vec![(0, 2.0)]);
@@ -174,7 +219,11 @@ mod tests {
         let before = rules.clone();
         let mut ep = EpisodeRecord::default();
         ep.reward(5.0);
-        let rep = ep.distribute(&mut rules, CreditFunction::Equal);
+        let rep = ep.distribute(
+            &mut rules,
+            CreditFunction::Equal,
+            StrengthUpdate::Cumulative,
+        );
         assert_eq!(rules, before);
         assert_eq!(rep.distinct_rules, 0);
     }

@@ -112,7 +112,8 @@ pub struct Rule {
     pub condition: Condition,
     /// Action part.
     pub action: Action,
-    /// Strength, reinforced by profit sharing; used by the GAs, never by action selection.
+    /// Strength, reinforced by profit sharing; used by the GAs, and by action selection under
+    /// [`Selection::Bid`](crate::config::Selection::Bid).
     pub strength: f64,
     /// Bookkeeping.
     pub stats: RuleStats,
@@ -128,13 +129,16 @@ fn random_ir_gene<R: Rng + ?Sized>(
     } else {
         match around {
             Some(x) => IrGene::At(x),
+            // No draw when the probability is 0, so that the stream stays the literal preset's.
+            None if cfg.ir_far_prob > 0.0 && rng.random_bool(cfg.ir_far_prob) => IrGene::At(0.0),
             None => IrGene::At(rng.random_range(0.0..=1.0)),
         }
     }
 }
 
 impl Rule {
-    /// A rule with uniformly random genes (each IR gene don't care with `dont_care_prob`).
+    /// A rule with random genes: each IR gene don't care with `dont_care_prob`, else "nothing
+    /// near" (0) with `ir_far_prob`, else uniform; the other genes uniform.
     pub fn random<R: Rng + ?Sized>(rng: &mut R, cfg: &RuleBaseConfig, uid: u64, step: u64) -> Self {
         let ir = std::array::from_fn(|_| random_ir_gene(rng, cfg, None));
         let camera = Pyramid {

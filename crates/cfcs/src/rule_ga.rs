@@ -42,6 +42,21 @@ pub fn roulette_unprotected<R: Rng + ?Sized>(
     out
 }
 
+/// The rules the next offspring of the GA replace: `cfg.offspring` unprotected rules chosen by
+/// `cfg.deletion`. [`genetic_search`] draws them first, so a caller can see which rules
+/// protection saved by calling this on a copy of the RNG with no protection.
+pub fn victims<R: Rng + ?Sized>(
+    rules: &RuleBase,
+    protected: &[bool],
+    cfg: &RuleGaConfig,
+    rng: &mut R,
+) -> Vec<usize> {
+    match cfg.deletion {
+        Deletion::Weakest => weakest_unprotected(rules, protected, cfg.offspring),
+        Deletion::Roulette => roulette_unprotected(rules, protected, cfg.offspring, rng),
+    }
+}
+
 fn perturb<R: Rng + ?Sized>(x: f32, sd: f32, lo: f32, hi: f32, rng: &mut R) -> f32 {
     let step = Normal::new(0.0f32, sd).map_or(0.0, |n| n.sample(rng));
     (x + step).clamp(lo, hi)
@@ -121,10 +136,7 @@ pub fn genetic_search<R: Rng + ?Sized>(
     next_uid: &mut u64,
     step: u64,
 ) -> Vec<usize> {
-    let victims = match cfg.deletion {
-        Deletion::Weakest => weakest_unprotected(rules, protected, cfg.offspring),
-        Deletion::Roulette => roulette_unprotected(rules, protected, cfg.offspring, rng),
-    };
+    let victims = victims(rules, protected, cfg, rng);
     let strengths: Vec<f64> = rules.rules().iter().map(|r| r.strength).collect();
     let children: Vec<Rule> = victims
         .iter()

@@ -1,7 +1,7 @@
 //! Learner-level tests: the Fig. 2 loop, determinism, exact save/load, import/export, learning
 //! off, and property tests of the invariants.
 
-use cfcs::config::RuleBaseConfig;
+use cfcs::config::{RuleBaseConfig, Selection};
 use cfcs::matching::{best_of, Matcher};
 use cfcs::pyramid::{Pyramid, PyramidScratch, PyramidShape};
 use cfcs::rule_base::RuleFile;
@@ -334,14 +334,18 @@ proptest! {
     }
 
     #[test]
-    fn best_match_is_the_argmax_of_all_scores(seed in any::<u64>(), product in any::<bool>()) {
+    fn best_match_is_the_argmax_of_all_scores(seed in any::<u64>(), product in any::<bool>(), bid in any::<bool>()) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut cfg = CfcsConfig::default();
         cfg.matching.t_norm = if product { TNorm::Product } else { TNorm::Min };
+        if bid {
+            cfg.matching.selection = Selection::Bid { floor: 0.5 };
+        }
         cfg.rules.dont_care_prob = 0.8;
         let rules = RuleBase::new((0..60).map(|i| {
             let mut r = Rule::random(&mut rng, &cfg.rules, i, 0);
-            r.strength = rng.random_range(0..3) as f64; // many strength ties
+            // Many strength ties, some below the floor.
+            r.strength = rng.random_range(-1..3) as f64 * if bid { 1.5 } else { 1.0 };
             r
         }).collect());
         let mut m = Matcher::new(&cfg);
@@ -349,7 +353,7 @@ proptest! {
             let p = random_perception(&mut rng);
             let fast = m.best_match(&rules, &p).map(|(i, _)| i);
             let all = m.all(&rules, &p);
-            prop_assert_eq!(fast, best_of(&all, &rules));
+            prop_assert_eq!(fast, best_of(&all, &rules, cfg.matching.selection));
             let hint = rng.random_range(0..70); // sometimes out of range: ignored
             prop_assert_eq!(m.best_match_hinted(&rules, &p, Some(hint)).map(|(i, _)| i), fast);
             prop_assert!(all.iter().all(|d| (0.0..=1.0).contains(&d.total)));
