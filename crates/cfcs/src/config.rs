@@ -54,6 +54,31 @@ pub enum NoMatchPolicy {
     Strongest,
 }
 
+/// The action a covering rule starts with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CoverAction {
+    /// A uniformly random action (Wilson's XCS).
+    Random,
+    /// The action of the default rule, the one [`NoMatchPolicy::Strongest`] would fire: covering
+    /// then changes nothing the robot does, it only gives the situation a rule of its own that
+    /// profit sharing and the GA can refine (an exception under Holland's default hierarchy).
+    Default,
+}
+
+/// The strength a covering rule starts with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CoverStrength {
+    /// The mean strength of the rule base.
+    Mean,
+    /// `rules.initial_strength`, as a random rule or an offspring.
+    Initial,
+    /// The lowest strength in the rule base: the new rule is the least trusted, so under
+    /// [`Selection::Bid`] it fires where nothing better matches, and earns the rest.
+    Minimum,
+}
+
 /// How action selection ranks the rules that match ("ActionSelectionFromMatchedRules", Fig. 2).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -70,14 +95,23 @@ pub enum Selection {
         /// by degree, when nothing better matches.
         floor: f64,
     },
+    /// The strongest rule of the match set fires (ties: the higher score, then the lower
+    /// index), as in ZCS. The match set is the alpha-cut of the scores relative to the best:
+    /// every rule scoring at least `cut` times the best score. `cut = 1` is the literal reading
+    /// ([`Selection::BestMatch`]); `cut = 0` admits every rule that matches at all.
+    Strongest {
+        /// Relative cut in [0, 1].
+        cut: f32,
+    },
 }
 
 impl Selection {
-    /// The factor a rule's matching score is multiplied by to rank it, always > 0.
+    /// The factor a rule's matching score is multiplied by to rank it, always > 0 (1 but for
+    /// [`Selection::Bid`]; [`Selection::Strongest`] ranks by strength inside its match set).
     #[inline]
     pub fn weight(self, strength: f64) -> f64 {
         match self {
-            Selection::BestMatch => 1.0,
+            Selection::BestMatch | Selection::Strongest { .. } => 1.0,
             Selection::Bid { floor } => strength.max(floor),
         }
     }
@@ -147,6 +181,10 @@ pub struct MatchingConfig {
     pub no_match: NoMatchPolicy,
     /// How matched rules are ranked.
     pub selection: Selection,
+    /// The action of a covering rule.
+    pub cover_action: CoverAction,
+    /// The strength of a covering rule.
+    pub cover_strength: CoverStrength,
 }
 
 impl Default for MatchingConfig {
@@ -155,6 +193,8 @@ impl Default for MatchingConfig {
             t_norm: TNorm::Min,
             no_match: NoMatchPolicy::Strongest,
             selection: Selection::BestMatch,
+            cover_action: CoverAction::Random,
+            cover_strength: CoverStrength::Mean,
         }
     }
 }
@@ -201,6 +241,18 @@ pub enum Deletion {
     Roulette,
 }
 
+/// Where the rule GA draws its parents from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Parents {
+    /// The whole rule base (a panmictic GA).
+    Panmictic,
+    /// The rules activated since the last GA run (a niche GA, as in Booker's and Wilson's
+    /// classifier systems): offspring resemble rules that match the situations the robot
+    /// meets, so the rule base keeps covering them. Panmictic when none fired.
+    Niche,
+}
+
 /// The genetic search over rules in the classifier module.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -220,6 +272,11 @@ pub struct RuleGaConfig {
     pub offspring_strength: OffspringStrength,
     /// Which rules the offspring replace.
     pub deletion: Deletion,
+    /// Where parents come from.
+    pub parents: Parents,
+    /// Ageing: a rule that has never fired this many decision steps after its creation is
+    /// replaced (by offspring and by covering) before any other. 0 switches it off.
+    pub idle_after: u64,
 }
 
 impl Default for RuleGaConfig {
@@ -232,6 +289,8 @@ impl Default for RuleGaConfig {
             mutation_sd: 0.15,
             offspring_strength: OffspringStrength::Initial,
             deletion: Deletion::Weakest,
+            parents: Parents::Panmictic,
+            idle_after: 0,
         }
     }
 }
@@ -423,13 +482,20 @@ impl CfcsConfig {
                 "in (0, 1]",
             )?;
         }
-        if let Selection::Bid { floor } = self.matching.selection {
-            check(
+        match self.matching.selection {
+            Selection::Bid { floor } => check(
                 floor.is_finite() && floor > 0.0,
                 "matching.selection.floor",
                 floor,
                 "finite and > 0",
-            )?;
+            )?,
+            Selection::Strongest { cut } => check(
+                (0.0..=1.0).contains(&cut),
+                "matching.selection.cut",
+                cut,
+                "in [0, 1]",
+            )?,
+            Selection::BestMatch => {}
         }
         let g = &self.rule_ga;
         check(

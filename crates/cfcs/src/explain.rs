@@ -13,9 +13,6 @@ pub struct MatchedRule {
     pub index: usize,
     /// Its degrees.
     pub degree: MatchDegree,
-    /// What it bid in action selection: the matching score times its selection weight (the
-    /// score itself under the paper's best-match reading).
-    pub bid: f64,
     /// Its strength at decision time.
     pub strength: f64,
     /// Whether the SLGA protects it.
@@ -44,8 +41,8 @@ pub struct Explanation {
     pub action: Action,
     /// Whether the fired rule was created by covering at this step.
     pub covered: bool,
-    /// Every rule with a matching score above 0, highest bid first (ties as in action
-    /// selection).
+    /// Every rule with a matching score above 0, in the order action selection prefers them
+    /// ([`rank`](crate::matching::rank)): the first fired, unless nothing matched.
     pub matched: Vec<MatchedRule>,
     /// Indices of the rules the SLGA protects (bias).
     pub biased: Vec<usize>,

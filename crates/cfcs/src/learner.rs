@@ -20,14 +20,16 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::config::{CfcsConfig, ConfigError, NoMatchPolicy, Observe};
+use crate::config::{
+    CfcsConfig, ConfigError, CoverAction, CoverStrength, NoMatchPolicy, Observe, Parents,
+};
 use crate::explain::{Explanation, MatchedRule, Sequence};
-use crate::matching::{MatchDegree, Matcher};
+use crate::matching::{rank, MatchDegree, Matcher};
 use crate::perception::Perception;
 use crate::profit_sharing::{EpisodeRecord, EpisodeReport};
 use crate::rule::{Action, Rule};
 use crate::rule_base::{RuleBase, RuleFile, RuleFileError};
-use crate::rule_ga::{genetic_search, victims, weakest_unprotected};
+use crate::rule_ga::{genetic_search, idle_unprotected, victims, weakest_unprotected};
 use crate::slga::Slga;
 
 /// The RNG of the learner: ChaCha8, seeded, serialisable, identical on every platform.
@@ -96,6 +98,10 @@ struct State {
     #[serde(default)]
     episode_sequence: Vec<usize>,
     biased: Vec<bool>,
+    /// Rules activated since the last GA run (index and uid), first activation order: the
+    /// niche GA's parent pool.
+    #[serde(default)]
+    active: Vec<(usize, u64)>,
     next_uid: u64,
     learning: bool,
 }
@@ -152,6 +158,7 @@ impl Learner {
                 observed: VecDeque::new(),
                 episode_sequence: Vec::new(),
                 biased: vec![false; n],
+                active: Vec::new(),
                 next_uid: n as u64,
                 learning: true,
             },
@@ -243,6 +250,11 @@ impl Learner {
             r.stats.activations += 1;
             let uid = r.stats.uid;
             self.s.episode.fire(rule, uid);
+            if self.s.config.rule_ga.parents == Parents::Niche
+                && !self.s.active.contains(&(rule, uid))
+            {
+                self.s.active.push((rule, uid));
+            }
             let slga = &self.s.config.slga;
             if slga.enabled && (matched || !slga.observe_matched_only) {
                 match slga.observe {
@@ -277,14 +289,36 @@ impl Learner {
 
     /// No rule matches: covering (when learning) or the strongest rule.
     fn no_match(&mut self, p: &Perception) -> (usize, MatchDegree, bool) {
+        let strongest = self.strongest();
         if self.s.learning && self.s.config.matching.no_match == NoMatchPolicy::Cover {
-            if let Some(&victim) = weakest_unprotected(&self.s.rules, &self.s.biased, 1).first() {
+            let (rules, biased) = (&self.s.rules, &self.s.biased);
+            let idle = idle_unprotected(
+                rules,
+                biased,
+                self.s.config.rule_ga.idle_after,
+                self.s.counters.steps,
+            );
+            let victim = idle
+                .first()
+                .copied()
+                .or_else(|| weakest_unprotected(rules, biased, 1).first().copied());
+            if let Some(victim) = victim {
                 self.s.next_uid += 1;
-                let strength = self.s.rules.mean_strength();
+                let m = &self.s.config.matching;
+                let action = match m.cover_action {
+                    CoverAction::Random => None,
+                    CoverAction::Default => Some(self.s.rules[strongest].action),
+                };
+                let strength = match m.cover_strength {
+                    CoverStrength::Mean => self.s.rules.mean_strength(),
+                    CoverStrength::Initial => self.s.config.rules.initial_strength,
+                    CoverStrength::Minimum => self.s.rules.min_strength(),
+                };
                 let rule = Rule::covering(
                     &mut self.s.rng,
                     &self.s.config.rules,
                     p,
+                    action,
                     strength,
                     self.s.next_uid,
                     self.s.counters.steps,
@@ -295,15 +329,19 @@ impl Learner {
                 return (victim, degree, true);
             }
         }
-        let strongest = (0..self.s.rules.len())
+        (strongest, MatchDegree::default(), false)
+    }
+
+    /// The strongest rule (lowest index on ties): the default that fires when nothing matches.
+    fn strongest(&self) -> usize {
+        (0..self.s.rules.len())
             .max_by(|&a, &b| {
                 self.s.rules[a]
                     .strength
                     .total_cmp(&self.s.rules[b].strength)
                     .then(b.cmp(&a))
             })
-            .expect("rule base is never empty");
-        (strongest, MatchDegree::default(), false)
+            .expect("rule base is never empty")
     }
 
     /// The GA block of Fig. 2.
@@ -320,21 +358,24 @@ impl Learner {
             // What protection changed, seen on a copy of the random stream, so that measuring
             // it shifts nothing.
             let unprotected = vec![false; n];
-            let mut without = victims(
-                &s.rules,
-                &unprotected,
-                &s.config.rule_ga,
-                &mut s.rng.clone(),
-            );
-            let mut with = victims(&s.rules, &s.biased, &s.config.rule_ga, &mut s.rng.clone());
+            let step = s.counters.steps;
+            let ga = &s.config.rule_ga;
+            let mut without = victims(&s.rules, &unprotected, ga, step, &mut s.rng.clone());
+            let mut with = victims(&s.rules, &s.biased, ga, step, &mut s.rng.clone());
             without.sort_unstable();
             with.sort_unstable();
             s.counters.bias_changed_ga_runs += (with != without) as u64;
             s.counters.protected_rules += s.biased.iter().filter(|&&b| b).count() as u64;
         }
+        let pool: Vec<usize> = std::mem::take(&mut s.active)
+            .into_iter()
+            .filter(|&(i, uid)| s.rules[i].stats.uid == uid)
+            .map(|(i, _)| i)
+            .collect();
         let replaced = genetic_search(
             &mut s.rules,
             &s.biased,
+            &pool,
             &s.config.rule_ga,
             &s.config.rules,
             &mut s.rng,
@@ -386,24 +427,16 @@ impl Learner {
     /// Explanation of a decision against the current rule base.
     fn explanation(&mut self, p: &Perception, d: &Decision) -> Explanation {
         let degrees = self.matcher.all(&self.s.rules, p);
-        let mut matched: Vec<MatchedRule> = degrees
-            .iter()
-            .enumerate()
-            .filter(|(_, m)| m.total > 0.0)
-            .map(|(index, &degree)| MatchedRule {
+        let selection = self.s.config.matching.selection;
+        let matched: Vec<MatchedRule> = rank(&degrees, &self.s.rules, selection)
+            .into_iter()
+            .map(|index| MatchedRule {
                 index,
-                degree,
-                bid: self.matcher.bid(&self.s.rules[index], &degree),
+                degree: degrees[index],
                 strength: self.s.rules[index].strength,
                 biased: self.s.biased[index],
             })
             .collect();
-        matched.sort_by(|a, b| {
-            b.bid
-                .total_cmp(&a.bid)
-                .then(b.strength.total_cmp(&a.strength))
-                .then(a.index.cmp(&b.index))
-        });
         let best_sequences = if self.s.config.slga.enabled {
             self.s
                 .slga

@@ -44,7 +44,7 @@ pub struct Matcher {
     t_norm: TNorm,
     selection: Selection,
     scratch: PyramidScratch,
-    /// Scan order: (bound on the bid, IR degree, index).
+    /// Scan order: (bound on the bid or strength, IR degree, index).
     by_bound: Vec<(f64, f32, usize)>,
 }
 
@@ -119,6 +119,32 @@ impl Matcher {
         p: &Perception,
         hint: Option<usize>,
     ) -> Option<(usize, MatchDegree)> {
+        match self.selection {
+            Selection::Strongest { cut } => {
+                let threshold = if cut > 0.0 {
+                    let (_, best) = self.best_bid(rules, p, hint, 1.0)?;
+                    if cut >= 1.0 {
+                        best.total
+                    } else {
+                        best.total * cut
+                    }
+                } else {
+                    f32::MIN_POSITIVE
+                };
+                self.strongest_above(rules, p, threshold)
+            }
+            _ => self.best_bid(rules, p, hint, 0.0),
+        }
+    }
+
+    /// The highest bid (score times weight; the weight forced to 1 when `unit` is 1).
+    fn best_bid(
+        &mut self,
+        rules: &RuleBase,
+        p: &Perception,
+        hint: Option<usize>,
+        unit: f64,
+    ) -> Option<(usize, MatchDegree)> {
         // (index, degrees, bid)
         let mut best: Option<(usize, MatchDegree, f64)> = None;
         let hint = hint.filter(|&h| h < rules.len());
@@ -128,18 +154,25 @@ impl Matcher {
         // tie rule is a total order, so the order changes nothing but the work.
         let mut by_bound = std::mem::take(&mut self.by_bound);
         by_bound.clear();
-        let literal = self.selection == Selection::BestMatch;
-        let bound = |ir: f32, rule: &Rule| ir as f64 * self.selection.weight(rule.strength);
+        let literal = unit == 1.0 || self.selection == Selection::BestMatch;
+        let selection = self.selection;
+        let weight = |rule: &Rule| {
+            if literal {
+                1.0
+            } else {
+                selection.weight(rule.strength)
+            }
+        };
         for (i, rule) in rules.rules().iter().enumerate() {
             let ir = self.ir_degree(rule, p);
             if ir > 0.0 && Some(i) != hint {
-                by_bound.push((bound(ir, rule), ir, i));
+                by_bound.push((ir as f64 * weight(rule), ir, i));
             }
         }
         by_bound.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.2.cmp(&b.2)));
         let hinted = hint.map(|h| {
             let ir = self.ir_degree(&rules[h], p);
-            (bound(ir, &rules[h]), ir, h)
+            (ir as f64 * weight(&rules[h]), ir, h)
         });
         for &(key, ir, i) in hinted.iter().chain(by_bound.iter()) {
             let rule = &rules[i];
@@ -153,27 +186,25 @@ impl Matcher {
                 }
                 break;
             }
-            let weight = self.selection.weight(rule.strength);
+            let w = weight(rule);
             // The camera degree this rule needs to tie the best bid.
             let needed = if literal {
                 best_bid as f32
             } else {
                 // A hair below the exact quotient so that rounding never hides a tie.
-                (best_bid / weight) as f32 * (1.0 - 1e-6)
+                (best_bid / w) as f32 * (1.0 - 1e-6)
             };
-            let floor = match self.t_norm {
-                TNorm::Min => needed,
-                TNorm::Product => needed / ir * (1.0 - 1e-6),
-            };
-            let camera =
-                rule.condition
-                    .camera
-                    .degree_above(p, &self.shape, floor, &mut self.scratch);
+            let camera = rule.condition.camera.degree_above(
+                p,
+                &self.shape,
+                self.camera_floor(needed, ir),
+                &mut self.scratch,
+            );
             let total = self.t_norm.apply(ir, camera);
             if total <= 0.0 {
                 continue;
             }
-            let bid = total as f64 * weight;
+            let bid = total as f64 * w;
             if best.is_none_or(|(j, _, b)| beats(bid, rule.strength, i, b, rules[j].strength, j)) {
                 best = Some((i, MatchDegree { ir, camera, total }, bid));
             }
@@ -182,9 +213,54 @@ impl Matcher {
         best.map(|(i, d, _)| (i, d))
     }
 
-    /// The bid of a rule with these degrees under this matcher's selection.
-    pub fn bid(&self, rule: &Rule, d: &MatchDegree) -> f64 {
-        d.total as f64 * self.selection.weight(rule.strength)
+    /// The camera degree below which a rule with this IR degree cannot reach the score
+    /// `needed` (a hair lower under the product, so that rounding never hides a tie).
+    #[inline]
+    fn camera_floor(&self, needed: f32, ir: f32) -> f32 {
+        match self.t_norm {
+            TNorm::Min => needed,
+            TNorm::Product => needed / ir * (1.0 - 1e-6),
+        }
+    }
+
+    /// The strongest rule scoring at least `threshold` (> 0); ties to the higher score, then
+    /// the lower index. Rules are visited by decreasing strength, and the scan ends at the first
+    /// rule weaker than the one found.
+    fn strongest_above(
+        &mut self,
+        rules: &RuleBase,
+        p: &Perception,
+        threshold: f32,
+    ) -> Option<(usize, MatchDegree)> {
+        let mut order = std::mem::take(&mut self.by_bound);
+        order.clear();
+        for (i, rule) in rules.rules().iter().enumerate() {
+            let ir = self.ir_degree(rule, p);
+            if ir >= threshold {
+                order.push((rule.strength, ir, i));
+            }
+        }
+        order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.2.cmp(&b.2)));
+        let mut best: Option<(usize, MatchDegree)> = None;
+        for &(strength, ir, i) in &order {
+            if best.is_some_and(|(j, _)| rules[j].strength > strength) {
+                break;
+            }
+            // Among equal strengths only a higher score than the best found can win.
+            let needed = best.map_or(threshold, |(_, d)| d.total.max(threshold));
+            let camera = rules[i].condition.camera.degree_above(
+                p,
+                &self.shape,
+                self.camera_floor(needed, ir),
+                &mut self.scratch,
+            );
+            let total = self.t_norm.apply(ir, camera);
+            if total >= threshold && total > 0.0 && best.is_none_or(|(_, d)| total > d.total) {
+                best = Some((i, MatchDegree { ir, camera, total }));
+            }
+        }
+        self.by_bound = order;
+        best
     }
 }
 
@@ -196,23 +272,52 @@ fn beats(bid: f64, strength: f64, i: usize, best_bid: f64, best_strength: f64, j
         || (bid == best_bid && (strength > best_strength || (strength == best_strength && i < j)))
 }
 
-/// The arg-max of a full list of degrees under the selection and the tie rule (bid, then
-/// strength, then lower index); the reference [`Matcher::best_match`] is tested against.
+/// The rule that fires given a full list of degrees, under the selection and its tie rule;
+/// the reference [`Matcher::best_match`] is tested against.
 pub fn best_of(degrees: &[MatchDegree], rules: &RuleBase, selection: Selection) -> Option<usize> {
-    let bid = |i: usize| degrees[i].total as f64 * selection.weight(rules[i].strength);
-    let mut best: Option<usize> = None;
-    for (i, d) in degrees.iter().enumerate() {
-        if d.total <= 0.0 {
-            continue;
+    rank(degrees, rules, selection).first().copied()
+}
+
+/// Every matching rule (score > 0) in the order action selection prefers them: the first fires.
+/// Under [`Selection::Strongest`] the match set comes first, by strength, then score, then
+/// index; the other matching rules follow by score. Otherwise by bid, strength, index.
+pub fn rank(degrees: &[MatchDegree], rules: &RuleBase, selection: Selection) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..degrees.len())
+        .filter(|&i| degrees[i].total > 0.0)
+        .collect();
+    match selection {
+        Selection::Strongest { cut } => {
+            let best = order
+                .iter()
+                .map(|&i| degrees[i].total)
+                .fold(0.0f32, f32::max);
+            let threshold = if cut >= 1.0 { best } else { best * cut };
+            let inside = |i: usize| degrees[i].total >= threshold;
+            order.sort_by(|&a, &b| {
+                inside(b)
+                    .cmp(&inside(a))
+                    .then_with(|| {
+                        if inside(a) && inside(b) {
+                            rules[b].strength.total_cmp(&rules[a].strength)
+                        } else {
+                            std::cmp::Ordering::Equal
+                        }
+                    })
+                    .then(degrees[b].total.total_cmp(&degrees[a].total))
+                    .then(a.cmp(&b))
+            });
         }
-        best = match best {
-            Some(j) if !beats(bid(i), rules[i].strength, i, bid(j), rules[j].strength, j) => {
-                Some(j)
-            }
-            _ => Some(i),
-        };
+        _ => {
+            let bid = |i: usize| degrees[i].total as f64 * selection.weight(rules[i].strength);
+            order.sort_by(|&a, &b| {
+                bid(b)
+                    .total_cmp(&bid(a))
+                    .then(rules[b].strength.total_cmp(&rules[a].strength))
+                    .then(a.cmp(&b))
+            });
+        }
     }
-    best
+    order
 }
 
 #[cfg(test)]

@@ -156,11 +156,13 @@ impl Rule {
     }
 
     /// A covering rule: its condition is centred on the perception (IR genes at the readings
-    /// or don't care; the pyramid on a random pixel with that pixel's colour), its action random.
+    /// or don't care; the pyramid on a random pixel with that pixel's colour), its action
+    /// `action`, or random when `None`.
     pub fn covering<R: Rng + ?Sized>(
         rng: &mut R,
         cfg: &RuleBaseConfig,
         p: &Perception,
+        action: Option<Action>,
         strength: f64,
         uid: u64,
         step: u64,
@@ -176,13 +178,8 @@ impl Rule {
             v: (y as f32 + 0.5) / img.height() as f32,
             colour: img.pixel(x, y).map(|c| c as f32 / 255.0),
         };
-        Self::new(
-            Condition { ir, camera },
-            Action::random(rng),
-            strength,
-            uid,
-            step,
-        )
+        let action = action.unwrap_or_else(|| Action::random(rng));
+        Self::new(Condition { ir, camera }, action, strength, uid, step)
     }
 
     /// A rule from its parts, with fresh statistics.

@@ -142,6 +142,15 @@ impl RuleBase {
         self.rules.iter().map(|r| r.strength).sum::<f64>() / self.rules.len() as f64
     }
 
+    /// Lowest strength (0 for an empty base).
+    pub fn min_strength(&self) -> f64 {
+        self.rules
+            .iter()
+            .map(|r| r.strength)
+            .reduce(f64::min)
+            .unwrap_or(0.0)
+    }
+
     /// The human-readable export.
     pub fn to_file(&self) -> RuleFile {
         RuleFile {

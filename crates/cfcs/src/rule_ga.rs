@@ -42,19 +42,49 @@ pub fn roulette_unprotected<R: Rng + ?Sized>(
     out
 }
 
-/// The rules the next offspring of the GA replace: `cfg.offspring` unprotected rules chosen by
-/// `cfg.deletion`. [`genetic_search`] draws them first, so a caller can see which rules
-/// protection saved by calling this on a copy of the RNG with no protection.
+/// Unprotected rules that have never fired although they are at least `age` decision steps old
+/// at `step`, oldest first (then lowest index); none when `age` is 0. A rule that never fires
+/// is never reinforced or punished, so strength alone would keep it forever.
+pub fn idle_unprotected(rules: &RuleBase, protected: &[bool], age: u64, step: u64) -> Vec<usize> {
+    if age == 0 {
+        return Vec::new();
+    }
+    let mut idle: Vec<usize> = (0..rules.len())
+        .filter(|&i| {
+            let st = &rules[i].stats;
+            !protected[i] && st.activations == 0 && step.saturating_sub(st.born_at) >= age
+        })
+        .collect();
+    idle.sort_by_key(|&i| (rules[i].stats.born_at, i));
+    idle
+}
+
+/// The rules the next offspring of the GA replace: up to `cfg.offspring` unprotected rules,
+/// idle ones first ([`idle_unprotected`] with `cfg.idle_after`), then as `cfg.deletion` chooses.
+/// [`genetic_search`] draws them first, so a caller can see which rules protection saved by
+/// calling this on a copy of the RNG with no protection.
 pub fn victims<R: Rng + ?Sized>(
     rules: &RuleBase,
     protected: &[bool],
     cfg: &RuleGaConfig,
+    step: u64,
     rng: &mut R,
 ) -> Vec<usize> {
-    match cfg.deletion {
-        Deletion::Weakest => weakest_unprotected(rules, protected, cfg.offspring),
-        Deletion::Roulette => roulette_unprotected(rules, protected, cfg.offspring, rng),
+    let mut out = idle_unprotected(rules, protected, cfg.idle_after, step);
+    out.truncate(cfg.offspring);
+    let rest = cfg.offspring - out.len();
+    if rest == 0 {
+        return out;
     }
+    let mut taken = protected.to_vec();
+    for &i in &out {
+        taken[i] = true;
+    }
+    out.extend(match cfg.deletion {
+        Deletion::Weakest => weakest_unprotected(rules, &taken, rest),
+        Deletion::Roulette => roulette_unprotected(rules, &taken, rest, rng),
+    });
+    out
 }
 
 fn perturb<R: Rng + ?Sized>(x: f32, sd: f32, lo: f32, hi: f32, rng: &mut R) -> f32 {
@@ -127,21 +157,35 @@ fn offspring<R: Rng + ?Sized>(
 /// One run of the rule GA. Creates up to `cfg.offspring` rules, each replacing one of the
 /// weakest unprotected rules in place; returns the replaced indices. `next_uid` hands out rule
 /// ids; `step` is the creation time recorded in the offspring.
+/// `pool` is the rules parents may come from (all of them when empty): under a niche GA the
+/// rules activated since the last GA run.
+#[allow(clippy::too_many_arguments)]
 pub fn genetic_search<R: Rng + ?Sized>(
     rules: &mut RuleBase,
     protected: &[bool],
+    pool: &[usize],
     cfg: &RuleGaConfig,
     rb: &RuleBaseConfig,
     rng: &mut R,
     next_uid: &mut u64,
     step: u64,
 ) -> Vec<usize> {
-    let victims = victims(rules, protected, cfg, rng);
-    let strengths: Vec<f64> = rules.rules().iter().map(|r| r.strength).collect();
+    let victims = victims(rules, protected, cfg, step, rng);
+    let all: Vec<usize>;
+    let pool = if pool.is_empty() {
+        all = (0..rules.len()).collect();
+        &all
+    } else {
+        pool
+    };
+    let strengths: Vec<f64> = pool.iter().map(|&i| rules[i].strength).collect();
     let children: Vec<Rule> = victims
         .iter()
         .map(|_| {
-            let (a, b) = (roulette(&strengths, rng), roulette(&strengths, rng));
+            let (a, b) = (
+                pool[roulette(&strengths, rng)],
+                pool[roulette(&strengths, rng)],
+            );
             let (cond, act) = offspring(&rules[a], &rules[b], cfg, rb, rng);
             let strength = match cfg.offspring_strength {
                 OffspringStrength::Initial => rb.initial_strength,
@@ -191,6 +235,7 @@ mod tests {
         let replaced = genetic_search(
             &mut rules,
             &protected,
+            &[],
             &cfg,
             &RuleBaseConfig::default(),
             &mut rng,
@@ -243,6 +288,7 @@ mod tests {
         let replaced = genetic_search(
             &mut rules,
             &[true; 4],
+            &[],
             &RuleGaConfig::default(),
             &RuleBaseConfig::default(),
             &mut rng,

@@ -147,33 +147,40 @@ fn ccs_protects_rules_named_by_best_individuals() {
 
 #[test]
 fn explanation_agrees_with_decision() {
-    let mut l = Learner::from_seed(small_config(), 8).unwrap();
-    let mut world = ChaCha8Rng::seed_from_u64(2);
-    run(&mut l, &mut world, 2, 30);
-    for _ in 0..20 {
-        let p = random_perception(&mut world);
-        let (d, e) = l.decide_explained(&p);
-        assert_eq!(e.fired, d.rule);
-        assert_eq!(e.action, d.action);
-        if d.degree.total > 0.0 {
-            assert_eq!(e.matched[0].index, d.rule);
-            assert_eq!(e.matched[0].degree, d.degree);
-        } else {
-            // Nothing matched: the strongest rule fired and the explanation lists no match.
-            assert!(e.matched.is_empty());
-            let max = l
-                .rules()
-                .rules()
-                .iter()
-                .map(|r| r.strength)
-                .fold(f64::MIN, f64::max);
-            assert_eq!(l.rules()[d.rule].strength, max);
+    for selection in [Selection::BestMatch, Selection::Strongest { cut: 0.0 }] {
+        let mut c = small_config();
+        c.matching.selection = selection;
+        let mut l = Learner::from_seed(c, 8).unwrap();
+        let mut world = ChaCha8Rng::seed_from_u64(2);
+        run(&mut l, &mut world, 2, 30);
+        for _ in 0..20 {
+            let p = random_perception(&mut world);
+            let before = l.rules().clone();
+            let (d, e) = l.decide_explained(&p);
+            assert_eq!(e.fired, d.rule);
+            assert_eq!(e.action, d.action);
+            assert_eq!(d.matched, !e.matched.is_empty());
+            if d.matched {
+                assert_eq!(e.matched[0].index, d.rule);
+                assert_eq!(e.matched[0].degree, d.degree);
+            } else {
+                // Nothing matched: the strongest rule fired and the explanation lists no match.
+                let max = before
+                    .rules()
+                    .iter()
+                    .map(|r| r.strength)
+                    .fold(f64::MIN, f64::max);
+                assert_eq!(before[d.rule].strength, max);
+            }
+            // The order is the selection's, on the rule base the decision saw.
+            let mut m = Matcher::new(l.config());
+            let degrees: Vec<_> = before.rules().iter().map(|r| m.degree(r, &p)).collect();
+            assert_eq!(
+                e.matched.iter().map(|m| m.index).collect::<Vec<_>>(),
+                cfcs::matching::rank(&degrees, &before, selection)
+            );
+            assert_eq!(e.best_sequences.len(), l.config().slga.bias_individuals);
         }
-        assert!(e
-            .matched
-            .windows(2)
-            .all(|w| w[0].degree.total >= w[1].degree.total));
-        assert_eq!(e.best_sequences.len(), l.config().slga.bias_individuals);
     }
 }
 
@@ -334,13 +341,18 @@ proptest! {
     }
 
     #[test]
-    fn best_match_is_the_argmax_of_all_scores(seed in any::<u64>(), product in any::<bool>(), bid in any::<bool>()) {
+    fn best_match_is_the_argmax_of_all_scores(seed in any::<u64>(), product in any::<bool>(), kind in 0..5u8) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut cfg = CfcsConfig::default();
         cfg.matching.t_norm = if product { TNorm::Product } else { TNorm::Min };
-        if bid {
-            cfg.matching.selection = Selection::Bid { floor: 0.5 };
-        }
+        cfg.matching.selection = match kind {
+            0 => Selection::BestMatch,
+            1 => Selection::Bid { floor: 0.5 },
+            2 => Selection::Strongest { cut: 0.0 },
+            3 => Selection::Strongest { cut: 0.6 },
+            _ => Selection::Strongest { cut: 1.0 },
+        };
+        let bid = kind > 0;
         cfg.rules.dont_care_prob = 0.8;
         let rules = RuleBase::new((0..60).map(|i| {
             let mut r = Rule::random(&mut rng, &cfg.rules, i, 0);
@@ -354,6 +366,13 @@ proptest! {
             let fast = m.best_match(&rules, &p).map(|(i, _)| i);
             let all = m.all(&rules, &p);
             prop_assert_eq!(fast, best_of(&all, &rules, cfg.matching.selection));
+            if kind == 4 {
+                // The literal reading and a cut of 1 are the same selection.
+                let mut lc = cfg.clone();
+                lc.matching.selection = Selection::BestMatch;
+                let literal = Matcher::new(&lc).best_match(&rules, &p).map(|(i, _)| i);
+                prop_assert_eq!(fast, literal);
+            }
             let hint = rng.random_range(0..70); // sometimes out of range: ignored
             prop_assert_eq!(m.best_match_hinted(&rules, &p, Some(hint)).map(|(i, _)| i), fast);
             prop_assert!(all.iter().all(|d| (0.0..=1.0).contains(&d.total)));
