@@ -11,8 +11,8 @@ trap 'rm -rf "$out"' EXIT
 python3 - "$out/summary.json" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
-steps = sum(r["steps"] for a in ("fcs", "ccs") for r in s[a]["runs"])
-eps = sum(r["episodes"] for a in ("fcs", "ccs") for r in s[a]["runs"])
+steps = sum(r["steps"] for a in ("fcs", "ccs") for r in s["arms"][a]["runs"])
+eps = sum(r["episodes"] for a in ("fcs", "ccs") for r in s["arms"][a]["runs"])
 print(f"default study: {len(s['seeds'])} paired seeds, {eps} episodes, {steps} steps")
-print(f"wall time {s['seconds']:.1f} s on {s['threads']} threads: {s['episodes_per_second']:.0f} episodes/s, {steps / s['seconds']:.0f} steps/s")
+print(f"wall time {s['wall_seconds']:.1f} s on {s['threads']} threads: {s['episodes_per_second']:.0f} episodes/s, {steps / s['wall_seconds']:.0f} steps/s")
 PY

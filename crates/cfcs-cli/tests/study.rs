@@ -298,3 +298,43 @@ fn the_binary_writes_every_file_and_figure() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("interval_episodes"));
 }
+
+fn paper_literal() -> ExperimentConfig {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/paper-literal.toml");
+    ExperimentConfig::from_file(&path).unwrap()
+}
+
+#[test]
+fn the_paper_literal_preset_is_the_literal_reading() {
+    let c = paper_literal();
+    assert_eq!(c.learner, cfcs::CfcsConfig::paper_literal());
+    // Only the learner differs from the defaults.
+    assert_eq!(
+        ExperimentConfig {
+            learner: ExperimentConfig::default().learner,
+            ..c
+        },
+        ExperimentConfig::default()
+    );
+    assert_ne!(
+        cfcs::CfcsConfig::paper_literal(),
+        cfcs::CfcsConfig::default()
+    );
+}
+
+#[test]
+fn the_paper_literal_preset_reproduces_the_study_before_issue_11() {
+    // Seed 2, FCS, first two intervals, as the pre-issue-11 code ran them (its default study's
+    // runs/fcs_seed2_episodes.csv): 58 and 88 successes, 22,013 steps, 1,645 distinct rules
+    // summed over the episodes.
+    let cfg = ExperimentConfig {
+        max_intervals: 2,
+        frozen_episodes: 0,
+        ..paper_literal()
+    };
+    let r = train(&cfg, Arm::Fcs, 2, &mut |_| {}).unwrap();
+    assert_eq!(r.successes(), vec![58, 88]);
+    assert_eq!(r.steps, 22_013);
+    let distinct: usize = r.episodes.iter().map(|e| e.distinct_rules).sum();
+    assert_eq!(distinct, 1_645);
+}

@@ -163,10 +163,10 @@ impl Default for RuleBaseConfig {
             ir_half_width: 0.3,
             dont_care_prob: 0.7,
             ir_far_prob: 0.0,
-            pyramid_half_width_u: 0.2,
-            pyramid_half_width_v: 0.3,
+            pyramid_half_width_u: 0.3,
+            pyramid_half_width_v: 0.5,
             colour_half_width: 0.35,
-            initial_strength: 10.0,
+            initial_strength: 0.0,
         }
     }
 }
@@ -191,10 +191,10 @@ impl Default for MatchingConfig {
     fn default() -> Self {
         Self {
             t_norm: TNorm::Min,
-            no_match: NoMatchPolicy::Strongest,
-            selection: Selection::BestMatch,
+            no_match: NoMatchPolicy::Cover,
+            selection: Selection::Strongest { cut: 0.0 },
             cover_action: CoverAction::Random,
-            cover_strength: CoverStrength::Mean,
+            cover_strength: CoverStrength::Initial,
         }
     }
 }
@@ -213,7 +213,7 @@ impl Default for ProfitSharingConfig {
     fn default() -> Self {
         Self {
             credit: CreditFunction::Equal,
-            update: StrengthUpdate::Cumulative,
+            update: StrengthUpdate::Averaged { rate: 0.1 },
         }
     }
 }
@@ -239,6 +239,13 @@ pub enum Deletion {
     /// Roulette over weakness (`max strength - strength`, plus 1 % of the span): weak rules
     /// are likely victims, strong ones possible, so protection by bias matters.
     Roulette,
+    /// Tournament: `size` unprotected rules drawn uniformly, the weakest of them replaced. The
+    /// size sets the pressure: 1 is uniform deletion, large sizes approach `weakest`; small
+    /// ones reach mid-ranked rules, so protection by bias matters.
+    Tournament {
+        /// Rules per tournament, at least 1.
+        size: usize,
+    },
 }
 
 /// Where the rule GA draws its parents from.
@@ -288,9 +295,9 @@ impl Default for RuleGaConfig {
             mutation_prob: 0.1,
             mutation_sd: 0.15,
             offspring_strength: OffspringStrength::Initial,
-            deletion: Deletion::Weakest,
-            parents: Parents::Panmictic,
-            idle_after: 0,
+            deletion: Deletion::Roulette,
+            parents: Parents::Niche,
+            idle_after: 3000,
         }
     }
 }
@@ -348,8 +355,8 @@ impl Default for SlgaConfig {
             mutation_prob: 0.05,
             window: 300,
             observe: Observe::Rewarded,
-            observe_matched_only: false,
-            collapse_repeats: false,
+            observe_matched_only: true,
+            collapse_repeats: true,
             bias_individuals: 3,
         }
     }
@@ -409,6 +416,30 @@ fn width(w: f32) -> bool {
 }
 
 impl CfcsConfig {
+    /// The literal reading of the paper, as this project shipped it before the learning study
+    /// of `docs/PARAMETERS.md`: the best-matching rule fires whatever its strength
+    /// ([`Selection::BestMatch`]), strengths accumulate ([`StrengthUpdate::Cumulative`]), the
+    /// strongest rule fires when nothing matches, a panmictic rule GA replaces the weakest
+    /// rules, and extraction observes the raw activation sequence. `configs/paper-literal.toml`
+    /// is this configuration (tested).
+    pub fn paper_literal() -> Self {
+        let mut c = Self::default();
+        c.rules.pyramid_half_width_u = 0.2;
+        c.rules.pyramid_half_width_v = 0.3;
+        c.rules.initial_strength = 10.0;
+        c.matching.selection = Selection::BestMatch;
+        c.matching.no_match = NoMatchPolicy::Strongest;
+        c.matching.cover_action = CoverAction::Random;
+        c.matching.cover_strength = CoverStrength::Mean;
+        c.profit_sharing.update = StrengthUpdate::Cumulative;
+        c.rule_ga.parents = Parents::Panmictic;
+        c.rule_ga.deletion = Deletion::Weakest;
+        c.rule_ga.idle_after = 0;
+        c.slga.observe_matched_only = false;
+        c.slga.collapse_repeats = false;
+        c
+    }
+
     /// The plain FCS baseline: the same configuration with the SLGA switched off.
     pub fn fcs(mut self) -> Self {
         self.slga.enabled = false;
@@ -528,6 +559,9 @@ impl CfcsConfig {
             g.mutation_sd,
             "finite and >= 0",
         )?;
+        if let Deletion::Tournament { size } = g.deletion {
+            check(size >= 1, "rule_ga.deletion.size", size, "at least 1")?;
+        }
         let s = &self.slga;
         check(
             s.population >= 2,

@@ -494,7 +494,10 @@ impl Learner {
                 "an SLGA allele or observed rule is out of range",
             ));
         }
-        if s.episode.fired.iter().any(|&(i, _)| i >= n) {
+        if s.episode.fired.iter().any(|&(i, _)| i >= n)
+            || s.active.iter().any(|&(i, _)| i >= n)
+            || s.episode_sequence.iter().any(|&i| i >= n)
+        {
             return Err(StateError::Inconsistent(
                 "the episode names a rule out of range",
             ));

@@ -358,7 +358,7 @@ mod tests {
 
     #[test]
     fn best_rule_wins() {
-        let mut m = Matcher::new(&CfcsConfig::default());
+        let mut m = Matcher::new(&CfcsConfig::paper_literal());
         let mut ir = DC;
         ir[2] = IrGene::At(0.9);
         let rules = RuleBase::new(vec![
@@ -376,7 +376,7 @@ mod tests {
 
     #[test]
     fn ties_go_to_strength_then_lower_index() {
-        let mut m = Matcher::new(&CfcsConfig::default());
+        let mut m = Matcher::new(&CfcsConfig::paper_literal());
         let p = grey_perception([0.0; 6]);
         let rules = RuleBase::new(vec![
             rule(DC, GREY, 1.0),

@@ -83,7 +83,34 @@ pub fn victims<R: Rng + ?Sized>(
     out.extend(match cfg.deletion {
         Deletion::Weakest => weakest_unprotected(rules, &taken, rest),
         Deletion::Roulette => roulette_unprotected(rules, &taken, rest, rng),
+        Deletion::Tournament { size } => tournament_unprotected(rules, &taken, rest, size, rng),
     });
+    out
+}
+
+/// Up to `n` distinct unprotected rules, each the weakest (then lowest index) of `size` drawn
+/// uniformly with replacement from those still unprotected.
+pub fn tournament_unprotected<R: Rng + ?Sized>(
+    rules: &RuleBase,
+    protected: &[bool],
+    n: usize,
+    size: usize,
+    rng: &mut R,
+) -> Vec<usize> {
+    let mut pool: Vec<usize> = (0..rules.len()).filter(|&i| !protected[i]).collect();
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n && !pool.is_empty() {
+        let k = (0..size.max(1))
+            .map(|_| rng.random_range(0..pool.len()))
+            .min_by(|&a, &b| {
+                rules[pool[a]]
+                    .strength
+                    .total_cmp(&rules[pool[b]].strength)
+                    .then(pool[a].cmp(&pool[b]))
+            })
+            .expect("size >= 1");
+        out.push(pool.swap_remove(k));
+    }
     out
 }
 
@@ -204,6 +231,7 @@ pub fn genetic_search<R: Rng + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::CfcsConfig;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -230,7 +258,7 @@ mod tests {
         let mut uid = 100;
         let cfg = RuleGaConfig {
             offspring: 3,
-            ..RuleGaConfig::default()
+            ..CfcsConfig::paper_literal().rule_ga
         };
         let replaced = genetic_search(
             &mut rules,
@@ -277,6 +305,28 @@ mod tests {
             hits[9] > 0,
             "strong rules remain possible victims: {hits:?}"
         );
+    }
+
+    #[test]
+    fn tournament_deletion_spares_protected_and_scales_with_size() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let rules = base(&mut rng, 10);
+        let mut protected = vec![false; 10];
+        protected[0] = true;
+        let mut weakest_hits = [0u32; 3];
+        for (k, size) in [1, 3, 10].into_iter().enumerate() {
+            for _ in 0..2000 {
+                let v = tournament_unprotected(&rules, &protected, 2, size, &mut rng);
+                assert_eq!(v.len(), 2);
+                assert_ne!(v[0], v[1]);
+                assert!(!v.contains(&0), "protected rule deleted");
+                weakest_hits[k] += v.contains(&1) as u32;
+            }
+        }
+        // Uniform (size 1): rule 1 is one of 2 victims among 9 about 22% of the time; bigger
+        // tournaments pick the weakest more often.
+        assert!((300..600).contains(&weakest_hits[0]), "{weakest_hits:?}");
+        assert!(weakest_hits[0] < weakest_hits[1] && weakest_hits[1] < weakest_hits[2]);
     }
 
     #[test]

@@ -159,8 +159,9 @@ fn explanation_agrees_with_decision() {
             let (d, e) = l.decide_explained(&p);
             assert_eq!(e.fired, d.rule);
             assert_eq!(e.action, d.action);
-            assert_eq!(d.matched, !e.matched.is_empty());
-            if d.matched {
+            assert_eq!(d.matched || d.covered, !e.matched.is_empty());
+            if d.matched || d.covered {
+                // A covering rule is made to match the perception it was made for.
                 assert_eq!(e.matched[0].index, d.rule);
                 assert_eq!(e.matched[0].degree, d.degree);
             } else {
@@ -171,6 +172,9 @@ fn explanation_agrees_with_decision() {
                     .map(|r| r.strength)
                     .fold(f64::MIN, f64::max);
                 assert_eq!(before[d.rule].strength, max);
+            }
+            if d.covered {
+                continue;
             }
             // The order is the selection's, on the rule base the decision saw.
             let mut m = Matcher::new(l.config());
@@ -249,30 +253,72 @@ fn export_import_round_trip_and_hand_written_rules() {
     assert!(tiny.import_rules(&file).is_err());
 }
 
+/// The activations extraction sees of these decisions: matched firings only, consecutive
+/// repeats collapsed (the defaults), or all of them (the literal preset).
+fn extracted(decisions: &[cfcs::Decision], filtered: bool) -> Vec<usize> {
+    let mut out: Vec<usize> = Vec::new();
+    for d in decisions {
+        if filtered && (!d.matched || out.last() == Some(&d.rule)) {
+            continue;
+        }
+        out.push(d.rule);
+    }
+    out
+}
+
 #[test]
 fn extraction_observes_rewarded_episodes_only_by_default() {
-    let mut l = Learner::from_seed(small_config(), 2).unwrap();
-    let mut world = ChaCha8Rng::seed_from_u64(0);
-    let mut fired = Vec::new();
-    for _ in 0..5 {
-        fired.push(l.decide(&random_perception(&mut world)).rule);
+    for (config, filtered) in [
+        (small_config(), true),
+        (
+            CfcsConfig {
+                rules: small_config().rules,
+                rule_ga: small_config().rule_ga,
+                slga: small_config().slga,
+                ..CfcsConfig::paper_literal()
+            },
+            false,
+        ),
+    ] {
+        let mut c = config;
+        c.slga.collapse_repeats = filtered;
+        c.slga.observe_matched_only = filtered;
+        let mut l = Learner::from_seed(c.clone(), 2).unwrap();
+        let mut world = ChaCha8Rng::seed_from_u64(0);
+        let mut decisions = Vec::new();
+        for _ in 0..5 {
+            decisions.push(l.decide(&random_perception(&mut world)));
+        }
+        l.reward(-1.0);
+        l.end_episode();
+        assert!(l.observed().is_empty(), "a failed episode is not observed");
+        // Repeats: the same perception several times in a row mostly fires the same rule.
+        let p = random_perception(&mut world);
+        for k in 0..8 {
+            let q = if k % 3 == 0 {
+                random_perception(&mut world)
+            } else {
+                p.clone()
+            };
+            decisions.push(l.decide(&q));
+        }
+        l.reward(3.0);
+        l.end_episode();
+        let expected = extracted(&decisions[5..], filtered);
+        assert_eq!(l.observed(), expected);
+        if filtered {
+            assert!(expected.windows(2).all(|w| w[0] != w[1]));
+        } else {
+            assert_eq!(expected.len(), 8);
+        }
+        c.slga.observe = cfcs::config::Observe::All;
+        let mut all = Learner::from_seed(c, 2).unwrap();
+        let mut seen = Vec::new();
+        for _ in 0..5 {
+            seen.push(all.decide(&random_perception(&mut world)));
+        }
+        assert_eq!(all.observed(), extracted(&seen, filtered));
     }
-    l.reward(-1.0);
-    l.end_episode();
-    assert!(l.observed().is_empty(), "a failed episode is not observed");
-    for _ in 0..5 {
-        fired.push(l.decide(&random_perception(&mut world)).rule);
-    }
-    l.reward(3.0);
-    l.end_episode();
-    assert_eq!(l.observed(), fired[5..]);
-    let mut c = small_config();
-    c.slga.observe = cfcs::config::Observe::All;
-    let mut all = Learner::from_seed(c, 2).unwrap();
-    for _ in 0..5 {
-        all.decide(&random_perception(&mut world));
-    }
-    assert_eq!(all.observed().len(), 5);
 }
 
 #[test]
@@ -403,5 +449,90 @@ proptest! {
         // The state always saves and reloads (no NaN anywhere).
         let back = Learner::load_json(&l.save_json()).unwrap();
         prop_assert_eq!(&back, &l);
+    }
+}
+
+/// A learner whose rule `k` is the weakest by far and whose SLGA names only rule `k` (every
+/// individual is `k k k`), or no rule at all when `bias` is false (no biased individuals). Its
+/// rule GA runs at the next decision and deletes the weakest rules; when `unmatchable`, no rule
+/// can match a perception with IR readings at 0 (every rule wants an IR reading of 1).
+fn rigged(k: usize, bias: bool, unmatchable: bool) -> Learner {
+    let mut c = small_config();
+    c.rule_ga.interval = 1;
+    c.rule_ga.deletion = cfcs::config::Deletion::Weakest;
+    c.rule_ga.idle_after = 0;
+    if !bias {
+        c.slga.bias_individuals = 0;
+    }
+    let l = Learner::from_seed(c, 4).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&l.save_json()).unwrap();
+    for (i, r) in v["rules"]["rules"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .enumerate()
+    {
+        r["strength"] = serde_json::json!(if i == k { -1000.0 } else { 5.0 + i as f64 });
+        if unmatchable {
+            r["condition"]["ir"] = serde_json::json!([1.0, 1.0, 1.0, 1.0, 1.0, 1.0]);
+        }
+    }
+    for ind in v["slga"]["population"].as_array_mut().unwrap() {
+        ind["genes"] = serde_json::json!([k, k, k]);
+    }
+    // Covering reads the bias of the last GA block; set it as that block would have.
+    v["biased"][k] = serde_json::json!(bias);
+    Learner::load_json(&v.to_string()).unwrap()
+}
+
+#[test]
+fn bias_saves_the_weakest_rule_from_the_rule_ga() {
+    let k = 3;
+    let p = random_perception(&mut ChaCha8Rng::seed_from_u64(9));
+    for bias in [true, false] {
+        let mut l = rigged(k, bias, false);
+        let uid = l.rules()[k].stats.uid;
+        let before = l.counters().replacements;
+        l.decide(&p); // step 1: the GA block runs (interval 1)
+        assert_eq!(l.counters().ga_runs, 1);
+        assert_eq!(l.counters().replacements, before + 2);
+        assert_eq!(
+            l.biased()[k],
+            bias,
+            "the SLGA names rule {k} only when biasing"
+        );
+        let survived = l.rules()[k].stats.uid == uid;
+        assert_eq!(
+            survived, bias,
+            "the weakest rule survives the GA exactly when the SLGA protects it"
+        );
+        // Protection changed the victims, and the learner counted it.
+        assert_eq!(l.counters().bias_changed_ga_runs, bias as u64);
+    }
+}
+
+#[test]
+fn bias_saves_the_weakest_rule_from_covering() {
+    let k = 5;
+    // IR readings 0: no rule (all want 1) matches, so the learner covers.
+    let img = Image::from_rgb(80, 60, [90, 90, 90].repeat(4800)).unwrap();
+    let p = Perception::new([0.0; 6], img).unwrap();
+    for bias in [true, false] {
+        let mut c = rigged(k, bias, true).config().clone();
+        c.rule_ga.interval = 1000; // no GA block at this step: covering alone
+        let mut v: serde_json::Value =
+            serde_json::from_str(&rigged(k, bias, true).save_json()).unwrap();
+        v["config"] = serde_json::to_value(&c).unwrap();
+        let mut l = Learner::load_json(&v.to_string()).unwrap();
+        let uid = l.rules()[k].stats.uid;
+        let d = l.decide(&p);
+        assert!(d.covered && !d.matched);
+        assert_eq!(l.counters().covers, 1);
+        assert_eq!(
+            l.rules()[k].stats.uid == uid,
+            bias,
+            "covering replaces the weakest rule unless the SLGA protects it"
+        );
+        assert_eq!(d.rule == k, !bias);
     }
 }
