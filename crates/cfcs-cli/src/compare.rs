@@ -525,6 +525,27 @@ pub fn markdown(s: &Summary) -> String {
         ));
     }
     m.push_str(&format!(
+        "\n## Per seed\n\nCriterion interval (- never within the cap) and successes of the trained robot in the {} frozen evaluation episodes (learning off, the same worlds for both arms).\n\n\
+         | seed | FCS criterion | CCS criterion | FCS frozen | CCS frozen | FCS no-match | CCS no-match | CCS bias changed | CCS protected rules |\n|---|---|---|---|---|---|---|---|---|\n",
+        s.config.frozen_episodes
+    ));
+    let crit = |r: &RunSummary| r.criterion_interval.map_or("-".into(), |c| c.to_string());
+    let opt = |x: Option<f64>, digits: usize| x.map_or("-".into(), |v| format!("{v:.digits$}"));
+    for (f, c) in s.arms.fcs.runs.iter().zip(&s.arms.ccs.runs) {
+        m.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {} | {} |\n",
+            f.seed,
+            crit(f),
+            crit(c),
+            f.frozen_successes,
+            c.frozen_successes,
+            f.no_match_share,
+            c.no_match_share,
+            opt(c.bias_changed_share, 3),
+            opt(c.mean_protected_rules, 1),
+        ));
+    }
+    m.push_str(&format!(
         "\nWall time {:.1} s on {} threads, {:.0} episodes/s.\n",
         s.wall_seconds, s.threads, s.episodes_per_second
     ));

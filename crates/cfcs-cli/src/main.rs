@@ -49,9 +49,9 @@ enum Cmd {
         /// Experiment configuration (TOML); defaults when absent.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Paired seeds: `A..B` (inclusive), or a bare N for 1..N. Tuning used 1..30 only; the
-        /// README's study runs on the held-out 101..130.
-        #[arg(long, default_value = "1..30")]
+        /// Paired seeds: `A..B` (inclusive), or a bare N for 1..N. The default is the README's
+        /// study, on seeds no tuning decision has seen; tuning used 1..30 only.
+        #[arg(long, default_value = "101..130")]
         seeds: SeedRange,
         /// Worker threads (default: all cores). Results do not depend on it.
         #[arg(long)]
@@ -120,18 +120,22 @@ fn reached(runs: &[khepera::render::Run]) -> usize {
     runs.iter().filter(|r| r.success).count()
 }
 
+/// Fig. 7's panel: the first `trajectory_episodes` of the frozen evaluation, titled with
+/// their count and the whole frozen evaluation's (`frozen` successes of `frozen_episodes`).
 fn trajectories_panel(
     cfg: &ExperimentConfig,
     learner: &cfcs::Learner,
     seed: u64,
     title: &str,
+    frozen: u32,
 ) -> Result<Panel> {
     let runs = evaluate(cfg, learner, seed, cfg.trajectory_episodes, false)?;
     let ok = reached(&runs);
     Ok(Panel {
         title: format!(
-            "{title} (seed {seed}): {ok}/{} evaluation episodes reach the light",
-            runs.len()
+            "{title} seed {seed}, frozen: {ok}/{} shown, {frozen}/{} reach",
+            runs.len(),
+            cfg.frozen_episodes
         ),
         runs,
     })
@@ -172,7 +176,13 @@ fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Resu
     )?;
     let summary = run_summary(&r, &cfg);
     let world = world_of(&cfg)?;
-    let panel = trajectories_panel(&cfg, &r.learner, r.seed, &arm.name().to_uppercase())?;
+    let panel = trajectories_panel(
+        &cfg,
+        &r.learner,
+        r.seed,
+        &arm.name().to_uppercase(),
+        r.frozen_successes,
+    )?;
     let (evaluated, ok) = (panel.runs.len(), reached(&panel.runs));
     let json = serde_json::json!({
         "config": cfg,
@@ -254,7 +264,13 @@ fn cmd_figures(config: Option<PathBuf>, dir: PathBuf, seed: u64, arm: Arm) -> Re
         &[(arm, std::slice::from_ref(&summary))],
     )?;
     if let Some(learner) = &learner {
-        let panel = trajectories_panel(&cfg, learner, seed, &arm.name().to_uppercase())?;
+        let panel = trajectories_panel(
+            &cfg,
+            learner,
+            seed,
+            &arm.name().to_uppercase(),
+            frozen_successes,
+        )?;
         println!(
             "learning off, {}/{} Fig. 7 episodes and {frozen_successes}/{} frozen evaluation episodes reach the light",
             reached(&panel.runs),
@@ -349,7 +365,8 @@ fn cmd_compare(
     Ok(())
 }
 
-/// Figs. 6-9 of a comparison. Fig. 7 shows the first seed's trained robots of both arms.
+/// Figs. 6-9 and the Kaplan-Meier curves of a comparison. Fig. 7 shows the first seed's trained
+/// robots of both arms.
 fn draw_comparison(
     cfg: &ExperimentConfig,
     out: &Path,
@@ -366,32 +383,10 @@ fn draw_comparison(
     )?;
     figures::fig_km(&out.join("fig_km_criterion.png"), cfg, summary)?;
     let world = world_of(cfg)?;
-    // Trained robots: among the seeds on which both arms met the criterion (else all seeds),
-    // the one whose weaker arm ended best (successes in its last interval); first on ties.
+    // Trained robots of the study's first seed (not a chosen one): each panel's title gives
+    // its frozen evaluation.
+    let seed = summary.seeds.first().copied().context("no runs")?;
     let run_of = |arm: Arm, seed: u64| results.iter().find(|r| r.arm == arm && r.seed == seed);
-    let last = |arm: Arm, seed: u64| {
-        run_of(arm, seed)
-            .and_then(|r| r.intervals.last())
-            .map_or(0, |i| i.successes)
-    };
-    let trained = |seed: u64| {
-        [Arm::Fcs, Arm::Ccs]
-            .iter()
-            .all(|&a| run_of(a, seed).is_some_and(|r| r.criterion_interval.is_some()))
-    };
-    let mut seeds: Vec<u64> = results.iter().map(|r| r.seed).collect();
-    seeds.dedup();
-    let pool: Vec<u64> = if seeds.iter().any(|&s| trained(s)) {
-        seeds.iter().copied().filter(|&s| trained(s)).collect()
-    } else {
-        seeds.clone()
-    };
-    let seed = pool
-        .iter()
-        .copied()
-        .rev()
-        .max_by_key(|&s| last(Arm::Fcs, s).min(last(Arm::Ccs, s)))
-        .context("no runs")?;
     let (f, c) = (
         run_of(Arm::Fcs, seed).context("no FCS run")?,
         run_of(Arm::Ccs, seed).context("no CCS run")?,
@@ -399,8 +394,8 @@ fn draw_comparison(
     figures::fig7(
         &out.join("fig7_trajectories.png"),
         &world,
-        trajectories_panel(cfg, &f.learner, f.seed, "FCS")?,
-        trajectories_panel(cfg, &c.learner, c.seed, "CCS")?,
+        trajectories_panel(cfg, &f.learner, f.seed, "FCS", f.frozen_successes)?,
+        trajectories_panel(cfg, &c.learner, c.seed, "CCS", c.frozen_successes)?,
     )?;
     let total = |arm: Arm| {
         let mut a = cfcs_experiment::experiment::Activations::default();

@@ -46,18 +46,25 @@ fn rules(cfg: &CfcsConfig, n: usize) -> RuleBase {
 fn bench(c: &mut Criterion) {
     let cfg = CfcsConfig::default();
     let p = arena_view();
+    let lit = CfcsConfig::paper_literal();
     let shape = PyramidShape {
-        half_u: cfg.rules.pyramid_half_width_u,
-        half_v: cfg.rules.pyramid_half_width_v,
-        half_colour: cfg.rules.colour_half_width,
-        t_norm: cfg.matching.t_norm,
+        half_u: lit.rules.pyramid_half_width_u,
+        half_v: lit.rules.pyramid_half_width_v,
+        half_colour: lit.rules.colour_half_width,
+        t_norm: lit.matching.t_norm,
     };
     let mut g = c.benchmark_group("decision_step");
     g.throughput(Throughput::Elements(1));
     for n in [100usize, 400] {
         let rb = rules(&cfg, n);
-        let mut m = Matcher::new(&cfg);
+        // The literal best match (what the naive scan computes) and the default selection, the
+        // strongest rule of the match set, on the same rules.
+        let mut literal = Matcher::new(&CfcsConfig::paper_literal());
         g.bench_with_input(BenchmarkId::new("best_match", n), &n, |b, _| {
+            b.iter(|| black_box(literal.best_match(&rb, black_box(&p))))
+        });
+        let mut m = Matcher::new(&cfg);
+        g.bench_with_input(BenchmarkId::new("strongest_of_match_set", n), &n, |b, _| {
             b.iter(|| black_box(m.best_match(&rb, black_box(&p))))
         });
         g.bench_with_input(BenchmarkId::new("naive_full_scan", n), &n, |b, _| {
@@ -65,7 +72,7 @@ fn bench(c: &mut Criterion) {
                 let mut best = (0usize, 0.0f32);
                 for (i, r) in rb.rules().iter().enumerate() {
                     let ir = m.ir_degree(r, &p);
-                    let d = cfg
+                    let d = lit
                         .matching
                         .t_norm
                         .apply(ir, r.condition.camera.degree_naive(&p, &shape));

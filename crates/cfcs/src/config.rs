@@ -41,6 +41,11 @@ pub enum CreditFunction {
         /// Decay per step back from the end of the episode, in (0, 1].
         ratio: f64,
     },
+    /// Every activated rule gets the episode's whole return `sum_t r_t` (A(i, E) = |E|). With
+    /// [`StrengthUpdate::Averaged`] a strength then estimates the return of the episodes the
+    /// rule takes part in, whatever the number of other rules in them; the equal share would
+    /// make a rule look better the more rules it fails alongside.
+    Return,
 }
 
 /// What inference does when no rule matches the perception at all (every score is 0).
@@ -281,6 +286,7 @@ pub struct RuleGaConfig {
     pub deletion: Deletion,
     /// Where parents come from.
     pub parents: Parents,
+
     /// Ageing: a rule that has never fired this many decision steps after its creation is
     /// replaced (by offspring and by covering) before any other. 0 switches it off.
     pub idle_after: u64,

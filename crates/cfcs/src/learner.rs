@@ -289,47 +289,51 @@ impl Learner {
 
     /// No rule matches: covering (when learning) or the strongest rule.
     fn no_match(&mut self, p: &Perception) -> (usize, MatchDegree, bool) {
-        let strongest = self.strongest();
         if self.s.learning && self.s.config.matching.no_match == NoMatchPolicy::Cover {
-            let (rules, biased) = (&self.s.rules, &self.s.biased);
-            let idle = idle_unprotected(
-                rules,
-                biased,
-                self.s.config.rule_ga.idle_after,
-                self.s.counters.steps,
-            );
-            let victim = idle
-                .first()
-                .copied()
-                .or_else(|| weakest_unprotected(rules, biased, 1).first().copied());
-            if let Some(victim) = victim {
-                self.s.next_uid += 1;
-                let m = &self.s.config.matching;
-                let action = match m.cover_action {
-                    CoverAction::Random => None,
-                    CoverAction::Default => Some(self.s.rules[strongest].action),
-                };
-                let strength = match m.cover_strength {
-                    CoverStrength::Mean => self.s.rules.mean_strength(),
-                    CoverStrength::Initial => self.s.config.rules.initial_strength,
-                    CoverStrength::Minimum => self.s.rules.min_strength(),
-                };
-                let rule = Rule::covering(
-                    &mut self.s.rng,
-                    &self.s.config.rules,
-                    p,
-                    action,
-                    strength,
-                    self.s.next_uid,
-                    self.s.counters.steps,
-                );
-                self.s.rules.replace(victim, rule);
-                self.s.counters.covers += 1;
-                let degree = self.matcher.degree(&self.s.rules[victim], p);
-                return (victim, degree, true);
+            if let Some((i, d)) = self.cover(p) {
+                return (i, d, true);
             }
         }
-        (strongest, MatchDegree::default(), false)
+        (self.strongest(), MatchDegree::default(), false)
+    }
+
+    /// Covering: a rule built around the perception replaces an idle or the weakest
+    /// unprotected rule. Returns its index and degrees, or `None` when every rule is protected.
+    fn cover(&mut self, p: &Perception) -> Option<(usize, MatchDegree)> {
+        let (rules, biased) = (&self.s.rules, &self.s.biased);
+        let idle = idle_unprotected(
+            rules,
+            biased,
+            self.s.config.rule_ga.idle_after,
+            self.s.counters.steps,
+        );
+        let victim = idle
+            .first()
+            .copied()
+            .or_else(|| weakest_unprotected(rules, biased, 1).first().copied())?;
+        self.s.next_uid += 1;
+        let m = &self.s.config.matching;
+        let action = match m.cover_action {
+            CoverAction::Random => None,
+            CoverAction::Default => Some(self.s.rules[self.strongest()].action),
+        };
+        let strength = match m.cover_strength {
+            CoverStrength::Mean => self.s.rules.mean_strength(),
+            CoverStrength::Initial => self.s.config.rules.initial_strength,
+            CoverStrength::Minimum => self.s.rules.min_strength(),
+        };
+        let rule = Rule::covering(
+            &mut self.s.rng,
+            &self.s.config.rules,
+            p,
+            action,
+            strength,
+            self.s.next_uid,
+            self.s.counters.steps,
+        );
+        self.s.rules.replace(victim, rule);
+        self.s.counters.covers += 1;
+        Some((victim, self.matcher.degree(&self.s.rules[victim], p)))
     }
 
     /// The strongest rule (lowest index on ties): the default that fires when nothing matches.

@@ -72,6 +72,7 @@ impl EpisodeRecord {
         for &(i, uid) in &seen {
             let delta = match credit {
                 CreditFunction::Equal => total / distinct as f64,
+                CreditFunction::Return => total,
                 CreditFunction::Geometric { ratio } => self
                     .fired
                     .iter()
@@ -169,6 +170,23 @@ mod tests {
         assert_eq!(rules[2].strength, 18.0);
         assert_eq!(rules[1].strength, 14.0);
         assert_eq!(rules[0].strength, 12.0);
+    }
+
+    #[test]
+    fn return_credit_gives_every_rule_the_whole_return() {
+        let mut rules = base(3);
+        let mut ep = EpisodeRecord::default();
+        for i in [0, 1, 1, 2] {
+            ep.fire(i, i as u64);
+        }
+        ep.reward(-6.0);
+        let rep = ep.distribute(
+            &mut rules,
+            CreditFunction::Return,
+            StrengthUpdate::Cumulative,
+        );
+        assert_eq!(rep.credited, vec![(0, -6.0), (1, -6.0), (2, -6.0)]);
+        assert_eq!(rules[1].strength, 4.0);
     }
 
     #[test]
