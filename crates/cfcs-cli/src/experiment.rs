@@ -144,13 +144,6 @@ pub struct Activations {
     pub biased_ir: Vec<Vec<u64>>,
 }
 
-fn kind_index(k: ActionKind) -> usize {
-    ActionKind::ALL
-        .iter()
-        .position(|&x| x == k)
-        .expect("listed")
-}
-
 impl Activations {
     fn new() -> Self {
         let z = || vec![vec![0u64; ANGLE_BINS]; ActionKind::ALL.len()];
@@ -171,7 +164,7 @@ impl Activations {
     }
 
     fn record(&mut self, bearing: f32, d: &cfcs::Decision) {
-        let (k, b) = (kind_index(d.action.kind()), Self::bin(bearing));
+        let (k, b) = (d.action.kind().index(), Self::bin(bearing));
         self.all[k][b] += 1;
         if !d.matched {
             self.no_match[k][b] += 1;

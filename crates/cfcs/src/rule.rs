@@ -53,6 +53,16 @@ impl ActionKind {
         ActionKind::Back,
     ];
 
+    /// Position in [`ActionKind::ALL`].
+    pub fn index(self) -> usize {
+        match self {
+            ActionKind::Left => 0,
+            ActionKind::Straight => 1,
+            ActionKind::Right => 2,
+            ActionKind::Back => 3,
+        }
+    }
+
     /// Lower-case name.
     pub fn name(self) -> &'static str {
         match self {
