@@ -8,12 +8,12 @@ use anyhow::{Context, Result};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::config::ExperimentConfig;
-use crate::experiment::{train, Arm, EpisodeRow, RunResult};
 use crate::stats::{
     binomial_two_sided, bootstrap, kaplan_meier, log_rank, mann_whitney, median, spread, wilcoxon,
     Estimate, KmStep, LogRank, MannWhitney, Spread, Wilcoxon,
 };
+use cfcs_experiment::config::ExperimentConfig;
+use cfcs_experiment::experiment::{train, Arm, EpisodeRow, RunResult};
 
 /// Paired seeds `first..=last`, written `A..B`, or a bare `N` for `1..N`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

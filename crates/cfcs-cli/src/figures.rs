@@ -19,8 +19,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::compare::{RunSummary, Summary};
-use crate::config::ExperimentConfig;
-use crate::experiment::{Activations, Arm, ANGLE_BINS};
+use cfcs_experiment::config::ExperimentConfig;
+use cfcs_experiment::experiment::{Activations, Arm, ANGLE_BINS};
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 

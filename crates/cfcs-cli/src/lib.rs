@@ -1,26 +1,18 @@
-//! # cfcs-experiment: the paper's experiment in process
+//! # cfcs-cli: the study and the `cfcs` command
 //!
-//! The simulator (`khepera`) and the learner (`cfcs`) in one loop, measured as in Handa et al.
-//! (2001), section 3.2: successes per interval of 100 episodes, the terminal criterion (five
-//! successive intervals with more than 60 successes), FCS against CCS over many paired seeds,
-//! and Figs. 6-9. The `cfcs` binary is its command line.
+//! The comparison of the paper's section 3.2 over many paired seeds, with the statistics of a
+//! paired, censored design, its files and the paper's Figs. 6-9. One run, its configuration and
+//! its seed streams are in `cfcs-experiment`; the `cfcs` binary is this crate's command line.
 //!
 //! | concept | module |
 //! |---|---|
-//! | experiment configuration | [`config`] |
-//! | terminal criterion | [`criterion`] |
-//! | one run: the in-process loop, evaluation trajectories | [`experiment`] |
-//! | many paired seeds in parallel, summary.json / summary.md | [`compare`] |
+//! | many paired seeds in parallel, tests, summary.json / summary.md | [`compare`] |
 //! | CSV files | [`output`] |
-//! | medians, Mann-Whitney U | [`stats`] |
-//! | Figs. 6-9 | [`figures`] |
+//! | medians, paired tests, Kaplan-Meier, bootstrap, Mann-Whitney U | [`stats`] |
+//! | Figs. 6-9, Kaplan-Meier curves | [`figures`] |
 #![warn(missing_docs)]
 
 pub mod compare;
-pub mod config;
-pub mod criterion;
-pub mod experiment;
 pub mod figures;
 pub mod output;
-pub mod sensing;
 pub mod stats;

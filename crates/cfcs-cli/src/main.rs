@@ -5,12 +5,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use cfcs_experiment::compare::{
-    run_all, run_summary, summarise, write_summary, SeedRange, Summary,
-};
+use cfcs_cli::compare::{run_all, run_summary, summarise, write_summary, SeedRange, Summary};
+use cfcs_cli::{figures, output};
 use cfcs_experiment::config::ExperimentConfig;
 use cfcs_experiment::experiment::{evaluate, train, world_of, Arm, RunResult};
-use cfcs_experiment::{figures, output};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use khepera::render::Panel;
@@ -37,7 +35,7 @@ enum Cmd {
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Which learner.
-        #[arg(long, value_enum, default_value_t = Arm::Ccs)]
+        #[arg(long, default_value_t = Arm::Ccs)]
         arm: Arm,
         /// Output directory.
         #[arg(long, default_value = "results/train")]
@@ -73,7 +71,7 @@ enum Cmd {
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Which learner the run trained.
-        #[arg(long, value_enum, default_value_t = Arm::Ccs)]
+        #[arg(long, default_value_t = Arm::Ccs)]
         arm: Arm,
     },
     /// A saved learner (`learner_state.json`) on new episodes: how many reach the light. The
@@ -100,7 +98,7 @@ enum Cmd {
 
 fn load(config: Option<&Path>) -> Result<ExperimentConfig> {
     match config {
-        Some(p) => ExperimentConfig::from_file(p),
+        Some(p) => Ok(ExperimentConfig::from_file(p)?),
         None => Ok(ExperimentConfig::default()),
     }
 }
@@ -116,7 +114,7 @@ fn bar(len: u64, template: &str) -> ProgressBar {
 }
 
 /// How many of `runs` reached the light.
-fn reached(runs: &[khepera::render::Run]) -> usize {
+fn reached(runs: &[khepera::Run]) -> usize {
     runs.iter().filter(|r| r.success).count()
 }
 
@@ -233,7 +231,7 @@ fn cmd_figures(config: Option<PathBuf>, dir: PathBuf, seed: u64, arm: Arm) -> Re
         None => 0,
     };
     let counters = learner.as_ref().map(|l| l.counters().clone());
-    let summary = cfcs_experiment::compare::RunSummary {
+    let summary = cfcs_cli::compare::RunSummary {
         seed,
         criterion_interval: cfcs_experiment::criterion::criterion_interval(
             &successes,
@@ -360,7 +358,7 @@ fn cmd_compare(
         output::write_run_csvs(&runs_dir, &format!("{}_seed{}", r.arm.name(), r.seed), r)?;
     }
     draw_comparison(&cfg, &out, &summary, &results)?;
-    print!("{}", cfcs_experiment::compare::markdown(&summary));
+    print!("{}", cfcs_cli::compare::markdown(&summary));
     println!("Results and figures in {}", out.display());
     Ok(())
 }

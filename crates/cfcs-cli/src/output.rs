@@ -5,7 +5,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use serde::Serialize;
 
-use crate::experiment::RunResult;
+use cfcs_experiment::experiment::RunResult;
 
 fn write_csv<T: Serialize>(path: &Path, rows: &[T]) -> Result<()> {
     let mut w =
@@ -33,7 +33,7 @@ pub fn write_run_csvs(dir: &Path, prefix: &str, run: &RunResult) -> Result<()> {
 }
 
 /// Reads back an interval CSV.
-pub fn read_intervals(path: &Path) -> Result<Vec<crate::experiment::IntervalRow>> {
+pub fn read_intervals(path: &Path) -> Result<Vec<cfcs_experiment::experiment::IntervalRow>> {
     let mut r =
         csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
     Ok(r.deserialize().collect::<Result<_, _>>()?)

@@ -4,10 +4,10 @@
 use std::path::Path;
 use std::process::Command;
 
-use cfcs_experiment::compare::{run_all, summarise, write_summary, Summary};
+use cfcs_cli::compare::{run_all, summarise, write_summary, Summary};
+use cfcs_cli::output::{read_intervals, write_run_csvs};
 use cfcs_experiment::config::{CriterionConfig, ExperimentConfig};
 use cfcs_experiment::experiment::{train, Arm};
-use cfcs_experiment::output::{read_intervals, write_run_csvs};
 
 const TINY: &str = r#"
 interval_episodes = 6
@@ -173,7 +173,7 @@ fn summary_round_trips_and_matches_the_csvs() {
     }
 }
 
-fn run_of(s: &Summary, arm: Arm, seed: u64) -> &cfcs_experiment::compare::RunSummary {
+fn run_of(s: &Summary, arm: Arm, seed: u64) -> &cfcs_cli::compare::RunSummary {
     let a = if arm == Arm::Fcs {
         &s.arms.fcs
     } else {

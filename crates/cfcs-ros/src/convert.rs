@@ -126,8 +126,7 @@ pub fn ir_of_range(r: &Range) -> Result<f32, Rejected> {
     if r.range.is_finite() && r.min_range.is_finite() && r.range < r.min_range {
         return Err(Rejected::BelowMin(r.range, r.min_range));
     }
-    cfcs_experiment::sensing::ir_reading(r.range, r.max_range)
-        .ok_or(Rejected::BadMaxRange(r.max_range))
+    khepera::reading_of_range(r.range, r.max_range).ok_or(Rejected::BadMaxRange(r.max_range))
 }
 
 fn channels(encoding: &str) -> Option<(usize, [usize; 3])> {

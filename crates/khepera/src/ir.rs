@@ -81,6 +81,26 @@ impl IrParams {
     }
 }
 
+/// The learner's normalised reading in [0, 1] of a REP 117 range from a sensor with a linear
+/// response reaching 0 at `max_range`, the inverse of [`IrParams::range_of`] (what the
+/// in-process experiment and the ROS brain both go through, so that they read bit-identical
+/// numbers): 1 at contact, 0 for nothing in range. +Inf (nothing seen) and ranges at or beyond
+/// `max_range` give 0 (webots_ros2 sends 0.05 with max_range 0.0495); -Inf (too close to
+/// measure) gives 1. NaN (invalid) gives `None`, and so does a non-positive or non-finite
+/// `max_range`: the caller decides what an invalid reading means.
+pub fn reading_of_range(range: f32, max_range: f32) -> Option<f32> {
+    if range.is_nan() || !(max_range.is_finite() && max_range > 0.0) {
+        return None;
+    }
+    if range == f32::NEG_INFINITY {
+        return Some(1.0);
+    }
+    if range >= max_range {
+        return Some(0.0);
+    }
+    Some((1.0 - range.max(0.0) / max_range).clamp(0.0, 1.0))
+}
+
 /// World position and unit direction of sensor `i` of a robot at `pose`.
 pub fn sensor_ray(pose: &Pose, i: usize) -> (Point2<f32>, Vector2<f32>) {
     let (sx, sy, deg) = IR_POSES[i];
@@ -108,4 +128,35 @@ pub fn read<R: Rng + ?Sized>(
         }
         IrReading { raw, distance }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rep117_values() {
+        assert_eq!(reading_of_range(f32::INFINITY, 0.05), Some(0.0));
+        assert_eq!(reading_of_range(f32::NEG_INFINITY, 0.05), Some(1.0));
+        assert_eq!(reading_of_range(f32::NAN, 0.05), None);
+        assert_eq!(reading_of_range(0.0, 0.05), Some(1.0));
+        assert_eq!(
+            reading_of_range(0.0501, 0.05),
+            Some(0.0),
+            "webots: just above max = nothing"
+        );
+        assert_eq!(reading_of_range(-1.0, 0.05), Some(1.0));
+        assert_eq!(reading_of_range(0.01, 0.0), None);
+        let x = reading_of_range(0.025, 0.05).unwrap();
+        assert!((x - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn inverts_the_simulated_response() {
+        let p = IrParams::default();
+        for raw in [0.0f32, 1.0, 100.0, 511.5, 1000.0, 1023.0] {
+            let x = reading_of_range(p.range_of(raw), p.range).unwrap();
+            assert!((x - raw / p.max_value).abs() < 1e-5, "{raw}: {x}");
+        }
+    }
 }

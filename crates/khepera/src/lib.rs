@@ -13,7 +13,7 @@
 //! | eight IR sensors, Webots response | [`ir`] |
 //! | colour camera (ray caster with occlusion, light blob) | [`camera`] |
 //! | episodes, rewards, ground truth | [`sim`] |
-//! | PNG rendering of worlds and trajectories | [`render`] |
+//! | PNG rendering of worlds and trajectories (feature `render`, on by default) | `render` |
 //!
 //! ```
 //! use khepera::{Sim, SimParams, WorldSpec};
@@ -30,13 +30,14 @@
 
 pub mod camera;
 pub mod ir;
+#[cfg(feature = "render")]
 pub mod render;
 pub mod robot;
 pub mod scene;
 pub mod sim;
 pub mod world;
 
-pub use ir::{IrParams, IrReading, IR_COUNT};
+pub use ir::{reading_of_range, IrParams, IrReading, IR_COUNT};
 pub use robot::Pose;
-pub use sim::{EpisodeParams, Outcome, Sim, SimParams, StepResult};
+pub use sim::{EpisodeParams, Outcome, Run, Sim, SimParams, StepResult};
 pub use world::WorldSpec;

@@ -11,7 +11,7 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 use thiserror::Error;
 
-use crate::robot::Pose;
+pub use crate::sim::Run;
 use crate::world::{Obstacle, WorldSpec};
 
 /// A figure that could not be drawn.
@@ -70,17 +70,6 @@ pub fn draw_err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> RenderError 
         path: path.display().to_string(),
         message: e.to_string(),
     }
-}
-
-/// One trajectory to draw.
-#[derive(Clone, Debug)]
-pub struct Run {
-    /// Poses, start first.
-    pub poses: Vec<Pose>,
-    /// Where the light was.
-    pub light: [f32; 2],
-    /// Whether the robot reached it.
-    pub success: bool,
 }
 
 /// A panel: a title and the runs drawn in one copy of the world.

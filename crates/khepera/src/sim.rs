@@ -100,6 +100,17 @@ pub struct StepResult {
     pub sanitised_commands: u32,
 }
 
+/// One recorded episode: its trajectory, the light and the outcome (what Fig. 7 draws).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Run {
+    /// Poses, start first.
+    pub poses: Vec<Pose>,
+    /// Where the light was.
+    pub light: [f32; 2],
+    /// Whether the robot reached it.
+    pub success: bool,
+}
+
 /// The simulated world with one robot.
 #[derive(Clone)]
 pub struct Sim {

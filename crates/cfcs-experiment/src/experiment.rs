@@ -5,36 +5,43 @@
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use anyhow::Result;
 use cfcs::{ActionKind, Image, Learner, Perception, IR_SENSORS};
-use khepera::render::Run;
-use khepera::{Outcome, Sim, WorldSpec};
+use khepera::{reading_of_range, Outcome, Run, Sim, WorldSpec};
 use serde::{Deserialize, Serialize};
 
 use crate::config::ExperimentConfig;
 use crate::criterion::criterion_interval;
-use crate::sensing::ir_reading;
+use crate::ExperimentError;
+
+type Result<T> = std::result::Result<T, ExperimentError>;
 
 /// Which learner a run trains.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    PartialEq,
-    Eq,
-    Hash,
-    PartialOrd,
-    Ord,
-    Serialize,
-    Deserialize,
-    clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Arm {
     /// The plain fuzzy classifier system (SLGA off).
     Fcs,
     /// The proposed coevolutionary fuzzy classifier system.
     Ccs,
+}
+
+impl std::str::FromStr for Arm {
+    type Err = String;
+
+    /// `fcs` or `ccs`.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "fcs" => Ok(Arm::Fcs),
+            "ccs" => Ok(Arm::Ccs),
+            _ => Err(format!("{s:?} is not fcs or ccs")),
+        }
+    }
+}
+
+impl std::fmt::Display for Arm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 impl Arm {
@@ -275,7 +282,7 @@ impl RunResult {
 pub fn front_ir(sim: &mut Sim) -> [f32; IR_SENSORS] {
     let ir = sim.read_ir();
     let p = &sim.params().ir;
-    std::array::from_fn(|i| ir_reading(p.range_of(ir[i].raw), p.range).unwrap_or(0.0))
+    std::array::from_fn(|i| reading_of_range(p.range_of(ir[i].raw), p.range).unwrap_or(0.0))
 }
 
 /// Reads the simulator's sensors into `p`, reusing its image buffer.

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use crate::ExperimentError;
 use cfcs::CfcsConfig;
 use khepera::SimParams;
 use serde::{Deserialize, Serialize};
@@ -74,27 +74,40 @@ impl Default for ExperimentConfig {
 
 impl ExperimentConfig {
     /// Reads a TOML configuration; fields left out take their defaults.
-    pub fn from_file(path: &Path) -> Result<Self> {
-        let s =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let c: Self = toml::from_str(&s).with_context(|| format!("parsing {}", path.display()))?;
+    pub fn from_file(path: &Path) -> Result<Self, ExperimentError> {
+        let shown = || path.display().to_string();
+        let s = std::fs::read_to_string(path).map_err(|source| ExperimentError::Read {
+            path: shown(),
+            source,
+        })?;
+        let c: Self = toml::from_str(&s).map_err(|e| ExperimentError::Parse {
+            path: shown(),
+            source: Box::new(e),
+        })?;
         c.validate()?;
         Ok(c)
     }
 
     /// Checks the domains of every part.
-    pub fn validate(&self) -> Result<()> {
+    pub fn validate(&self) -> Result<(), ExperimentError> {
         self.learner.validate()?;
-        anyhow::ensure!(
+        let ensure = |ok: bool, what: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(ExperimentError::Invalid(what.to_string()))
+            }
+        };
+        ensure(
             self.interval_episodes > 0,
-            "interval_episodes must be positive"
-        );
-        anyhow::ensure!(self.max_intervals > 0, "max_intervals must be positive");
-        anyhow::ensure!(self.criterion.run > 0, "criterion.run must be positive");
-        anyhow::ensure!(
+            "interval_episodes must be positive",
+        )?;
+        ensure(self.max_intervals > 0, "max_intervals must be positive")?;
+        ensure(self.criterion.run > 0, "criterion.run must be positive")?;
+        ensure(
             self.sim.dt > 0.0 && self.sim.dt.is_finite(),
-            "sim.dt must be positive"
-        );
+            "sim.dt must be positive",
+        )?;
         khepera::WorldSpec::named_or_file(&self.world)?;
         Ok(())
     }
