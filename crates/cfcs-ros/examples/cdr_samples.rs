@@ -6,7 +6,8 @@ use byteorder::LittleEndian;
 use cfcs::Learner;
 use cfcs_ros::convert::{rule_base_msg, Wheels};
 use cfcs_ros::msg::*;
-use cfcs_ros::sim_node::{ClockMode, CommandEffect, SimCore};
+use cfcs_ros::sim::params::SimNodeParams;
+use cfcs_ros::sim::{CommandEffect, SimNode};
 use khepera::{SimParams, WorldSpec};
 use serde::Serialize;
 
@@ -21,11 +22,14 @@ fn line<T: Serialize>(ty: &str, v: &T) {
 }
 
 fn main() {
-    let mut sim = SimCore::new(
+    let mut sim = SimNode::new(
         WorldSpec::named_or_file("fig4").expect("world"),
         SimParams::default(),
-        ClockMode::LockStep,
-        "robot1/",
+        SimNodeParams {
+            frame_prefix: "robot1/".into(),
+            ..SimNodeParams::defaults()
+        },
+        "/khepera_sim",
     );
     let (status, s0) = sim.reset(5, 2);
     let w = Wheels::of(&Default::default());

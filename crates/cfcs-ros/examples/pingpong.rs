@@ -5,9 +5,10 @@
 use std::time::{Duration, Instant};
 
 use cfcs_ros::args::RosArgs;
+use cfcs_ros::dds::reliable;
 use cfcs_ros::msg::Float64;
-use cfcs_ros::node::{reliable, Shell};
-use cfcs_ros::params::Params;
+use cfcs_ros::params::ParamTable;
+use cfcs_ros::shell::Shell;
 use futures::StreamExt;
 
 fn main() -> anyhow::Result<()> {
@@ -19,8 +20,8 @@ fn main() -> anyhow::Result<()> {
         .build()?;
     rt.block_on(async move {
         let args = RosArgs::parse(&format!("pingpong_{role}"), Vec::new())?;
-        let (params, _) = Params::new(Vec::new(), &Default::default())?;
-        let (_ctx, mut sh) = Shell::new(args, &params)?;
+        let params = ParamTable::new(Vec::new(), &Default::default())?;
+        let (_ctx, mut sh, _) = Shell::new(args, &params)?;
         let (out, inp) = if role == "ping" {
             ("/ping", "/pong")
         } else {
@@ -28,7 +29,7 @@ fn main() -> anyhow::Result<()> {
         };
         let publisher = sh.publisher::<Float64>(out, reliable(5))?;
         let sub = sh.subscription::<Float64>(inp, reliable(5))?;
-        tokio::spawn(sh.node.spinner()?.spin());
+        sh.spin()?;
         let mut s = Box::pin(sub.async_stream());
         if role != "ping" {
             while let Some(Ok((m, _))) = s.next().await {

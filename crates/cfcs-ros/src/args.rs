@@ -265,28 +265,31 @@ pub fn load_params_file(
             let Some(params) = v["ros__parameters"].as_hash() else {
                 return Err(err(format!("{key}: missing ros__parameters")));
             };
-            flatten("", params, &mut out).map_err(err)?;
+            flatten("", params, &mut out, &err)?;
         }
     }
     Ok(out)
 }
 
+/// Adds the parameters of `map` (nested maps as dotted names) to `out`; `err` makes the error of
+/// the file being read.
 fn flatten(
     prefix: &str,
     map: &yaml_rust2::yaml::Hash,
     out: &mut BTreeMap<String, Value>,
-) -> Result<(), String> {
+    err: &dyn Fn(String) -> ArgsError,
+) -> Result<(), ArgsError> {
     for (k, v) in map {
         let name = match k.as_str() {
             Some(s) if prefix.is_empty() => s.to_string(),
             Some(s) => format!("{prefix}.{s}"),
-            None => return Err(format!("parameter name {k:?} is not a string")),
+            None => return Err(err(format!("parameter name {k:?} is not a string"))),
         };
         if let Some(h) = v.as_hash() {
-            flatten(&name, h, out)?;
+            flatten(&name, h, out, err)?;
         } else {
             let value = Value::from_yaml(v)
-                .ok_or_else(|| format!("{name}: only scalar values are supported"))?;
+                .ok_or_else(|| err(format!("{name}: only scalar values are supported")))?;
             out.insert(name, value);
         }
     }

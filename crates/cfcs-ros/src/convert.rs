@@ -118,7 +118,7 @@ pub fn range_msg(p: &IrParams, raw: f32, header: Header) -> Range {
     }
 }
 
-/// The learner's normalised reading of a Range message ([`cfcs_experiment::sensing::ir_reading`]).
+/// The learner's normalised reading of a Range message ([`khepera::reading_of_range`]).
 pub fn ir_of_range(r: &Range) -> Result<f32, Rejected> {
     if r.range.is_nan() {
         return Err(Rejected::InvalidRange);

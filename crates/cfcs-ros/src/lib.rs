@@ -1,25 +1,37 @@
 //! The ROS 2 shells around the `cfcs` learning core and the `khepera` simulator: two nodes on
 //! ros2-client that only translate messages. `khepera_sim` publishes the robot's sensors and
 //! takes `cmd_vel`; `cfcs_brain` assembles one perception per step, runs the learner and answers
-//! with wheel commands. The logic of both lives here as plain, synchronous, testable code
-//! ([`sim_node`], [`brain`]); the binaries add DDS and tokio.
+//! with wheel commands. The logic of both is plain, synchronous, testable code: each turns an
+//! event (a message, a request, a tick, a parameter change) into what to publish
+//! ([`brain::BrainNode`], [`sim::SimNode`]); the binaries add DDS and tokio.
 //!
 //! | module | owns |
 //! |---|---|
 //! | [`msg`] | the wire types (standard and `cfcs_msgs`) |
-//! | [`convert`] | messages <-> library types: ranges, images, twists, rules |
+//! | [`convert`] | messages <-> library types: ranges, images, twists, rules; refusals |
 //! | [`args`] | `--ros-args`: remapping, namespaces, parameters, params files |
-//! | [`params`] | declared parameters, checks, run-time changes |
+//! | [`params`] | declared parameters, their domains, checks of values at start and changes |
 //! | [`profile`] | topic profiles of the brain (our simulator, webots_ros2) |
-//! | [`node`] | DDS context, QoS, logging, signals, atomic files |
-//! | [`sim_node`] | the simulator node's episode and lock-step logic |
-//! | [`brain`] | the brain node's perception assembly, decisions, episodes, state |
+//! | [`brain`] | the brain node: perception assembly, decisions, episodes, state files, watchdog, checkpoints, its parameters and diagnostics |
+//! | [`sim`] | the simulator node: episodes, clock modes, resends, sensor messages, its parameters and diagnostics |
+//! | [`event`] | what a node's logic hands back for an event |
+//! | [`dds`] | DDS context, domain, QoS, names, stamps |
+//! | [`shell`] | a running node: parameters in ros2-client's store, endpoints, services, logging |
+//! | [`run`] | a node process: `--help`, exit codes, runtime, signals, timers |
+//! | [`throttle`] | log lines throttled per reason |
+//! | [`error`] | the crate's errors |
+#![warn(missing_docs)]
 
 pub mod args;
 pub mod brain;
 pub mod convert;
+pub mod dds;
+pub mod error;
+pub mod event;
 pub mod msg;
-pub mod node;
 pub mod params;
 pub mod profile;
-pub mod sim_node;
+pub mod run;
+pub mod shell;
+pub mod sim;
+pub mod throttle;

@@ -1,23 +1,63 @@
-//! Declared ROS parameters: each node lists its parameters (name, default, description, whether
-//! it may change at run time, and a check). Overrides from `-p` and params files are checked
-//! at start; changes from other nodes (rclpy `set_parameters`) are refused with a reason when
-//! they fail the check or the parameter is read-only, and the old value stays.
+//! Declared ROS parameters, kept in ros2-client's own parameter store. Each node lists its
+//! parameters as [`Spec`]s (name, default, description, whether it may change while the node
+//! runs, and its domain); [`ParamTable`] checks the values given at start (`-p`, params files)
+//! and every change requested over ROS later, in one place, and each node reads its typed
+//! parameter struct from the table at start. A misspelt name fails there, never mid-run.
 
 use std::collections::BTreeMap;
-use std::sync::{Arc, Mutex};
 
 use ros2_client::ParameterValue;
 use thiserror::Error;
 
 use crate::args::Value;
 
-/// A check of a parameter's value; `Err` holds the reason.
-pub type Check = fn(&Value) -> Result<(), String>;
+/// The values a parameter may take beyond its type.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Domain {
+    /// Any value of the type (doubles must be finite).
+    Any,
+    /// A number > 0.
+    Positive,
+    /// A number >= 0.
+    NonNegative,
+    /// One of these strings.
+    OneOf(&'static [&'static str]),
+}
+
+impl Domain {
+    fn admits(self, v: &Value) -> bool {
+        match (self, v) {
+            (Domain::Any, _) => true,
+            (Domain::Positive, Value::Double(x)) => *x > 0.0,
+            (Domain::Positive, Value::Integer(x)) => *x > 0,
+            (Domain::NonNegative, Value::Double(x)) => *x >= 0.0,
+            (Domain::NonNegative, Value::Integer(x)) => *x >= 0,
+            (Domain::OneOf(choices), Value::String(s)) => choices.contains(&s.as_str()),
+            _ => false,
+        }
+    }
+
+    /// The domain as a phrase, for messages and `--help`.
+    pub fn describe(self) -> String {
+        match self {
+            Domain::Any => String::new(),
+            Domain::Positive => "must be > 0".into(),
+            Domain::NonNegative => "must be >= 0".into(),
+            Domain::OneOf(c) => format!(
+                "one of {}",
+                c.iter()
+                    .map(|s| format!("{s:?}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        }
+    }
+}
 
 /// One declared parameter.
 #[derive(Clone, Debug)]
 pub struct Spec {
-    /// Name (dotted for groups).
+    /// Name.
     pub name: &'static str,
     /// Default value; its variant is the parameter's type.
     pub default: Value,
@@ -25,19 +65,19 @@ pub struct Spec {
     pub description: &'static str,
     /// May be changed while the node runs.
     pub dynamic: bool,
-    /// Extra check beyond the type.
-    pub check: Option<Check>,
+    /// Values it may take.
+    pub domain: Domain,
 }
 
 impl Spec {
-    /// A read-only parameter.
+    /// A read-only parameter taking any value of its type.
     pub const fn new(name: &'static str, default: Value, description: &'static str) -> Self {
         Self {
             name,
             default,
             description,
             dynamic: false,
-            check: None,
+            domain: Domain::Any,
         }
     }
 
@@ -47,15 +87,15 @@ impl Spec {
         self
     }
 
-    /// Adds a check.
-    pub const fn checked(mut self, check: Check) -> Self {
-        self.check = Some(check);
+    /// Restricts its values.
+    pub const fn within(mut self, domain: Domain) -> Self {
+        self.domain = domain;
         self
     }
 
     /// Coerces `v` to this parameter's type (an integer where a double is expected is fine)
-    /// and checks it.
-    pub fn accept(&self, v: &Value) -> Result<Value, String> {
+    /// and checks its domain.
+    pub fn accept(&self, v: &Value) -> Result<Value, ParamError> {
         let v = match (&self.default, v) {
             (Value::Double(_), Value::Integer(i)) => Value::Double(*i as f64),
             (Value::Bool(_), Value::Bool(_))
@@ -63,20 +103,27 @@ impl Spec {
             | (Value::Double(_), Value::Double(_))
             | (Value::String(_), Value::String(_)) => v.clone(),
             (want, got) => {
-                return Err(format!(
-                    "{}: expected {}, got {got:?}",
-                    self.name,
-                    type_name(want)
-                ))
+                return Err(ParamError::Type {
+                    name: self.name.to_string(),
+                    expected: type_name(want),
+                    got: format!("{got:?}"),
+                })
             }
         };
         if let Value::Double(x) = v {
             if !x.is_finite() {
-                return Err(format!("{}: {x} is not finite", self.name));
+                return Err(ParamError::NotFinite {
+                    name: self.name.to_string(),
+                    value: x,
+                });
             }
         }
-        if let Some(c) = self.check {
-            c(&v).map_err(|e| format!("{}: {e}", self.name))?;
+        if !self.domain.admits(&v) {
+            return Err(ParamError::Domain {
+                name: self.name.to_string(),
+                value: format!("{v:?}"),
+                domain: self.domain.describe(),
+            });
         }
         Ok(v)
     }
@@ -91,162 +138,184 @@ fn type_name(v: &Value) -> &'static str {
     }
 }
 
-/// Checks: a positive number.
-pub fn positive(v: &Value) -> Result<(), String> {
-    match v {
-        Value::Double(x) if *x > 0.0 => Ok(()),
-        Value::Integer(x) if *x > 0 => Ok(()),
-        _ => Err("must be > 0".into()),
-    }
+/// The parameter every node declares: ROS's `use_sim_time`, built into ros2-client's store
+/// (a node that honours it stamps its output with the latest `/clock`).
+pub fn use_sim_time(description: &'static str) -> Spec {
+    Spec::new("use_sim_time", Value::Bool(false), description).dynamic()
 }
 
-/// Checks: a number >= 0.
-pub fn non_negative(v: &Value) -> Result<(), String> {
-    match v {
-        Value::Double(x) if *x >= 0.0 => Ok(()),
-        Value::Integer(x) if *x >= 0 => Ok(()),
-        _ => Err("must be >= 0".into()),
-    }
+/// A parameter value that is refused, with the reason.
+#[derive(Clone, Debug, Error, PartialEq)]
+pub enum ParamError {
+    /// Not a parameter of this node.
+    #[error("{0} is not a parameter of this node")]
+    Undeclared(String),
+    /// Read-only while the node runs.
+    #[error("{0} is read-only while the node runs; restart to change it")]
+    ReadOnly(String),
+    /// The wrong type.
+    #[error("parameter {name}: expected {expected}, got {got}")]
+    Type {
+        /// Parameter.
+        name: String,
+        /// Its type.
+        expected: &'static str,
+        /// What was given.
+        got: String,
+    },
+    /// NaN or infinite.
+    #[error("parameter {name}: {value} is not finite")]
+    NotFinite {
+        /// Parameter.
+        name: String,
+        /// The value.
+        value: f64,
+    },
+    /// Outside the parameter's domain.
+    #[error("parameter {name}: {value} {domain}")]
+    Domain {
+        /// Parameter.
+        name: String,
+        /// The value.
+        value: String,
+        /// The domain.
+        domain: String,
+    },
+    /// A type ros2-client can carry but no parameter of ours has (arrays, bytes).
+    #[error("parameter {0}: unsupported type")]
+    Unsupported(String),
 }
 
-/// The parameters every node declares: `use_sim_time` (ROS's own; a node that honours it
-/// stamps its output with the latest `/clock` time instead of the wall clock).
-pub fn common_specs() -> Vec<Spec> {
-    vec![Spec::new(
-        "use_sim_time",
-        Value::Bool(false),
-        "stamp output with the latest /clock (rosgraph_msgs/Clock) instead of the wall clock",
-    )
-    .dynamic()]
-}
-
-/// Errors in the parameters given at start.
-#[derive(Debug, Error)]
-#[error("parameter {0}")]
-pub struct ParamError(pub String);
-
-/// The current values of a node's parameters, shared with the parameter services.
+/// A node's declared parameters with the values it started with.
 #[derive(Clone, Debug)]
-pub struct Params {
-    specs: Arc<Vec<Spec>>,
-    values: Arc<Mutex<BTreeMap<String, Value>>>,
+pub struct ParamTable {
+    specs: Vec<Spec>,
+    start: BTreeMap<&'static str, Value>,
+    warnings: Vec<String>,
 }
 
-impl Params {
-    /// Defaults overridden by `overrides`. Overrides of undeclared names are returned as
-    /// warnings (ROS ignores them too); ill-typed or failing values are errors.
-    pub fn new(
-        specs: Vec<Spec>,
-        overrides: &BTreeMap<String, Value>,
-    ) -> Result<(Self, Vec<String>), ParamError> {
-        let mut values = BTreeMap::new();
-        for s in &specs {
-            values.insert(s.name.to_string(), s.default.clone());
-        }
+impl ParamTable {
+    /// Defaults overridden by `overrides`. Overrides of undeclared names become warnings (ROS
+    /// ignores them too); ill-typed or out-of-domain values are errors.
+    pub fn new(specs: Vec<Spec>, overrides: &BTreeMap<String, Value>) -> Result<Self, ParamError> {
+        let mut start: BTreeMap<&'static str, Value> =
+            specs.iter().map(|s| (s.name, s.default.clone())).collect();
         let mut warnings = Vec::new();
         for (k, v) in overrides {
             match specs.iter().find(|s| s.name == k) {
                 Some(s) => {
-                    values.insert(k.clone(), s.accept(v).map_err(ParamError)?);
+                    start.insert(s.name, s.accept(v)?);
                 }
                 None => warnings.push(format!("ignoring undeclared parameter {k}")),
             }
         }
-        Ok((
-            Self {
-                specs: Arc::new(specs),
-                values: Arc::new(Mutex::new(values)),
-            },
+        Ok(Self {
+            specs,
+            start,
             warnings,
-        ))
+        })
     }
 
-    fn get(&self, name: &str) -> Value {
-        self.values
-            .lock()
-            .expect("parameter lock")
-            .get(name)
-            .cloned()
-            .unwrap_or_else(|| panic!("parameter {name} is not declared"))
+    /// The overrides that named no parameter.
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
     }
 
-    /// A double parameter (panics if `name` is not a declared double: a programming error).
-    pub fn f64(&self, name: &str) -> f64 {
-        match self.get(name) {
-            Value::Double(x) => x,
-            v => panic!("parameter {name} is {v:?}, not a double"),
-        }
-    }
-
-    /// An integer parameter.
-    pub fn i64(&self, name: &str) -> i64 {
-        match self.get(name) {
-            Value::Integer(x) => x,
-            v => panic!("parameter {name} is {v:?}, not an integer"),
-        }
-    }
-
-    /// A bool parameter.
-    pub fn bool(&self, name: &str) -> bool {
-        match self.get(name) {
-            Value::Bool(x) => x,
-            v => panic!("parameter {name} is {v:?}, not a bool"),
-        }
-    }
-
-    /// A string parameter.
-    pub fn string(&self, name: &str) -> String {
-        match self.get(name) {
-            Value::String(x) => x,
-            v => panic!("parameter {name} is {v:?}, not a string"),
-        }
-    }
-
-    /// The declared parameters and their current values, for `NodeOptions`.
-    pub fn declarations(&self) -> Vec<(String, ParameterValue)> {
-        let values = self.values.lock().expect("parameter lock");
-        values.iter().map(|(k, v)| (k.clone(), to_ros(v))).collect()
-    }
-
-    /// Validates a change requested over ROS: known, dynamic, right type, passing its check.
-    pub fn validate(&self, name: &str, value: &ParameterValue) -> Result<(), String> {
-        let spec = self
-            .specs
-            .iter()
-            .find(|s| s.name == name)
-            .ok_or_else(|| format!("{name} is not a parameter of this node"))?;
-        let v = from_ros(value).ok_or_else(|| format!("{name}: unsupported type {value:?}"))?;
-        if self.values.lock().expect("parameter lock").get(name) == Some(&v) {
-            return Ok(()); // no change (also how the declarations themselves are checked)
-        }
-        if !spec.dynamic {
-            return Err(format!(
-                "{name} is read-only while the node runs; restart to change it"
-            ));
-        }
-        let v = from_ros(value).ok_or_else(|| format!("{name}: unsupported type {value:?}"))?;
-        spec.accept(&v).map(|_| ())
-    }
-
-    /// Applies a validated change.
-    pub fn apply(&self, name: &str, value: &ParameterValue) -> Result<(), String> {
-        self.validate(name, value)?;
-        let spec = self
-            .specs
-            .iter()
-            .find(|s| s.name == name)
-            .expect("validated");
-        let v = spec.accept(&from_ros(value).expect("validated"))?;
-        self.values
-            .lock()
-            .expect("parameter lock")
-            .insert(name.to_string(), v);
-        Ok(())
-    }
-
-    /// The specs, for documentation.
+    /// The specs.
     pub fn specs(&self) -> &[Spec] {
         &self.specs
+    }
+
+    fn start(&self, name: &str) -> Result<&Value, ParamError> {
+        self.start
+            .get(name)
+            .ok_or_else(|| ParamError::Undeclared(name.to_string()))
+    }
+
+    fn typed<T>(
+        &self,
+        name: &str,
+        want: &Value,
+        f: impl Fn(&Value) -> Option<T>,
+    ) -> Result<T, ParamError> {
+        let v = self.start(name)?;
+        f(v).ok_or_else(|| ParamError::Type {
+            name: name.to_string(),
+            expected: type_name(want),
+            got: format!("{v:?}"),
+        })
+    }
+
+    /// The start value of a double parameter.
+    pub fn f64(&self, name: &str) -> Result<f64, ParamError> {
+        self.typed(name, &Value::Double(0.0), |v| match v {
+            Value::Double(x) => Some(*x),
+            _ => None,
+        })
+    }
+
+    /// The start value of an integer parameter.
+    pub fn i64(&self, name: &str) -> Result<i64, ParamError> {
+        self.typed(name, &Value::Integer(0), |v| match v {
+            Value::Integer(x) => Some(*x),
+            _ => None,
+        })
+    }
+
+    /// The start value of a non-negative integer parameter.
+    pub fn u64(&self, name: &str) -> Result<u64, ParamError> {
+        let x = self.i64(name)?;
+        u64::try_from(x).map_err(|_| ParamError::Domain {
+            name: name.to_string(),
+            value: x.to_string(),
+            domain: Domain::NonNegative.describe(),
+        })
+    }
+
+    /// The start value of a bool parameter.
+    pub fn bool(&self, name: &str) -> Result<bool, ParamError> {
+        self.typed(name, &Value::Bool(false), |v| match v {
+            Value::Bool(x) => Some(*x),
+            _ => None,
+        })
+    }
+
+    /// The start value of a string parameter.
+    pub fn string(&self, name: &str) -> Result<String, ParamError> {
+        self.typed(name, &Value::String(String::new()), |v| match v {
+            Value::String(x) => Some(x.clone()),
+            _ => None,
+        })
+    }
+
+    /// Whether `name` is a parameter that may change while the node runs.
+    pub fn is_dynamic(&self, name: &str) -> bool {
+        self.specs.iter().any(|s| s.name == name && s.dynamic)
+    }
+
+    /// The parameters and their start values, to declare them to ros2-client.
+    pub fn declarations(&self) -> Vec<(String, ParameterValue)> {
+        self.start
+            .iter()
+            .map(|(k, v)| (k.to_string(), to_ros(v)))
+            .collect()
+    }
+
+    /// Checks a value ros2-client is asked to store (at declaration, or a change requested
+    /// over ROS): a declared name, its type and domain; a read-only parameter only keeps its
+    /// start value. Returns the value in our terms.
+    pub fn check(&self, name: &str, value: &ParameterValue) -> Result<Value, ParamError> {
+        let spec = self
+            .specs
+            .iter()
+            .find(|s| s.name == name)
+            .ok_or_else(|| ParamError::Undeclared(name.to_string()))?;
+        let v = from_ros(value).ok_or_else(|| ParamError::Unsupported(name.to_string()))?;
+        let v = spec.accept(&v)?;
+        if !spec.dynamic && self.start.get(name) != Some(&v) {
+            return Err(ParamError::ReadOnly(name.to_string()));
+        }
+        Ok(v)
     }
 }
 
@@ -275,9 +344,10 @@ mod tests {
 
     fn specs() -> Vec<Spec> {
         vec![
-            Spec::new("rate", Value::Double(10.0), "Hz").checked(positive),
+            Spec::new("rate", Value::Double(10.0), "Hz").within(Domain::Positive),
             Spec::new("learning", Value::Bool(true), "learn").dynamic(),
             Spec::new("seed", Value::Integer(1), "seed"),
+            Spec::new("mode", Value::String("a".into()), "mode").within(Domain::OneOf(&["a", "b"])),
         ]
     }
 
@@ -286,27 +356,57 @@ mod tests {
         let mut o = BTreeMap::new();
         o.insert("rate".to_string(), Value::Integer(5));
         o.insert("nope".to_string(), Value::Integer(5));
-        let (p, warn) = Params::new(specs(), &o).unwrap();
-        assert_eq!(p.f64("rate"), 5.0);
-        assert_eq!(warn.len(), 1);
+        let t = ParamTable::new(specs(), &o).unwrap();
+        assert_eq!(t.f64("rate"), Ok(5.0));
+        assert_eq!(t.warnings().len(), 1);
+        assert!(matches!(t.f64("seed"), Err(ParamError::Type { .. })));
+        assert!(
+            matches!(t.f64("sed"), Err(ParamError::Undeclared(_))),
+            "a misspelt name fails"
+        );
         o.insert("rate".to_string(), Value::Double(-1.0));
-        assert!(Params::new(specs(), &o).is_err());
+        assert!(matches!(
+            ParamTable::new(specs(), &o),
+            Err(ParamError::Domain { .. })
+        ));
+        o.insert("rate".to_string(), Value::Double(f64::NAN));
+        assert!(matches!(
+            ParamTable::new(specs(), &o),
+            Err(ParamError::NotFinite { .. })
+        ));
         o.insert("rate".to_string(), Value::String("x".into()));
-        assert!(Params::new(specs(), &o).is_err());
+        assert!(matches!(
+            ParamTable::new(specs(), &o),
+            Err(ParamError::Type { .. })
+        ));
+        o.remove("rate");
+        o.insert("mode".to_string(), Value::String("c".into()));
+        let e = ParamTable::new(specs(), &o).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            r#"parameter mode: String("c") one of "a", "b""#
+        );
     }
 
     #[test]
-    fn runtime_changes_respect_dynamic_and_type() {
-        let (p, _) = Params::new(specs(), &BTreeMap::new()).unwrap();
-        assert!(p.apply("seed", &ParameterValue::Integer(3)).is_err());
-        assert_eq!(p.i64("seed"), 1);
-        assert!(p.apply("learning", &ParameterValue::Integer(0)).is_err());
-        assert!(p.bool("learning"));
-        p.apply("learning", &ParameterValue::Boolean(false))
-            .unwrap();
-        assert!(!p.bool("learning"));
-        assert!(p
-            .validate("missing", &ParameterValue::Boolean(false))
-            .is_err());
+    fn changes_respect_read_only_type_and_domain() {
+        let t = ParamTable::new(specs(), &BTreeMap::new()).unwrap();
+        // The declarations themselves pass, read-only or not.
+        for (name, v) in t.declarations() {
+            t.check(&name, &v).unwrap();
+        }
+        assert_eq!(
+            t.check("seed", &ParameterValue::Integer(3)),
+            Err(ParamError::ReadOnly("seed".into()))
+        );
+        assert!(t.check("learning", &ParameterValue::Integer(0)).is_err());
+        assert_eq!(
+            t.check("learning", &ParameterValue::Boolean(false)),
+            Ok(Value::Bool(false))
+        );
+        assert!(matches!(
+            t.check("missing", &ParameterValue::Boolean(false)),
+            Err(ParamError::Undeclared(_))
+        ));
     }
 }

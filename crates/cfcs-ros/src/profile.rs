@@ -1,9 +1,70 @@
 //! Topic profiles of the brain: which topics carry the IR ranges, the camera and the wheel
 //! command, of which type, and how a perception is assembled. Remapping applies on top.
 
-use crate::brain::Sync;
+use std::str::FromStr;
 
-/// A named set of topic conventions.
+use crate::brain::assembly::SyncMode;
+use crate::error::ParseError;
+
+/// The named profiles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProfileName {
+    /// Our simulator: `ir0`..`ir7`, `camera/image_raw`, `Twist` on `cmd_vel`, exact sync.
+    Sim,
+    /// webots_ros2: device topics under the robot's name, `TwistStamped`, latest sync.
+    Webots,
+}
+
+impl ProfileName {
+    /// The accepted names.
+    pub const CHOICES: &'static [&'static str] = &["sim", "webots"];
+}
+
+impl FromStr for ProfileName {
+    type Err = ParseError;
+
+    fn from_str(s: &str) -> Result<Self, ParseError> {
+        match s {
+            "sim" => Ok(Self::Sim),
+            "webots" => Ok(Self::Webots),
+            _ => Err(ParseError {
+                value: s.into(),
+                expected: "sim or webots",
+            }),
+        }
+    }
+}
+
+/// The type of the wheel command.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CmdVelType {
+    /// `geometry_msgs/Twist`.
+    Twist,
+    /// `geometry_msgs/TwistStamped` (ROS 2 Jazzy's diff_drive_controller, webots_ros2).
+    TwistStamped,
+}
+
+impl CmdVelType {
+    /// The accepted names.
+    pub const CHOICES: &'static [&'static str] = &["twist", "twist_stamped"];
+}
+
+impl FromStr for CmdVelType {
+    type Err = ParseError;
+
+    fn from_str(s: &str) -> Result<Self, ParseError> {
+        match s {
+            "twist" => Ok(Self::Twist),
+            "twist_stamped" => Ok(Self::TwistStamped),
+            _ => Err(ParseError {
+                value: s.into(),
+                expected: "twist or twist_stamped",
+            }),
+        }
+    }
+}
+
+/// A set of topic conventions.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Profile {
     /// The eight IR Range topics, sensor 0 first (0..6 are the paper's front sensors).
@@ -12,71 +73,77 @@ pub struct Profile {
     pub camera: String,
     /// The wheel command topic.
     pub cmd_vel: String,
-    /// `geometry_msgs/TwistStamped` (true) or `Twist`.
-    pub stamped: bool,
+    /// The wheel command's type.
+    pub cmd_vel_type: CmdVelType,
     /// Perception assembly.
-    pub sync: Sync,
+    pub sync: SyncMode,
 }
 
 impl Profile {
-    /// The profile `name` (`sim` or `webots`) for a robot named `robot` (webots only), with
-    /// the overrides that are not empty: IR topic prefix, command type (`twist`,
-    /// `twist_stamped`) and sync (`exact`, `latest`).
-    pub fn new(
-        name: &str,
-        robot: &str,
-        ir_prefix: &str,
-        cmd_type: &str,
-        sync: &str,
-    ) -> Result<Self, String> {
-        let mut p = match name {
+    /// The profile `name`; `robot` is the robot's node name (the webots profile's prefix).
+    pub fn new(name: ProfileName, robot: &str) -> Result<Self, ParseError> {
+        Ok(match name {
             // Our simulator: relative names, stamped together, lock-step.
-            "sim" => Profile {
+            ProfileName::Sim => Profile {
                 ir_topics: (0..8).map(|i| format!("ir{i}")).collect(),
                 camera: "camera/image_raw".into(),
                 cmd_vel: "cmd_vel".into(),
-                stamped: false,
-                sync: Sync::Exact,
+                cmd_vel_type: CmdVelType::Twist,
+                sync: SyncMode::Exact,
             },
             // webots_ros2: device topics under the robot's name, TwistStamped (Jazzy).
-            "webots" => {
+            ProfileName::Webots => {
                 if robot.is_empty() || robot.contains('/') {
-                    return Err(format!("robot_name {robot:?} must be a plain name"));
+                    return Err(ParseError {
+                        value: robot.into(),
+                        expected: "a plain robot name (robot_name)",
+                    });
                 }
                 Profile {
                     ir_topics: (0..8).map(|i| format!("/{robot}/ds{i}")).collect(),
                     camera: format!("/{robot}/camera/image_color"),
                     cmd_vel: format!("/{robot}/cmd_vel"),
-                    stamped: true,
-                    sync: Sync::Latest,
+                    cmd_vel_type: CmdVelType::TwistStamped,
+                    sync: SyncMode::Latest,
                 }
             }
-            _ => return Err(format!("profile {name:?} is not sim or webots")),
-        };
-        if !ir_prefix.is_empty() {
-            for (i, t) in p.ir_topics.iter_mut().enumerate() {
-                let base = t.rsplit_once('/').map_or("", |(b, _)| b).to_string();
-                *t = if base.is_empty() && !t.starts_with('/') {
-                    format!("{ir_prefix}{i}")
-                } else {
-                    format!("{base}/{ir_prefix}{i}")
-                };
-            }
+        })
+    }
+
+    /// The IR topics named `{prefix}0`..`{prefix}7` under the profile's namespace (e.g. `ps` for
+    /// an e-puck's `ps0`..`ps7`).
+    pub fn with_ir_prefix(mut self, prefix: &str) -> Self {
+        for (i, t) in self.ir_topics.iter_mut().enumerate() {
+            let base = t.rsplit_once('/').map_or("", |(b, _)| b).to_string();
+            *t = if base.is_empty() && !t.starts_with('/') {
+                format!("{prefix}{i}")
+            } else {
+                format!("{base}/{prefix}{i}")
+            };
         }
-        match cmd_type {
-            "" => {}
-            "twist" => p.stamped = false,
-            "twist_stamped" => p.stamped = true,
-            _ => {
-                return Err(format!(
-                    "cmd_vel_type {cmd_type:?} is not twist or twist_stamped"
-                ))
-            }
+        self
+    }
+
+    /// Another wheel command type.
+    pub fn with_cmd_vel_type(mut self, t: CmdVelType) -> Self {
+        self.cmd_vel_type = t;
+        self
+    }
+
+    /// The QoS of the sensor subscriptions: lock-step (exact sync) needs every message
+    /// (reliable); a real robot's stream may drop some (best effort, which also matches
+    /// reliable publishers).
+    pub fn sensor_qos(&self) -> ros2_client::QosProfile {
+        match self.sync {
+            SyncMode::Exact => crate::dds::reliable(5),
+            SyncMode::Latest => crate::dds::best_effort(5),
         }
-        if !sync.is_empty() {
-            p.sync = Sync::parse(sync)?;
-        }
-        Ok(p)
+    }
+
+    /// Another perception assembly.
+    pub fn with_sync(mut self, sync: SyncMode) -> Self {
+        self.sync = sync;
+        self
     }
 }
 
@@ -86,33 +153,41 @@ mod tests {
 
     #[test]
     fn sim_profile_is_our_simulator() {
-        let p = Profile::new("sim", "", "", "", "").unwrap();
+        let p = Profile::new(ProfileName::Sim, "").unwrap();
         assert_eq!(p.ir_topics[0], "ir0");
         assert_eq!(
-            (p.camera.as_str(), p.stamped, p.sync),
-            ("camera/image_raw", false, Sync::Exact)
+            (p.camera.as_str(), p.cmd_vel_type, p.sync),
+            ("camera/image_raw", CmdVelType::Twist, SyncMode::Exact)
         );
     }
 
     #[test]
     fn webots_profile_and_overrides() {
-        let p = Profile::new("webots", "Khepera", "", "", "").unwrap();
+        let p = Profile::new(ProfileName::Webots, "Khepera").unwrap();
         assert_eq!(p.ir_topics[7], "/Khepera/ds7");
         assert_eq!(p.camera, "/Khepera/camera/image_color");
         assert_eq!(
-            (p.cmd_vel.as_str(), p.stamped, p.sync),
-            ("/Khepera/cmd_vel", true, Sync::Latest)
+            (p.cmd_vel.as_str(), p.cmd_vel_type, p.sync),
+            (
+                "/Khepera/cmd_vel",
+                CmdVelType::TwistStamped,
+                SyncMode::Latest
+            )
         );
-        let e = Profile::new("webots", "e_puck", "ps", "twist", "exact").unwrap();
+        let e = Profile::new(ProfileName::Webots, "e_puck")
+            .unwrap()
+            .with_ir_prefix("ps")
+            .with_cmd_vel_type(CmdVelType::Twist)
+            .with_sync(SyncMode::Exact);
         assert_eq!(e.ir_topics[2], "/e_puck/ps2");
-        assert!(!e.stamped);
-        assert_eq!(e.sync, Sync::Exact);
-        assert_eq!(
-            Profile::new("sim", "", "ds", "", "").unwrap().ir_topics[1],
-            "ds1"
-        );
-        assert!(Profile::new("gazebo", "", "", "", "").is_err());
-        assert!(Profile::new("webots", "", "", "", "").is_err());
-        assert!(Profile::new("sim", "", "", "twisty", "").is_err());
+        assert_eq!(e.cmd_vel_type, CmdVelType::Twist);
+        assert_eq!(e.sync, SyncMode::Exact);
+        let sim = Profile::new(ProfileName::Sim, "")
+            .unwrap()
+            .with_ir_prefix("ds");
+        assert_eq!(sim.ir_topics[1], "ds1");
+        assert!("gazebo".parse::<ProfileName>().is_err());
+        assert!(Profile::new(ProfileName::Webots, "").is_err());
+        assert!("twisty".parse::<CmdVelType>().is_err());
     }
 }

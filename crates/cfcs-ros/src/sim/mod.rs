@@ -1,15 +1,32 @@
-//! The simulator node's logic without DDS: episodes (reset by service, status on a topic), the
-//! two clock modes and the sensor messages of each step. In lock-step mode the world advances
-//! exactly one step per command answering the latest perception; in real time a timer steps it
-//! with the latest command, or with the wheels stopped once commands are older than the timeout.
+//! The simulator node's logic without DDS. Every arrival is a [`SimEvent`];
+//! [`SimNode::handle`] answers with what to publish, what to log and, for a reset request, the
+//! reply: episodes (reset by service, status on a topic), the two clock modes, lock-step resends,
+//! the command timeout of real time, and the sensor messages of each step. In lock-step mode
+//! the world advances exactly one step per command answering the latest perception; in real
+//! time a timer steps it with the latest command, or with the wheels stopped once commands are
+//! older than the timeout. The `khepera_sim` binary only wires this to topics and timers.
 
+pub mod params;
+
+use std::str::FromStr;
+use std::time::{Duration, Instant};
+
+use cfcs_experiment::config::ExperimentConfig;
 use khepera::{Outcome, Sim, SimParams, WorldSpec, IR_COUNT};
+use ros2_client::ros2::LogLevel;
 
+use crate::args::Value;
 use crate::convert::{image_msg, range_msg, Rejected, Wheels};
+use crate::error::{NodeError, ParseError};
+use crate::event::Outputs;
 use crate::msg::{
-    Clock, EpisodeStatus, Header, Image, Odometry, Point, Pose, PoseWithCovariance, Quaternion,
-    Range, Time, Twist, TwistWithCovariance, Vector3,
+    Clock, DiagnosticArray, DiagnosticStatus, EpisodeStatus, Header, Image, KeyValue, Odometry,
+    Point, Pose, PoseWithCovariance, Quaternion, Range, ResetEpisodeRequest, ResetEpisodeResponse,
+    Time, Twist, TwistWithCovariance, Vector3,
 };
+use crate::throttle::Throttle;
+
+use params::SimNodeParams;
 
 /// How simulated time advances.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -21,15 +38,62 @@ pub enum ClockMode {
 }
 
 impl ClockMode {
-    /// Parses the `clock_mode` parameter.
-    pub fn parse(s: &str) -> Result<Self, String> {
+    /// The accepted names.
+    pub const CHOICES: &'static [&'static str] = &["lock_step", "real_time"];
+}
+
+impl FromStr for ClockMode {
+    type Err = ParseError;
+
+    fn from_str(s: &str) -> Result<Self, ParseError> {
         match s {
             "lock_step" => Ok(Self::LockStep),
             "real_time" => Ok(Self::RealTime),
-            _ => Err(format!("{s:?} is not lock_step or real_time")),
+            _ => Err(ParseError {
+                value: s.into(),
+                expected: "lock_step or real_time",
+            }),
         }
     }
 }
+
+/// Everything that can happen to the simulator.
+#[derive(Clone, Debug)]
+pub enum SimEvent {
+    /// A `cmd_vel` command.
+    Command(Twist),
+    /// A `cmd_vel` message that could not be decoded.
+    Undecodable(String),
+    /// `reset_episode` was called by `client` (an id of the requesting endpoint).
+    Reset {
+        /// The client.
+        client: [u8; 16],
+        /// The request.
+        request: ResetEpisodeRequest,
+    },
+    /// The clock's tick: a real-time step, or the lock-step resend check.
+    Tick,
+    /// Time for `/diagnostics`.
+    Diagnostics,
+    /// A dynamic parameter changed.
+    Parameter(String, Value),
+}
+
+/// What the simulator publishes.
+#[derive(Clone, Debug)]
+pub enum SimPublish {
+    /// One step's sensors, odometry and clock.
+    Sensors(Box<Sensors>),
+    /// The episode ended: its status, the final pose and clock (no perception).
+    Ended(EpisodeStatus, Box<Odometry>, Clock),
+    /// An episode's status.
+    Status(EpisodeStatus),
+    /// Diagnostics.
+    Diagnostics(DiagnosticArray),
+}
+
+/// The outputs of one event.
+pub type SimOutputs = Outputs<SimPublish, ResetEpisodeResponse>;
 
 /// Where the episode is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -99,10 +163,12 @@ pub struct SimCounters {
     pub resends: u64,
     /// Reset requests answered as retries of the episode under way.
     pub repeated_resets: u64,
+    /// `cmd_vel` messages that could not be decoded.
+    pub undecodable_commands: u64,
 }
 
 /// The simulator node's state.
-pub struct SimCore {
+pub struct SimNode {
     sim: Sim,
     wheels: Wheels,
     mode: ClockMode,
@@ -120,11 +186,31 @@ pub struct SimCore {
     reset_by: Option<([u8; 16], u64, u64)>,
     /// Counters.
     pub counters: SimCounters,
+    node: SimNodeParams,
+    name: String,
+    last_sent: Option<Instant>,
+    throttle: Throttle,
 }
 
-impl SimCore {
-    /// A node over `world` with `params`; `frame_prefix` prefixes frame ids (e.g. `robot1/`).
-    pub fn new(world: WorldSpec, params: SimParams, mode: ClockMode, frame_prefix: &str) -> Self {
+/// The world and simulator parameters the node's parameters ask for: the config file's (or the
+/// defaults), the `world` parameter overriding its world; and the world's name.
+pub fn world_of(p: &SimNodeParams) -> Result<(WorldSpec, SimParams, String), NodeError> {
+    let mut cfg = match p.config_file.as_str() {
+        "" => ExperimentConfig::default(),
+        f => ExperimentConfig::from_file(std::path::Path::new(f))?,
+    };
+    if !p.world.is_empty() {
+        cfg.world = p.world.clone();
+    }
+    let world = WorldSpec::named_or_file(&cfg.world)
+        .map_err(|e| NodeError::Setup(format!("world {}: {e}", cfg.world)))?;
+    Ok((world, cfg.sim, cfg.world))
+}
+
+impl SimNode {
+    /// A node over `world` with the simulator's `params` and the node's parameters `node`;
+    /// `name` (the node's fully qualified name) labels its diagnostics.
+    pub fn new(world: WorldSpec, params: SimParams, node: SimNodeParams, name: &str) -> Self {
         let sim = Sim::new(world, params);
         let wheels = Wheels::of(&sim.params().robot);
         let c = &sim.params().camera;
@@ -134,7 +220,7 @@ impl SimCore {
         Self {
             sim,
             wheels,
-            mode,
+            mode: node.clock_mode,
             phase: Phase::Idle,
             episode: 0,
             seed: 0,
@@ -144,9 +230,174 @@ impl SimCore {
             last: None,
             command: (0.0, 0.0),
             command_at: None,
-            frame_prefix: frame_prefix.to_string(),
+            frame_prefix: node.frame_prefix.clone(),
             reset_by: None,
             counters: SimCounters::default(),
+            node,
+            name: name.to_string(),
+            last_sent: None,
+            throttle: Throttle::new(Duration::from_secs(5)),
+        }
+    }
+
+    /// The line a started node logs (tests and launchers wait for its "up:").
+    pub fn up_line(&self, world: &str, domain: u16) -> String {
+        format!(
+            "{} up: {:?} mode, world {world}, domain {domain}",
+            self.name, self.mode
+        )
+    }
+
+    /// How often [`SimEvent::Tick`] should come: every simulated step (scaled by the real-time
+    /// factor) in real time, half the resend period in lock-step.
+    pub fn tick_period(&self) -> Duration {
+        match self.mode {
+            ClockMode::RealTime => {
+                Duration::from_secs_f64(self.sim.params().dt as f64 / self.node.real_time_factor)
+            }
+            ClockMode::LockStep => self.node.resend_period / 2,
+        }
+    }
+
+    /// What to do at launch: in real time, episode 0 of the `seed` parameter's run starts.
+    pub fn start(&mut self, now: Instant) -> SimOutputs {
+        let mut out = SimOutputs::default();
+        if self.mode == ClockMode::RealTime {
+            let (st, s) = self.reset(self.node.seed, 0);
+            out.publish(SimPublish::Status(st));
+            out.publish(SimPublish::Sensors(Box::new(s)));
+            self.last_sent = Some(now);
+        }
+        out
+    }
+
+    /// Handles one event at `now`.
+    pub fn handle(&mut self, event: SimEvent, now: Instant) -> SimOutputs {
+        let mut out = SimOutputs::default();
+        match event {
+            SimEvent::Command(t) => {
+                let (effect, why) = self.command(&t, now);
+                if let Some(why) = why {
+                    if self.throttle.hit(why.key(), now) {
+                        out.log(
+                            LogLevel::Warn,
+                            format!(
+                                "cmd_vel refused ({why}); wheels stopped [{} so far]",
+                                self.counters.rejected_commands
+                            ),
+                        );
+                    }
+                }
+                self.effect(effect, now, &mut out);
+            }
+            SimEvent::Undecodable(e) => {
+                self.counters.undecodable_commands += 1;
+                if self.throttle.hit("cmd_read", now) {
+                    out.log(LogLevel::Warn, format!("cmd_vel unreadable: {e}"));
+                }
+            }
+            SimEvent::Reset { client, request } => {
+                let (run, episode) = (request.run_seed, request.episode);
+                let (seed, message) = match self.request_reset(client, run, episode) {
+                    ResetEffect::Started(st, s) => {
+                        let seed = st.seed;
+                        out.publish(SimPublish::Status(st));
+                        out.publish(SimPublish::Sensors(s));
+                        self.last_sent = Some(now);
+                        (seed, String::new())
+                    }
+                    ResetEffect::Repeated(st) => {
+                        out.log(LogLevel::Info, format!("reset_episode: episode {episode} of run {run} repeated by its client: a retry, answered without restarting it"));
+                        let seed = st.seed;
+                        out.publish(SimPublish::Status(st));
+                        (seed, "a retry of the episode under way: not restarted (ask for another episode number to restart)".into())
+                    }
+                };
+                out.reply = Some(ResetEpisodeResponse {
+                    success: true,
+                    message,
+                    seed,
+                });
+            }
+            SimEvent::Tick => match self.mode {
+                ClockMode::RealTime => match self.tick(now, self.node.cmd_timeout) {
+                    Some(effect) => self.effect(effect, now, &mut out),
+                    None => {
+                        if let Some(s) = &self.last {
+                            out.publish(SimPublish::Sensors(Box::new(s.clone())));
+                        }
+                    }
+                },
+                ClockMode::LockStep => {
+                    let due = self
+                        .last_sent
+                        .is_none_or(|t| now.duration_since(t) >= self.node.resend_period);
+                    if self.phase == Phase::Running && due {
+                        if let Some(s) = &self.last {
+                            out.publish(SimPublish::Sensors(Box::new(s.clone())));
+                            self.counters.resends += 1;
+                            self.last_sent = Some(now);
+                        }
+                    }
+                }
+            },
+            SimEvent::Diagnostics => out.publish(SimPublish::Diagnostics(self.diagnostics())),
+            SimEvent::Parameter(name, value) => {
+                if let ("cmd_timeout", Value::Double(x)) = (name.as_str(), value) {
+                    self.node.cmd_timeout = Duration::from_secs_f64(x);
+                }
+            }
+        }
+        out
+    }
+
+    /// Publishes what a step did.
+    fn effect(&mut self, effect: CommandEffect, now: Instant, out: &mut SimOutputs) {
+        match effect {
+            CommandEffect::Stepped(s) => {
+                out.publish(SimPublish::Sensors(s));
+                self.last_sent = Some(now);
+            }
+            CommandEffect::Ended(st, odom, clock) => {
+                out.publish(SimPublish::Ended(st, odom, clock))
+            }
+            CommandEffect::Stored | CommandEffect::Ignored => {}
+        }
+    }
+
+    /// The simulator's `/diagnostics`, stamped with simulated time.
+    fn diagnostics(&self) -> DiagnosticArray {
+        let c = &self.counters;
+        let kv = |k: &str, v: u64| KeyValue {
+            key: k.into(),
+            value: v.to_string(),
+        };
+        DiagnosticArray {
+            header: Header {
+                stamp: self.now(),
+                frame_id: String::new(),
+            },
+            status: vec![DiagnosticStatus {
+                level: if c.rejected_commands > 0 {
+                    DiagnosticStatus::WARN
+                } else {
+                    DiagnosticStatus::OK
+                },
+                name: format!("{}: simulator", self.name),
+                message: format!("{:?} {:?}", self.mode, self.phase),
+                hardware_id: "khepera_sim".into(),
+                values: vec![
+                    kv("steps", c.steps),
+                    kv("episodes", c.episodes),
+                    kv("commands", c.commands),
+                    kv("rejected_commands", c.rejected_commands),
+                    kv("undecodable_commands", c.undecodable_commands),
+                    kv("ignored_commands", c.ignored_commands),
+                    kv("timeout_stops", c.timeout_stops),
+                    kv("resends", c.resends),
+                    kv("repeated_resets", c.repeated_resets),
+                ],
+            }],
         }
     }
 
@@ -362,12 +613,16 @@ mod tests {
     use super::*;
     use std::time::{Duration, Instant};
 
-    fn core(mode: ClockMode) -> SimCore {
-        SimCore::new(
+    fn core(mode: ClockMode) -> SimNode {
+        let node = SimNodeParams {
+            clock_mode: mode,
+            ..SimNodeParams::defaults()
+        };
+        SimNode::new(
             WorldSpec::named_or_file("fig4").unwrap(),
             SimParams::default(),
-            mode,
-            "",
+            node,
+            "/khepera_sim",
         )
     }
 
@@ -477,5 +732,74 @@ mod tests {
         assert!(matches!(e, CommandEffect::Stepped(_)));
         assert_eq!(c.sim().pose(), p0);
         assert_eq!(c.counters.rejected_commands, 1);
+    }
+
+    #[test]
+    fn lock_step_resends_an_unanswered_perception_after_the_resend_period() {
+        let mut c = core(ClockMode::LockStep);
+        let t0 = Instant::now();
+        let out = c.handle(
+            SimEvent::Reset {
+                client: [1; 16],
+                request: ResetEpisodeRequest {
+                    run_seed: 2,
+                    episode: 1,
+                },
+            },
+            t0,
+        );
+        assert!(matches!(
+            out.publish[..],
+            [SimPublish::Status(_), SimPublish::Sensors(_)]
+        ));
+        assert_eq!(out.reply.as_ref().map(|r| r.success), Some(true));
+        assert!(c
+            .handle(SimEvent::Tick, t0 + Duration::from_millis(100))
+            .publish
+            .is_empty());
+        let late = c.handle(SimEvent::Tick, t0 + Duration::from_millis(600));
+        assert!(
+            matches!(late.publish[..], [SimPublish::Sensors(_)]),
+            "sent again"
+        );
+        assert_eq!(c.counters.resends, 1);
+        assert!(
+            c.handle(SimEvent::Tick, t0 + Duration::from_millis(700))
+                .publish
+                .is_empty(),
+            "not again before another period"
+        );
+        assert_eq!(c.tick_period(), Duration::from_millis(250));
+    }
+
+    #[test]
+    fn real_time_starts_episode_zero_and_follows_its_cmd_timeout() {
+        let mut c = core(ClockMode::RealTime);
+        let t0 = Instant::now();
+        let out = c.start(t0);
+        assert!(matches!(
+            out.publish[..],
+            [SimPublish::Status(_), SimPublish::Sensors(_)]
+        ));
+        assert_eq!(c.status().episode, 0);
+        let w = c.wheels();
+        c.handle(SimEvent::Command(w.to_twist(1.0, 1.0)), t0);
+        c.handle(
+            SimEvent::Parameter("cmd_timeout".into(), Value::Double(5.0)),
+            t0,
+        );
+        let out = c.handle(SimEvent::Tick, t0 + Duration::from_secs(2));
+        assert!(matches!(out.publish[..], [SimPublish::Sensors(_)]));
+        assert_eq!(
+            c.counters.timeout_stops, 0,
+            "within the new timeout the command holds"
+        );
+        let mut t = Twist::default();
+        t.linear.x = f64::NAN;
+        let out = c.handle(SimEvent::Command(t), t0);
+        assert!(out.log[0].1.contains("cmd_vel refused"), "{:?}", out.log);
+        let out = c.handle(SimEvent::Undecodable("short".into()), t0);
+        assert_eq!(out.log.len(), 1);
+        assert_eq!(c.counters.undecodable_commands, 1);
     }
 }

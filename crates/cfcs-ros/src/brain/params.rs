@@ -1,0 +1,190 @@
+//! The brain's parameters: their declarations and the typed struct the node reads once at start.
+
+use std::time::Duration;
+
+use crate::args::Value;
+use crate::convert::Wheels;
+use crate::params::{use_sim_time, Domain, ParamError, ParamTable, Spec};
+use crate::profile::{CmdVelType, Profile, ProfileName};
+
+use super::assembly::SyncMode;
+
+const CMD_VEL_TYPES: &[&str] = &["", "twist", "twist_stamped"];
+const SYNCS: &[&str] = &["", "exact", "latest"];
+
+/// Every parameter of the brain.
+pub fn specs() -> Vec<Spec> {
+    use Value::*;
+    vec![
+        use_sim_time("stamp /diagnostics and episode-end /cfcs/rules with the latest /clock instead of the wall clock"),
+        Spec::new("seed", Integer(1), "run seed; the learner's random streams derive from it as in `cfcs train --seed`").within(Domain::NonNegative),
+        Spec::new("slga", Bool(true), "true: the proposed CCS (SLGA on); false: the plain FCS"),
+        Spec::new("config_file", String(std::string::String::new()), "experiment TOML (as `cfcs train --config`); its learner section is used. Empty: defaults"),
+        Spec::new("learning", Bool(true), "false: act only, learn nothing (needs state_file)").dynamic(),
+        Spec::new("state_file", String(std::string::String::new()), "learner state to load at start (from save_state, a checkpoint or `cfcs train`)"),
+        Spec::new("resume", Bool(false), "start from checkpoint_path when it exists (after a crash), else as configured"),
+        Spec::new("checkpoint_path", String(std::string::String::new()), "file for periodic checkpoints and the default of save_state/load_state (empty: none)"),
+        Spec::new("checkpoint_every", Integer(0), "episodes between checkpoints (0: none)").within(Domain::NonNegative),
+        Spec::new("rules_period", Integer(100), "decisions between /cfcs/rules messages, also sent at each episode end (0: episode ends only)").within(Domain::NonNegative),
+        Spec::new("profile", String("sim".into()), "topic profile: sim (our simulator: ir0..ir7, camera/image_raw, Twist cmd_vel, exact sync) or webots (webots_ros2: /<robot_name>/ds0..ds7, /<robot_name>/camera/image_color, TwistStamped /<robot_name>/cmd_vel, latest sync, best-effort sensors)").within(Domain::OneOf(ProfileName::CHOICES)),
+        Spec::new("robot_name", String("Khepera".into()), "webots profile: the robot's node name, prefix of its device topics"),
+        Spec::new("ir_prefix", String(std::string::String::new()), "IR topic prefix instead of the profile's (e.g. ps for an e-puck's ps0..ps7); empty: the profile's"),
+        Spec::new("cmd_vel_type", String(std::string::String::new()), "twist or twist_stamped instead of the profile's; empty: the profile's").within(Domain::OneOf(CMD_VEL_TYPES)),
+        Spec::new("sync", String(std::string::String::new()), "exact: ranges and image with the same stamp make a perception (our simulator); latest: each image with the latest fresh ranges (real robots); empty: the profile's").within(Domain::OneOf(SYNCS)),
+        Spec::new("sensor_timeout", Double(1.0), "seconds without a perception after which the brain reports stale sensors (and, with sync latest, stops the wheels)").within(Domain::Positive),
+        Spec::new("camera_width", Integer(80), "image width the rule base expects; other sizes are rescaled").within(Domain::Positive),
+        Spec::new("camera_height", Integer(60), "image height the rule base expects").within(Domain::Positive),
+        Spec::new("max_wheel_speed", Double(0.15), "m/s at wheel action 1 (Khepera: see docs)").within(Domain::Positive),
+        Spec::new("wheel_separation", Double(0.052), "m between the wheels (Khepera I: 0.052)").within(Domain::Positive),
+        Spec::new("diagnostics_period", Double(1.0), "seconds between /diagnostics messages (0: none)").within(Domain::NonNegative),
+    ]
+}
+
+/// The brain's parameters, typed, as the node started with them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BrainParams {
+    /// Run seed.
+    pub seed: u64,
+    /// CCS (true) or the plain FCS.
+    pub slga: bool,
+    /// Experiment TOML, empty for the defaults.
+    pub config_file: String,
+    /// Learning on (may change at run time).
+    pub learning: bool,
+    /// Learner state loaded at start, empty for none.
+    pub state_file: String,
+    /// Resume from `checkpoint_path` when it exists.
+    pub resume: bool,
+    /// Checkpoint file, empty for none.
+    pub checkpoint_path: String,
+    /// Episodes between checkpoints, 0 for none.
+    pub checkpoint_every: u64,
+    /// Decisions between `/cfcs/rules` messages, 0 for episode ends only.
+    pub rules_period: u64,
+    /// The profile's name, as given.
+    pub profile_name: String,
+    /// The topics, types and sync of the profile with its overrides.
+    pub profile: Profile,
+    /// Silence after which sensors are stale.
+    pub sensor_timeout: Duration,
+    /// Image size the rule base expects.
+    pub camera_width: usize,
+    /// Image size the rule base expects.
+    pub camera_height: usize,
+    /// Twist <-> wheel kinematics.
+    pub wheels: Wheels,
+    /// Seconds between `/diagnostics` messages, 0 for none.
+    pub diagnostics_period: f64,
+}
+
+fn choice<T: std::str::FromStr<Err = crate::error::ParseError>>(
+    name: &str,
+    s: &str,
+) -> Result<Option<T>, ParamError> {
+    if s.is_empty() {
+        return Ok(None);
+    }
+    s.parse()
+        .map(Some)
+        .map_err(|e: crate::error::ParseError| ParamError::Domain {
+            name: name.into(),
+            value: format!("{s:?}"),
+            domain: format!("is not {}", e.expected),
+        })
+}
+
+impl BrainParams {
+    /// The typed parameters from a table of [`specs`].
+    pub fn read(t: &ParamTable) -> Result<Self, ParamError> {
+        let profile_name = t.string("profile")?;
+        let robot = t.string("robot_name")?;
+        let name: ProfileName = choice("profile", &profile_name)?.unwrap_or(ProfileName::Sim);
+        let mut profile = Profile::new(name, &robot).map_err(|e| ParamError::Domain {
+            name: "robot_name".into(),
+            value: format!("{robot:?}"),
+            domain: format!("is not {}", e.expected),
+        })?;
+        let prefix = t.string("ir_prefix")?;
+        if !prefix.is_empty() {
+            profile = profile.with_ir_prefix(&prefix);
+        }
+        if let Some(c) = choice::<CmdVelType>("cmd_vel_type", &t.string("cmd_vel_type")?)? {
+            profile = profile.with_cmd_vel_type(c);
+        }
+        if let Some(s) = choice::<SyncMode>("sync", &t.string("sync")?)? {
+            profile = profile.with_sync(s);
+        }
+        Ok(Self {
+            seed: t.u64("seed")?,
+            slga: t.bool("slga")?,
+            config_file: t.string("config_file")?,
+            learning: t.bool("learning")?,
+            state_file: t.string("state_file")?,
+            resume: t.bool("resume")?,
+            checkpoint_path: t.string("checkpoint_path")?,
+            checkpoint_every: t.u64("checkpoint_every")?,
+            rules_period: t.u64("rules_period")?,
+            profile_name,
+            profile,
+            sensor_timeout: Duration::from_secs_f64(t.f64("sensor_timeout")?),
+            camera_width: t.u64("camera_width")? as usize,
+            camera_height: t.u64("camera_height")? as usize,
+            wheels: Wheels {
+                max_speed: t.f64("max_wheel_speed")?,
+                separation: t.f64("wheel_separation")?,
+            },
+            diagnostics_period: t.f64("diagnostics_period")?,
+        })
+    }
+
+    /// The defaults.
+    pub fn defaults() -> Self {
+        Self::read(&ParamTable::new(specs(), &Default::default()).expect("defaults are valid"))
+            .expect("defaults are valid")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+
+    #[test]
+    fn every_declared_parameter_is_read_and_the_defaults_are_our_simulator() {
+        let p = BrainParams::defaults();
+        assert_eq!(p.profile, Profile::new(ProfileName::Sim, "").unwrap());
+        assert_eq!(
+            (p.camera_width, p.camera_height, p.rules_period),
+            (80, 60, 100)
+        );
+        // Reading fails for a name the table lacks: every name `read` asks for is declared.
+        let names: Vec<&str> = specs().iter().map(|s| s.name).collect();
+        for n in &names {
+            let fewer: Vec<Spec> = specs().into_iter().filter(|s| s.name != *n).collect();
+            let t = ParamTable::new(fewer, &BTreeMap::new()).unwrap();
+            if *n != "use_sim_time" {
+                assert!(
+                    BrainParams::read(&t).is_err(),
+                    "{n} is declared but never read"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn profile_overrides_and_bad_choices() {
+        let mut o = BTreeMap::new();
+        o.insert("profile".to_string(), Value::String("webots".into()));
+        o.insert("ir_prefix".to_string(), Value::String("ps".into()));
+        o.insert("sync".to_string(), Value::String("exact".into()));
+        let p = BrainParams::read(&ParamTable::new(specs(), &o).unwrap()).unwrap();
+        assert_eq!(p.profile.ir_topics[0], "/Khepera/ps0");
+        assert_eq!(p.profile.sync, SyncMode::Exact);
+        o.insert("sync".to_string(), Value::String("sometimes".into()));
+        assert!(ParamTable::new(specs(), &o).is_err());
+        o.remove("sync");
+        o.insert("robot_name".to_string(), Value::String("a/b".into()));
+        assert!(BrainParams::read(&ParamTable::new(specs(), &o).unwrap()).is_err());
+    }
+}

@@ -1,0 +1,87 @@
+//! The DDS side both nodes share: the context on the environment's domain (honouring
+//! `ROS_DOMAIN_ID` and localhost-only discovery, which ros2-client ignores by itself), the QoS
+//! profiles, names, and ROS time as our messages carry it.
+
+use std::net::{IpAddr, Ipv4Addr};
+use std::time::Duration;
+
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{Context, Name, QosProfile, ROSTime};
+
+use crate::error::NodeError;
+use crate::msg::Time;
+
+/// The domain id from `ROS_DOMAIN_ID` (default 0; 0..=232 as ROS 2 allows).
+pub fn domain_id() -> Result<u16, NodeError> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Ok(s) if !s.trim().is_empty() => match s.trim().parse::<u16>() {
+            Ok(d) if d <= 232 => Ok(d),
+            _ => Err(NodeError::DomainId(s)),
+        },
+        _ => Ok(0),
+    }
+}
+
+/// Whether discovery is limited to this host (`ROS_LOCALHOST_ONLY=1` or
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`, as rclpy reads them).
+pub fn localhost_only() -> bool {
+    std::env::var("ROS_LOCALHOST_ONLY").is_ok_and(|v| v.trim() == "1")
+        || std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE")
+            .is_ok_and(|v| v.trim().eq_ignore_ascii_case("LOCALHOST"))
+}
+
+/// A DDS context on the environment's domain, loopback-only when asked.
+pub fn context() -> Result<Context, NodeError> {
+    let mut b = DomainParticipantBuilder::new(domain_id()?);
+    if localhost_only() {
+        b = b.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+    }
+    let dp = b
+        .build()
+        .map_err(|e| NodeError::dds("the DDS participant", e))?;
+    Context::from_domain_participant(dp).map_err(|e| NodeError::dds("the ROS context", e))
+}
+
+/// A ros2-client `Name` for a resolved absolute name.
+pub fn name(resolved: &str) -> Result<Name, NodeError> {
+    Name::parse(resolved).map_err(|e| NodeError::Name {
+        name: resolved.to_string(),
+        reason: format!("{e:?}"),
+    })
+}
+
+/// Reliable, volatile, keep-last `depth`: rclpy's `qos=depth`. A full history waits at most
+/// 100 ms (never `Block`: a SIGKILLed reader would stall the writer until its lease expires).
+pub fn reliable(depth: usize) -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::Wait(Duration::from_millis(100)))
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+/// Best-effort, volatile, keep-last `depth`: rclpy's `qos_profile_sensor_data`.
+pub fn best_effort(depth: usize) -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_best_effort()
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+/// ros2-client's time (`Node::time_now`: the latest `/clock` under `use_sim_time`, else the
+/// wall clock) as a message stamp.
+pub fn stamp(t: ROSTime) -> Time {
+    Time::from_nanos(t.to_nanos().max(0) as u64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stamps_keep_every_nanosecond() {
+        let t = stamp(ROSTime::from_nanos(12_000_000_345));
+        assert_eq!((t.sec, t.nanosec), (12, 345));
+        assert_eq!(stamp(ROSTime::from_nanos(-5)), Time::default());
+    }
+}

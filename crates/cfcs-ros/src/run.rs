@@ -1,0 +1,108 @@
+//! A node process's edges: tracing, `--help` (every declared parameter), argument errors (exit
+//! 2), a current-thread tokio runtime, shutdown signals, timers, and the error that ends the
+//! node (exit 1).
+
+use std::process::ExitCode;
+use std::time::Duration;
+
+use crate::args::RosArgs;
+use crate::params::Spec;
+
+/// Sets up `tracing` to stderr (`RUST_LOG` filter, default info; RustDDS's per-datagram
+/// warnings are filtered).
+pub fn init_tracing() {
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=warn,rustdds::network=error,ros2_client=warn,ros2_client::distributions=error")),
+        )
+        .try_init();
+}
+
+/// The `--help` text of a node: its usage line and every declared parameter.
+pub fn usage(name: &str, about: &str, specs: &[Spec]) -> String {
+    let mut s = format!(
+        "{name}: {about}\n\nUSAGE: {name} [--ros-args [-r FROM:=TO]... [-p NAME:=VALUE]... [--params-file FILE]]\n\nPARAMETERS:\n"
+    );
+    for p in specs {
+        let domain = p.domain.describe();
+        s.push_str(&format!(
+            "  {} (default {:?}{}{}): {}\n",
+            p.name,
+            p.default,
+            if p.dynamic {
+                ", may change at run time"
+            } else {
+                ""
+            },
+            if domain.is_empty() {
+                String::new()
+            } else {
+                format!(", {domain}")
+            },
+            p.description
+        ));
+    }
+    s
+}
+
+/// Resolves when SIGINT or SIGTERM arrives, with the signal's name.
+pub async fn shutdown_signal() -> &'static str {
+    use tokio::signal::unix::{signal, SignalKind};
+    let mut term = signal(SignalKind::terminate()).expect("SIGTERM handler");
+    let mut int = signal(SignalKind::interrupt()).expect("SIGINT handler");
+    tokio::select! {
+        _ = term.recv() => "SIGTERM",
+        _ = int.recv() => "SIGINT",
+    }
+}
+
+/// A timer ticking every `secs` seconds; `secs == 0` means never (its first tick aside, which
+/// callers gate with `secs > 0`).
+pub fn period_timer(secs: f64) -> tokio::time::Interval {
+    let mut t = tokio::time::interval(Duration::from_secs_f64(if secs > 0.0 {
+        secs
+    } else {
+        3600.0
+    }));
+    t.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    t
+}
+
+/// A node's `main`: tracing, `--help`, argument errors (exit 2), a current-thread tokio
+/// runtime for `run`, and its error (exit 1) printed with its causes.
+pub fn node_main<F, Fut>(name: &str, about: &str, specs: &[Spec], run: F) -> ExitCode
+where
+    F: FnOnce(RosArgs) -> Fut,
+    Fut: std::future::Future<Output = anyhow::Result<()>>,
+{
+    init_tracing();
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    if argv
+        .iter()
+        .take_while(|a| *a != "--ros-args")
+        .any(|a| a == "--help" || a == "-h")
+    {
+        print!("{}", usage(name, about, specs));
+        return ExitCode::SUCCESS;
+    }
+    let args = match RosArgs::parse(name, argv) {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("{name}: {e}\n\n{}", usage(name, about, specs));
+            return ExitCode::from(2);
+        }
+    };
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    match rt.block_on(run(args)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

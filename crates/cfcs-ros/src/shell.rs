@@ -1,0 +1,385 @@
+//! A running node as its binary sees it: the ros2-client node with its parameters declared
+//! (ros2-client's store holds them; [`ParamTable::check`] decides every change, and accepted
+//! changes come back as events), endpoints created under resolved and remapped names (and the
+//! nodes' publishers that need more than one line: the wheel command of a profile's type, the
+//! simulator's set), service servers that reply only once they can be heard, and logging to
+//! `tracing` and `/rosout`.
+
+use std::time::{Duration, Instant};
+
+use ros2_client::dds::rustdds::{DomainParticipant, Topic, GUID};
+use ros2_client::request_id::RmwRequestId;
+use ros2_client::ros2::LogLevel;
+use ros2_client::{
+    Context, Node, NodeName, NodeOptions, Publisher, QosProfile, Server, ServiceMapping,
+    Subscription,
+};
+use tokio::sync::mpsc::{unbounded_channel, UnboundedReceiver};
+
+use crate::args::{RosArgs, Value};
+use crate::dds::{self, reliable};
+use crate::error::NodeError;
+use crate::msg::{
+    Clock, DiagnosticArray, EpisodeStatus, Header, Image, Odometry, Range, RosService, RosType,
+    Time, Twist, TwistStamped,
+};
+use crate::params::ParamTable;
+use crate::profile::CmdVelType;
+use crate::sim::{Sensors, SimOutputs, SimPublish};
+
+/// A parameter change ros2-client accepted and stored: name and new value.
+pub type ParamChange = (String, Value);
+
+/// Logs to `tracing` and, through the node, to `/rosout`.
+pub fn log(node: &Node, level: LogLevel, msg: &str) {
+    match level {
+        LogLevel::Fatal | LogLevel::Error => tracing::error!("{msg}"),
+        LogLevel::Warn => tracing::warn!("{msg}"),
+        LogLevel::Info => tracing::info!("{msg}"),
+        LogLevel::Debug => tracing::debug!("{msg}"),
+    }
+    ros2_client::rosout!(*node, level, "{}", msg);
+}
+
+/// The ros2-client name of the node `args` name.
+fn node_name(args: &RosArgs) -> Result<NodeName, NodeError> {
+    NodeName::new(&args.namespace, &args.node).map_err(|e| NodeError::Name {
+        name: args.fully_qualified_node(),
+        reason: format!("{e:?}"),
+    })
+}
+
+/// How long a service waits for the asking client's reply reader before replying anyway.
+pub const REPLY_WAIT: Duration = Duration::from_secs(5);
+
+/// A service server that replies only once it can be heard.
+///
+/// A client may send its request as soon as it has matched the server, while RustDDS has not
+/// yet matched the client's reply reader: a reply written then reaches nobody (volatile), and
+/// the client waits in vain. rmw_fastrtps waits for that match before replying; so does this,
+/// by the participant's discovery of a reply reader in the requesting client's participant.
+pub struct Service<S: RosService> {
+    server: Server<S::Request, S::Response>,
+    name: String,
+    reply_topic: String,
+    participant: DomainParticipant,
+}
+
+impl<S: RosService> Service<S>
+where
+    S::Request: serde::de::DeserializeOwned,
+    S::Response: serde::Serialize,
+{
+    /// The requests, as they arrive.
+    pub fn requests(
+        &self,
+    ) -> impl futures::stream::FusedStream<
+        Item = ros2_client::error::ReadResult<(RmwRequestId, S::Request)>,
+    > + '_ {
+        self.server.receive_request_stream()
+    }
+
+    /// Whether the client of request `id` has a reply reader known here.
+    fn client_heard(&self, id: &RmwRequestId) -> bool {
+        let prefix = GUID::from(id.writer_gid).prefix;
+        self.participant.discovered_readers().iter().any(|r| {
+            r.reader_proxy.remote_reader_guid.prefix == prefix
+                && r.subscription_topic_data.topic_name == self.reply_topic
+        })
+    }
+
+    /// Waits until the client of request `id` can hear the reply, at most [`REPLY_WAIT`]; if
+    /// it still cannot, returns the warning to log (the reply is sent anyway).
+    pub async fn await_client(&self, id: &RmwRequestId) -> Option<String> {
+        if self.client_heard(id) {
+            return None;
+        }
+        let t0 = Instant::now();
+        while t0.elapsed() < REPLY_WAIT {
+            tokio::time::sleep(Duration::from_millis(5)).await;
+            if self.client_heard(id) {
+                // Discovery records the reader just before the writer matches it.
+                tokio::time::sleep(Duration::from_millis(20)).await;
+                return None;
+            }
+        }
+        Some(format!(
+            "{}: the client's reply reader is still unknown after {} s; replying anyway",
+            self.name,
+            REPLY_WAIT.as_secs()
+        ))
+    }
+
+    /// Sends the reply to request `id`.
+    pub fn reply(&self, id: RmwRequestId, response: S::Response) -> Result<(), NodeError> {
+        self.server
+            .send_response(id, response)
+            .map_err(|e| NodeError::dds(format!("the response of {}", self.name), e))
+    }
+}
+
+/// The messages of several subscriptions as one stream, each with its subscription's index.
+pub fn indexed<'a, M: RosType + serde::de::DeserializeOwned>(
+    subs: &'a [Subscription<M>],
+) -> impl futures::Stream<
+    Item = (
+        usize,
+        ros2_client::error::ReadResult<(M, ros2_client::MessageInfo)>,
+    ),
+> + Unpin
+       + 'a {
+    use futures::StreamExt;
+    futures::stream::select_all(
+        subs.iter()
+            .enumerate()
+            .map(|(i, s)| Box::pin(s.async_stream().map(move |m| (i, m)))),
+    )
+}
+
+/// The wheel command publisher, of the type a profile asks for.
+pub enum CmdVel {
+    /// `geometry_msgs/Twist`.
+    Twist(Publisher<Twist>),
+    /// `geometry_msgs/TwistStamped`, stamped when published, frame `base_link`.
+    Stamped(Publisher<TwistStamped>),
+}
+
+impl CmdVel {
+    /// A publisher of `kind` on `topic`.
+    pub fn new(sh: &mut Shell, topic: &str, kind: CmdVelType) -> Result<Self, NodeError> {
+        Ok(match kind {
+            CmdVelType::Twist => CmdVel::Twist(sh.publisher(topic, reliable(5))?),
+            CmdVelType::TwistStamped => CmdVel::Stamped(sh.publisher(topic, reliable(5))?),
+        })
+    }
+
+    /// Publishes `twist` (stamped `stamp` when the type has a header). A full history waits
+    /// 100 ms at most; the next decision supersedes a lost command.
+    pub fn publish(&self, twist: Twist, stamp: Time) {
+        match self {
+            CmdVel::Twist(p) => drop(p.publish(twist)),
+            CmdVel::Stamped(p) => drop(p.publish(TwistStamped {
+                header: Header {
+                    stamp,
+                    frame_id: "base_link".into(),
+                },
+                twist,
+            })),
+        }
+    }
+}
+
+/// The simulator's publishers: the eight ranges, the camera, odometry, `/clock`, the episode
+/// status and diagnostics.
+pub struct SimPublishers {
+    ranges: Vec<Publisher<Range>>,
+    image: Publisher<Image>,
+    odom: Publisher<Odometry>,
+    clock: Publisher<Clock>,
+    status: Publisher<EpisodeStatus>,
+    diagnostics: Publisher<DiagnosticArray>,
+}
+
+impl SimPublishers {
+    /// Creates them on `sh`.
+    pub fn new(sh: &mut Shell) -> Result<Self, NodeError> {
+        Ok(Self {
+            ranges: (0..8)
+                .map(|i| sh.publisher::<Range>(&format!("ir{i}"), reliable(5)))
+                .collect::<Result<_, _>>()?,
+            image: sh.publisher("camera/image_raw", reliable(5))?,
+            odom: sh.publisher("odom", reliable(5))?,
+            clock: sh.publisher("/clock", reliable(1))?,
+            status: sh.publisher("episode_status", reliable(10))?,
+            diagnostics: sh.publisher("/diagnostics", reliable(10))?,
+        })
+    }
+
+    fn sensors(&self, s: Sensors) {
+        let _ = self.clock.publish(s.clock);
+        let _ = self.odom.publish(s.odom);
+        for (p, r) in self.ranges.iter().zip(s.ranges) {
+            let _ = p.publish(r);
+        }
+        let _ = self.image.publish(s.image);
+    }
+
+    /// Publishes and logs what the simulator's logic asked for (a full history waits 100 ms at
+    /// most; lock-step resends what is lost).
+    pub fn execute(&self, sh: &Shell, out: SimOutputs) {
+        sh.log_all(&out.log);
+        for m in out.publish {
+            match m {
+                SimPublish::Sensors(s) => self.sensors(*s),
+                SimPublish::Ended(st, odom, clock) => {
+                    let _ = self.clock.publish(clock);
+                    let _ = self.odom.publish(*odom);
+                    let _ = self.status.publish(st);
+                }
+                SimPublish::Status(st) => drop(self.status.publish(st)),
+                SimPublish::Diagnostics(d) => drop(self.diagnostics.publish(d)),
+            }
+        }
+    }
+}
+
+/// A running node and the arguments that named it.
+pub struct Shell {
+    /// The ros2-client node.
+    pub node: Node,
+    /// Its ROS arguments.
+    pub args: RosArgs,
+    participant: DomainParticipant,
+}
+
+impl Shell {
+    /// Context, node and parameter services for `args`; the node declares `table`'s
+    /// parameters with their start values and refuses changes that fail [`ParamTable::check`].
+    /// The receiver yields the changes of dynamic parameters ros2-client accepted at run time.
+    /// Overrides that named no parameter are logged as warnings.
+    pub fn new(
+        args: RosArgs,
+        table: &ParamTable,
+    ) -> Result<(Context, Self, UnboundedReceiver<ParamChange>), NodeError> {
+        let ctx = dds::context()?;
+        let mut opts = NodeOptions::new()
+            .enable_rosout(true)
+            .start_parameter_services(true);
+        for (name, value) in table.declarations() {
+            opts = opts.declare_parameter(&name, value);
+        }
+        let (tx, rx) = unbounded_channel();
+        let (check, apply) = (table.clone(), table.clone());
+        opts = opts
+            .parameter_validator(Box::new(move |n, v| {
+                check.check(n, v).map(|_| ()).map_err(|e| e.to_string())
+            }))
+            .parameter_set_action(Box::new(move |n, v| {
+                let v = apply.check(n, v).map_err(|e| e.to_string())?;
+                // ros2-client also applies the declarations: only changes of dynamic
+                // parameters are news. The channel closes only when the node goes away.
+                if apply.is_dynamic(n) {
+                    let _ = tx.send((n.to_string(), v));
+                }
+                Ok(())
+            }));
+        let node = ctx
+            .new_node(node_name(&args)?, opts)
+            .map_err(|e| NodeError::dds("the node", e))?;
+        let participant = ctx.domain_participant();
+        let sh = Self {
+            node,
+            args,
+            participant,
+        };
+        for w in table.warnings() {
+            sh.log(LogLevel::Warn, w);
+        }
+        Ok((ctx, sh, rx))
+    }
+
+    /// ros2-client's time now (`/clock` under `use_sim_time`) as a message stamp.
+    pub fn now(&self) -> Time {
+        dds::stamp(self.node.time_now())
+    }
+
+    fn topic<M: RosType>(
+        &mut self,
+        topic: &str,
+        qos: &QosProfile,
+    ) -> Result<(String, Topic), NodeError> {
+        let resolved = self.args.resolve(topic);
+        let t = self
+            .node
+            .create_topic(&dds::name(&resolved)?, M::type_name(), qos)
+            .map_err(|e| NodeError::dds(format!("topic {resolved}"), e))?;
+        Ok((resolved, t))
+    }
+
+    /// A publisher on `topic` (resolved and remapped).
+    pub fn publisher<M: RosType + serde::Serialize>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+    ) -> Result<Publisher<M>, NodeError> {
+        let (resolved, t) = self.topic::<M>(topic, &qos)?;
+        self.node
+            .create_publisher(&t, Some(qos))
+            .map_err(|e| NodeError::dds(format!("publisher on {resolved}"), e))
+    }
+
+    /// A subscription to `topic` (resolved and remapped).
+    pub fn subscription<M: RosType + serde::de::DeserializeOwned>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+    ) -> Result<Subscription<M>, NodeError> {
+        let (resolved, t) = self.topic::<M>(topic, &qos)?;
+        self.node
+            .create_subscription(&t, Some(qos))
+            .map_err(|e| NodeError::dds(format!("subscription to {resolved}"), e))
+    }
+
+    /// A service server on `service` (resolved and remapped), with the mapping rclpy speaks.
+    pub fn server<S: RosService>(&mut self, service: &str) -> Result<Service<S>, NodeError>
+    where
+        S::Request: serde::de::DeserializeOwned,
+        S::Response: serde::Serialize,
+    {
+        let resolved = self.args.resolve(service);
+        let service_name = dds::name(&resolved)?;
+        let node_name = node_name(&self.args)?;
+        let qos = reliable(10);
+        let server = self
+            .node
+            .create_server::<S::Request, S::Response>(
+                ServiceMapping::Enhanced,
+                &service_name,
+                &S::type_name(),
+                qos.clone(),
+                qos,
+            )
+            .map_err(|e| NodeError::dds(format!("service {resolved}"), e))?;
+        Ok(Service {
+            server,
+            name: resolved,
+            reply_topic: service_name.to_dds_name("rr", &node_name, "Reply"),
+            participant: self.participant.clone(),
+        })
+    }
+
+    /// Starts ros2-client's spinner (discovery, parameter services, `/clock`) on the runtime.
+    pub fn spin(&mut self) -> Result<(), NodeError> {
+        let spinner = self
+            .node
+            .spinner()
+            .map_err(|e| NodeError::dds("the spinner", e))?;
+        tokio::spawn(spinner.spin());
+        Ok(())
+    }
+
+    /// Logs to `tracing` and `/rosout`.
+    pub fn log(&self, level: LogLevel, msg: &str) {
+        log(&self.node, level, msg)
+    }
+
+    /// Logs each line.
+    pub fn log_all(&self, lines: &[(LogLevel, String)]) {
+        for (level, line) in lines {
+            self.log(*level, line);
+        }
+    }
+
+    /// Waits until `service` can answer request `id` ([`Service::await_client`]), logging a
+    /// warning if it gave up waiting; returns `id`.
+    pub async fn heard<S: RosService>(&self, service: &Service<S>, id: RmwRequestId) -> RmwRequestId
+    where
+        S::Request: serde::de::DeserializeOwned,
+        S::Response: serde::Serialize,
+    {
+        if let Some(w) = service.await_client(&id).await {
+            self.log(LogLevel::Warn, &w);
+        }
+        id
+    }
+}

@@ -1,0 +1,105 @@
+//! The simulator node's parameters: their declarations and the typed struct the node reads
+//! once at start.
+
+use std::time::Duration;
+
+use crate::args::Value;
+use crate::params::{use_sim_time, Domain, ParamError, ParamTable, Spec};
+
+use super::ClockMode;
+
+/// Every parameter of the simulator node.
+pub fn specs() -> Vec<Spec> {
+    use Value::*;
+    vec![
+        use_sim_time("accepted for ROS tools; the simulator is the clock, so its stamps are simulated time either way"),
+        Spec::new("clock_mode", String("lock_step".into()),
+            "lock_step: one world step per command answering the latest perception (deterministic, as fast as DDS allows); real_time: a fixed-rate timer")
+            .within(Domain::OneOf(ClockMode::CHOICES)),
+        Spec::new("config_file", String(std::string::String::new()),
+            "experiment TOML (the file `cfcs train --config` takes); its world and sim sections are used. Empty: defaults"),
+        Spec::new("world", String(std::string::String::new()),
+            "world name (fig4, obstacles) or TOML file; overrides the config file's"),
+        Spec::new("real_time_factor", Double(1.0), "real_time mode: simulated seconds per wall second").within(Domain::Positive),
+        Spec::new("cmd_timeout", Double(0.5), "real_time mode: seconds after which a silent cmd_vel stops the wheels").within(Domain::Positive).dynamic(),
+        Spec::new("resend_period", Double(0.5), "lock_step mode: seconds after which an unanswered perception is sent again").within(Domain::Positive),
+        Spec::new("frame_prefix", String(std::string::String::new()), "prefix of frame ids, e.g. robot1/"),
+        Spec::new("seed", Integer(0), "real_time mode: run seed of the episode started at launch (episode 0)").within(Domain::NonNegative),
+        Spec::new("diagnostics_period", Double(1.0), "seconds between /diagnostics messages (0: none)").within(Domain::NonNegative),
+    ]
+}
+
+/// The simulator node's parameters, typed, as the node started with them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimNodeParams {
+    /// How simulated time advances.
+    pub clock_mode: ClockMode,
+    /// Experiment TOML, empty for the defaults.
+    pub config_file: String,
+    /// World overriding the config file's, empty for none.
+    pub world: String,
+    /// Real time: simulated seconds per wall second.
+    pub real_time_factor: f64,
+    /// Real time: silence after which the wheels stop (may change at run time).
+    pub cmd_timeout: Duration,
+    /// Lock-step: silence after which a perception is sent again.
+    pub resend_period: Duration,
+    /// Prefix of frame ids.
+    pub frame_prefix: String,
+    /// Real time: run seed of the episode started at launch.
+    pub seed: u64,
+    /// Seconds between `/diagnostics` messages, 0 for none.
+    pub diagnostics_period: f64,
+}
+
+impl SimNodeParams {
+    /// The typed parameters from a table of [`specs`].
+    pub fn read(t: &ParamTable) -> Result<Self, ParamError> {
+        let mode = t.string("clock_mode")?;
+        Ok(Self {
+            clock_mode: mode
+                .parse()
+                .map_err(|e: crate::error::ParseError| ParamError::Domain {
+                    name: "clock_mode".into(),
+                    value: format!("{mode:?}"),
+                    domain: format!("is not {}", e.expected),
+                })?,
+            config_file: t.string("config_file")?,
+            world: t.string("world")?,
+            real_time_factor: t.f64("real_time_factor")?,
+            cmd_timeout: Duration::from_secs_f64(t.f64("cmd_timeout")?),
+            resend_period: Duration::from_secs_f64(t.f64("resend_period")?),
+            frame_prefix: t.string("frame_prefix")?,
+            seed: t.u64("seed")?,
+            diagnostics_period: t.f64("diagnostics_period")?,
+        })
+    }
+
+    /// The defaults.
+    pub fn defaults() -> Self {
+        Self::read(&ParamTable::new(specs(), &Default::default()).expect("defaults are valid"))
+            .expect("defaults are valid")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+
+    #[test]
+    fn every_declared_parameter_is_read() {
+        assert_eq!(SimNodeParams::defaults().clock_mode, ClockMode::LockStep);
+        for n in specs().iter().map(|s| s.name) {
+            let fewer: Vec<Spec> = specs().into_iter().filter(|s| s.name != n).collect();
+            let t = ParamTable::new(fewer, &BTreeMap::new()).unwrap();
+            if n != "use_sim_time" {
+                assert!(
+                    SimNodeParams::read(&t).is_err(),
+                    "{n} is declared but never read"
+                );
+            }
+        }
+    }
+}
