@@ -75,6 +75,8 @@ def main(argv=None):
     if cfg:
         ros += ["-p", f"config_file:={cfg}"]
     bins = {n: os.path.join(a.bin_dir, n) for n in ("khepera_sim", "cfcs_brain", "cfcs")}
+    # The orchestrator asks this `cfcs` for the resolved configuration and the criterion.
+    os.environ["CFCS_BIN"] = bins["cfcs"]
     for n, b in bins.items():
         if not os.access(b, os.X_OK):
             print(f"launch: {b} not found: build with `cargo build --release -p cfcs-ros -p cfcs-cli`",

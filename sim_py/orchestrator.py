@@ -13,9 +13,9 @@ import csv
 import json
 import math
 import os
+import subprocess
 import sys
 import time
-import tomllib
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -50,29 +50,38 @@ def fmt(v):
     return str(v)
 
 
-def criterion_interval(successes, threshold, run):
-    """The 1-based interval at which `run` successive intervals had more than `threshold`."""
-    streak = 0
-    for i, s in enumerate(successes):
-        streak = streak + 1 if s > threshold else 0
-        if streak >= run:
-            return i + 1
-    return None
+def cfcs_bin():
+    """The `cfcs` command: $CFCS_BIN, else the release build of this checkout, else the debug one."""
+    if os.environ.get("CFCS_BIN"):
+        return os.environ["CFCS_BIN"]
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    for profile in ("release", "debug"):
+        path = os.path.join(root, "target", profile, "cfcs")
+        if os.path.exists(path):
+            return path
+    raise FileNotFoundError("cfcs not built: cargo build --release -p cfcs-cli (or set CFCS_BIN)")
+
+
+def cfcs(*args):
+    """Runs `cfcs ARGS`; returns its standard output."""
+    r = subprocess.run([cfcs_bin(), *args], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"cfcs {' '.join(args)}: {r.stderr.strip()}")
+    return r.stdout
 
 
 def load_config(path):
-    """The experiment settings the orchestrator needs, from the same TOML as `cfcs train`."""
-    cfg = {"interval_episodes": 100, "max_intervals": 20, "criterion": {"successes": 60, "run": 5},
-           "max_steps": 150, "world": "fig4"}
-    if path:
-        with open(path, "rb") as f:
-            t = tomllib.load(f)
-        for k in ("interval_episodes", "max_intervals", "world"):
-            if k in t:
-                cfg[k] = t[k]
-        cfg["criterion"].update(t.get("criterion", {}))
-        cfg["max_steps"] = t.get("sim", {}).get("episode", {}).get("max_steps", cfg["max_steps"])
-    return cfg
+    """The resolved experiment configuration of `cfcs train --config PATH` (defaults when
+    empty), as Rust resolves it (`cfcs config`): no default is repeated here."""
+    return json.loads(cfcs("config", *(["--config", path] if path else [])))
+
+
+def criterion_interval(successes, criterion):
+    """The 1-based interval at which the paper's terminal criterion held, or None: Rust's
+    `criterion_interval` (`cfcs criterion`), not a copy of it."""
+    out = cfcs("criterion", "--successes", ",".join(str(s) for s in successes),
+               "--above", str(criterion["successes"]), "--run", str(criterion["run"])).strip()
+    return None if out == "none" else int(out)
 
 
 class Orchestrator:
@@ -172,7 +181,7 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
     os.makedirs(out, exist_ok=True)
     n = cfg["interval_episodes"]
     cap = max_intervals or cfg["max_intervals"]
-    episode_timeout = 30.0 + 0.5 * cfg["max_steps"]
+    episode_timeout = 30.0 + 0.5 * cfg["sim"]["episode"]["max_steps"]
     episodes, intervals = [], []
     crit, steps_total, t0 = None, 0, time.monotonic()
     for interval in range(1, cap + 1):
@@ -199,8 +208,7 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
             el = time.monotonic() - t0
             print(f"interval {interval}/{cap}: {succ}/{n} successes, {steps_sum / n:.0f} steps "
                   f"per episode, {steps_total / el:.0f} steps/s", flush=True)
-        crit = criterion_interval([i["successes"] for i in intervals],
-                                  cfg["criterion"]["successes"], cfg["criterion"]["run"])
+        crit = criterion_interval([i["successes"] for i in intervals], cfg["criterion"])
         if crit is not None:
             break
     seconds = time.monotonic() - t0

@@ -2,6 +2,7 @@
 own ROS domain (localhost-only discovery; the test runner adds a private network namespace
 when it can), talk to them from rclpy in a private rclpy context, stop them cleanly."""
 
+import json
 import os
 import signal
 import subprocess
@@ -14,6 +15,8 @@ from rclpy.node import Node
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 BIN = os.environ.get("CFCS_BIN_DIR", os.path.join(ROOT, "target", "debug"))
+# The orchestrator asks this `cfcs` for the resolved configuration and the criterion.
+os.environ.setdefault("CFCS_BIN", os.path.join(BIN, "cfcs"))
 sys.path.insert(0, os.path.join(ROOT, "sim_py"))
 
 import launch  # noqa: E402  (sim_py, for the nodes' start-up wait)
@@ -37,6 +40,10 @@ def node_env(domain):
 
 # A short run: two intervals of four episodes of at most 40 steps.
 TINY = "interval_episodes = 4\nmax_intervals = 2\n[sim.episode]\nmax_steps = 40\n"
+# A small run in which episodes succeed (seed 3: two successes in interval 2) and the rule GA
+# runs (27 times), so that comparing runs over DDS and in process compares learning.
+LEARNING = ("interval_episodes = 6\nmax_intervals = 2\nfrozen_episodes = 0\n[sim.episode]\nmax_steps = 100\n"
+            "success_radius = 0.35\n[learner.rule_ga]\ninterval = 40\n")
 
 
 def write_config(tmp, text=TINY):
@@ -52,6 +59,12 @@ def in_process_files(config, seed, out):
     subprocess.run([os.path.join(BIN, "cfcs"), "train", "--config", config, "--seed", str(seed),
                     "--out", out], check=True, capture_output=True)
     return read_run(out)
+
+
+def learner_state(path):
+    """A saved learner state (rules with strengths and activations, SLGA, RNG streams, counters)."""
+    with open(path) as f:
+        return json.load(f)
 
 
 def read_run(out):

@@ -13,7 +13,7 @@ import tempfile
 import time
 import unittest
 
-from graph import (ROOT, Client, Proc, fresh_domain, in_process_files, node_env, read_run, up,
+from graph import (ROOT, Client, Proc, fresh_domain, in_process_files, learner_state, node_env, read_run, up,
                    write_config)
 
 import orchestrator
@@ -193,7 +193,9 @@ class CheckpointKillTest(unittest.TestCase):
 class ParallelGraphsTest(unittest.TestCase):
     def test_four_graphs_at_once_without_cross_talk(self):
         tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
-        cfg = write_config(tmp, "interval_episodes = 3\nmax_intervals = 2\n[sim.episode]\nmax_steps = 30\n")
+        # The rule GA runs every 40 decisions, so that each graph's learner state is compared too.
+        cfg = write_config(tmp, "interval_episodes = 3\nmax_intervals = 2\n[sim.episode]\nmax_steps = 30\n"
+                                "[learner.rule_ga]\ninterval = 40\n")
         graphs = []
         for seed in (1, 2, 3, 4):
             d = fresh_domain()
@@ -204,7 +206,7 @@ class ParallelGraphsTest(unittest.TestCase):
             up(s, b)
         t0 = time.monotonic()
         orchs = [(seed, subprocess.Popen([sys.executable, os.path.join(ROOT, "sim_py", "orchestrator.py"),
-                                          "--config", cfg, "--seed", str(seed), "--save-state", "",
+                                          "--config", cfg, "--seed", str(seed),
                                           "--out", os.path.join(tmp, f"ros{seed}")], env=node_env(d),
                                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
                  for seed, d, _, _ in graphs]
@@ -214,9 +216,13 @@ class ParallelGraphsTest(unittest.TestCase):
                 self.assertEqual(p.returncode, 0, err)
             wall = time.monotonic() - t0
             for seed, *_ in graphs:
-                self.assertEqual(read_run(os.path.join(tmp, f"ros{seed}")),
-                                 in_process_files(cfg, seed, os.path.join(tmp, f"in{seed}")),
+                inproc = os.path.join(tmp, f"in{seed}")
+                self.assertEqual(read_run(os.path.join(tmp, f"ros{seed}")), in_process_files(cfg, seed, inproc),
                                  f"graph of seed {seed} saw another graph's messages")
+                ros = learner_state(os.path.join(tmp, f"ros{seed}", "learner_state.json"))
+                local = learner_state(os.path.join(inproc, "learner_state.json"))
+                self.assertGreater(local["counters"]["ga_runs"], 0)
+                self.assertEqual(ros, local, f"graph of seed {seed}: the same learner as in process")
             print(f"\n  parallel: 4 graphs (12 processes) at once in {wall:.1f} s, each equal to its in-process run")
         finally:
             for _, _, s, b in graphs:

@@ -11,8 +11,8 @@ import tempfile
 import time
 import unittest
 
-from graph import (BIN, ROOT, Client, Proc, fresh_domain, in_process_files, node_env, read_run,
-                   up, write_config)
+from graph import (BIN, LEARNING, ROOT, TINY, Client, Proc, fresh_domain, in_process_files, learner_state,
+                   node_env, read_run, up, write_config)
 
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
@@ -45,6 +45,7 @@ class Graph(unittest.TestCase):
     brain_params = []
     sim_params = []
     ros_args = []  # both nodes, e.g. remappings
+    config_text = TINY
 
     @classmethod
     def brain_args(cls):
@@ -54,7 +55,7 @@ class Graph(unittest.TestCase):
     def setUpClass(cls):
         cls.domain = fresh_domain()
         cls.tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
-        cls.config = write_config(cls.tmp)
+        cls.config = write_config(cls.tmp, cls.config_text)
         common = ["--ros-args"] + cls.ros_args
         cls.sim = Proc("khepera_sim", common + ["-p", f"config_file:={cls.config}"] + cls.sim_params,
                        cls.domain, cls.tmp)
@@ -205,21 +206,33 @@ class NodeSetTest(Graph):
 
 
 class EquivalenceTest(Graph):
-    """The same seed in lock-step mode gives the same episodes over DDS as in process."""
-    brain_params = ["-p", "seed:=4"]
+    """The same seed in lock-step mode gives the same episodes and the same learner (strengths,
+    activations, SLGA, random streams, counters) over DDS as in process, in a run where episodes
+    succeed and the rule GA runs."""
+    config_text = LEARNING
+    brain_params = ["-p", "seed:=3"]
 
-    def test_same_outcomes_as_in_process(self):
+    def test_same_outcomes_and_learner_as_in_process(self):
         import orchestrator
         out_ros = os.path.join(self.tmp, "ros")
         orch = orchestrator.Orchestrator(self.c.node, executor=self.c.executor)
         orch.wait_for_nodes(20)
         cfg = orchestrator.load_config(self.config)
         t0 = time.monotonic()
-        s = orchestrator.train(orch, cfg, 4, "ccs", out_ros, progress=False)
+        s = orchestrator.train(orch, cfg, 3, "ccs", out_ros, progress=False)
         dt = time.monotonic() - t0
-        print(f"\n  equivalence: {s['run']['episodes']} episodes, {s['run']['steps']} steps over DDS in {dt:.1f} s")
-        self.assertEqual(read_run(out_ros), in_process_files(self.config, 4, os.path.join(self.tmp, "inproc")),
-                         "over DDS (first) vs in process")
+        state = orch.save_state(os.path.join(self.tmp, "ros_state.json"))
+        inproc = os.path.join(self.tmp, "inproc")
+        files = in_process_files(self.config, 3, inproc)
+        ros, local = learner_state(state), learner_state(os.path.join(inproc, "learner_state.json"))
+        c = local["counters"]
+        successes = sum(int(row.split(",")[1]) for row in files["intervals.csv"].splitlines()[1:])
+        print(f"\n  equivalence: {s['run']['episodes']} episodes ({successes} successes), {s['run']['steps']} steps, "
+              f"{c['ga_runs']} GA runs, {c['replacements']} rules replaced over DDS in {dt:.1f} s")
+        self.assertGreater(successes, 0, "the comparison includes successful episodes")
+        self.assertGreater(c["ga_runs"], 0, "the comparison includes the rule GA")
+        self.assertEqual(read_run(out_ros), files, "over DDS (first) vs in process")
+        self.assertEqual(ros, local, "the same learner over DDS and in process")
 
 
 class NamespacedGraphTest(Graph):

@@ -74,6 +74,26 @@ enum Cmd {
         #[arg(long, default_value_t = Arm::Ccs)]
         arm: Arm,
     },
+    /// The resolved experiment configuration as JSON: the file's fields with every default
+    /// filled in (what the ROS 2 orchestrator reads instead of repeating defaults).
+    Config {
+        /// Experiment configuration (TOML); defaults when absent.
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// The paper's terminal criterion over successes per interval: prints the interval at which
+    /// it held, or `none`.
+    Criterion {
+        /// Successes per interval, comma-separated.
+        #[arg(long, value_delimiter = ',')]
+        successes: Vec<u32>,
+        /// Successes an interval must exceed.
+        #[arg(long)]
+        above: u32,
+        /// Successive intervals needed.
+        #[arg(long)]
+        run: usize,
+    },
     /// A saved learner (`learner_state.json`) on new episodes: how many reach the light. The
     /// first `trajectory_episodes` with learning off are Fig. 7's.
     Evaluate {
@@ -432,6 +452,25 @@ fn main() -> Result<()> {
             seed,
             arm,
         } => cmd_figures(config, run, seed, arm),
+        Cmd::Config { config } => {
+            println!("{}", serde_json::to_string(&load(config.as_deref())?)?);
+            Ok(())
+        }
+        Cmd::Criterion {
+            successes,
+            above,
+            run,
+        } => {
+            let c = cfcs_experiment::config::CriterionConfig {
+                successes: above,
+                run,
+            };
+            match cfcs_experiment::criterion::criterion_interval(&successes, &c) {
+                Some(i) => println!("{i}"),
+                None => println!("none"),
+            }
+            Ok(())
+        }
         Cmd::Evaluate {
             config,
             state,

@@ -6,6 +6,7 @@ use byteorder::LittleEndian;
 use cfcs::Learner;
 use cfcs_ros::convert::{rule_base_msg, Wheels};
 use cfcs_ros::msg::*;
+use cfcs_ros::params::NodeParams;
 use cfcs_ros::sim::params::SimNodeParams;
 use cfcs_ros::sim::{CommandEffect, SimNode};
 use khepera::{SimParams, WorldSpec};

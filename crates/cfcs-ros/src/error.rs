@@ -20,6 +20,42 @@ pub struct ParseError {
     pub expected: &'static str,
 }
 
+/// An enum of named choices (a parameter's words): the variants with their names,
+/// `CHOICES` (the names, for the parameter's domain) and `FromStr` ([`ParseError`] naming them).
+macro_rules! choices {
+    (
+        $(#[$meta:meta])*
+        $vis:vis enum $name:ident { $( $(#[$vmeta:meta])* $variant:ident = $word:literal ),+ $(,)? }
+        expected $expected:literal
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        $vis enum $name {
+            $( $(#[$vmeta])* $variant ),+
+        }
+
+        impl $name {
+            /// The accepted names.
+            pub const CHOICES: &'static [&'static str] = &[$($word),+];
+        }
+
+        impl std::str::FromStr for $name {
+            type Err = $crate::error::ParseError;
+
+            fn from_str(s: &str) -> Result<Self, Self::Err> {
+                match s {
+                    $( $word => Ok(Self::$variant), )+
+                    _ => Err($crate::error::ParseError {
+                        value: s.into(),
+                        expected: $expected,
+                    }),
+                }
+            }
+        }
+    };
+}
+pub(crate) use choices;
+
 /// A learner state file that cannot be read, parsed or written.
 #[derive(Debug, Error)]
 pub enum StateFileError {

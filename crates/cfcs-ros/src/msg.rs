@@ -19,9 +19,9 @@ pub trait RosType: Message + Clone + 'static {
 
 /// A ROS service type.
 pub trait RosService {
-    /// Request.
+    /// What a client sends.
     type Request: Message + Clone + 'static;
-    /// Response.
+    /// What the server answers.
     type Response: Message + Clone + 'static;
     /// Package name.
     const PACKAGE: &'static str;
@@ -31,6 +31,22 @@ pub trait RosService {
     fn type_name() -> ServiceTypeName {
         ServiceTypeName::new(Self::PACKAGE, Self::NAME)
     }
+}
+
+/// A service type named `$name` in `$pkg` with its request and response structs.
+macro_rules! ros_service {
+    ($(#[$doc:meta])* $svc:ident, $req:ty, $resp:ty, $pkg:literal) => {
+        impl Message for $req {}
+        impl Message for $resp {}
+        $(#[$doc])*
+        pub struct $svc;
+        impl RosService for $svc {
+            type Request = $req;
+            type Response = $resp;
+            const PACKAGE: &'static str = $pkg;
+            const NAME: &'static str = stringify!($svc);
+        }
+    };
 }
 
 macro_rules! ros_type {
@@ -48,7 +64,7 @@ macro_rules! ros_type {
     Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
 )]
 pub struct Time {
-    /// Seconds.
+    /// Whole seconds since the epoch (since the simulator started, for simulated time).
     pub sec: i32,
     /// Nanoseconds in [0, 1e9).
     pub nanosec: u32,
@@ -81,9 +97,9 @@ impl Time {
 /// `std_msgs/Header`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Header {
-    /// Time stamp.
+    /// When the data was taken (a sensor reading, a decision's perception).
     pub stamp: Time,
-    /// Coordinate frame.
+    /// The coordinate frame the data is in (`odom`, `base_link`, `ir0`, ...).
     pub frame_id: String,
 }
 ros_type!(Header, "std_msgs", "Header");
@@ -91,7 +107,7 @@ ros_type!(Header, "std_msgs", "Header");
 /// `std_msgs/Float64`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Float64 {
-    /// Value.
+    /// The number (on `cfcs/reward`: a per-step reward).
     pub data: f64,
 }
 ros_type!(Float64, "std_msgs", "Float64");
@@ -124,11 +140,11 @@ impl Range {
 /// `sensor_msgs/Image`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Image {
-    /// Header.
+    /// The stamp of the frame; the camera's frame.
     pub header: Header,
-    /// Rows.
+    /// Number of rows (60 for the paper's camera).
     pub height: u32,
-    /// Columns.
+    /// Number of columns (80 for the paper's camera).
     pub width: u32,
     /// Pixel encoding, e.g. `rgb8`.
     pub encoding: String,
@@ -141,14 +157,14 @@ pub struct Image {
 }
 ros_type!(Image, "sensor_msgs", "Image");
 
-/// `geometry_msgs/Vector3`.
+/// `geometry_msgs/Vector3`: a velocity's components along the frame's axes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Vector3 {
-    /// x.
+    /// Along x (forward, in `base_link`).
     pub x: f64,
-    /// y.
+    /// Along y (left).
     pub y: f64,
-    /// z.
+    /// Along z (up; a yaw rate for an angular velocity).
     pub z: f64,
 }
 
@@ -165,34 +181,34 @@ ros_type!(Twist, "geometry_msgs", "Twist");
 /// `geometry_msgs/TwistStamped` (the Jazzy convention for `cmd_vel`).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TwistStamped {
-    /// Header.
+    /// When the command was decided; frame `base_link`.
     pub header: Header,
-    /// Twist.
+    /// The velocity commanded.
     pub twist: Twist,
 }
 ros_type!(TwistStamped, "geometry_msgs", "TwistStamped");
 
-/// `geometry_msgs/Point`.
+/// `geometry_msgs/Point`: a position (m).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Point {
-    /// x.
+    /// East in the arena (m, from its south-west corner).
     pub x: f64,
-    /// y.
+    /// North in the arena (m).
     pub y: f64,
-    /// z.
+    /// Height (0 on the floor).
     pub z: f64,
 }
 
-/// `geometry_msgs/Quaternion`.
+/// `geometry_msgs/Quaternion`: an orientation; the robot's is a yaw, `(0, 0, sin(t/2), cos(t/2))`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Quaternion {
-    /// x.
+    /// Vector part along x (0 for a yaw).
     pub x: f64,
-    /// y.
+    /// Vector part along y (0 for a yaw).
     pub y: f64,
-    /// z.
+    /// Vector part along z: `sin(yaw / 2)`.
     pub z: f64,
-    /// w.
+    /// Scalar part: `cos(yaw / 2)`.
     pub w: f64,
 }
 
@@ -218,9 +234,9 @@ impl Quaternion {
 /// `geometry_msgs/Pose`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Pose {
-    /// Position.
+    /// Where the robot's centre is.
     pub position: Point,
-    /// Orientation.
+    /// Which way it faces.
     pub orientation: Quaternion,
 }
 
@@ -273,18 +289,18 @@ impl<'de> Deserialize<'de> for Covariance {
 /// `geometry_msgs/PoseWithCovariance`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PoseWithCovariance {
-    /// Pose.
+    /// The pose.
     pub pose: Pose,
-    /// Covariance.
+    /// Its uncertainty (zero: the simulator's ground truth is exact).
     pub covariance: Covariance,
 }
 
 /// `geometry_msgs/TwistWithCovariance`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TwistWithCovariance {
-    /// Twist.
+    /// The velocity.
     pub twist: Twist,
-    /// Covariance.
+    /// Its uncertainty (zero: ground truth).
     pub covariance: Covariance,
 }
 
@@ -313,9 +329,9 @@ ros_type!(Clock, "rosgraph_msgs", "Clock");
 /// `diagnostic_msgs/KeyValue`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct KeyValue {
-    /// Key.
+    /// What is measured (`steps`, `rejected_range_nan`, ...).
     pub key: String,
-    /// Value.
+    /// Its value, as text.
     pub value: String,
 }
 
@@ -324,13 +340,13 @@ pub struct KeyValue {
 pub struct DiagnosticStatus {
     /// `OK` 0, `WARN` 1, `ERROR` 2, `STALE` 3.
     pub level: u8,
-    /// Name of the component.
+    /// Name of the component (`<node>: brain`, `<node>: simulator`).
     pub name: String,
-    /// Summary.
+    /// One line on the state (`running`, `3 inputs refused`, ...).
     pub message: String,
-    /// Hardware id.
+    /// The program reporting (`cfcs_brain`, `khepera_sim`).
     pub hardware_id: String,
-    /// Values.
+    /// The measurements.
     pub values: Vec<KeyValue>,
 }
 
@@ -348,9 +364,9 @@ impl DiagnosticStatus {
 /// `diagnostic_msgs/DiagnosticArray`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct DiagnosticArray {
-    /// Header.
+    /// When the report was made.
     pub header: Header,
-    /// Statuses.
+    /// One status per component.
     pub status: Vec<DiagnosticStatus>,
 }
 ros_type!(DiagnosticArray, "diagnostic_msgs", "DiagnosticArray");
@@ -376,7 +392,7 @@ pub struct Rule {
     pub left: f32,
     /// Right wheel action.
     pub right: f32,
-    /// Strength.
+    /// Strength, reinforced by profit sharing.
     pub strength: f64,
     /// Times fired.
     pub activations: u64,
@@ -392,11 +408,11 @@ ros_type!(Rule, "cfcs_msgs", "Rule");
 /// `cfcs_msgs/Sequence`: one SLGA individual.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Sequence {
-    /// Rule indices.
+    /// Its genes: rule indices, in order.
     pub rules: Vec<u32>,
-    /// Fitness.
+    /// F(j) = gamma * N_m + the strengths of its rules, at the last evaluation.
     pub fitness: f64,
-    /// N_m.
+    /// N_m: its occurrences in the observed sequence of activated rules.
     pub matches: u32,
 }
 ros_type!(Sequence, "cfcs_msgs", "Sequence");
@@ -404,7 +420,7 @@ ros_type!(Sequence, "cfcs_msgs", "Sequence");
 /// `cfcs_msgs/RuleBase`: the learner on `/cfcs/rules`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RuleBase {
-    /// Header.
+    /// The stamp of the perception decided on (per decision), or the node's time (episode end).
     pub header: Header,
     /// Decisions so far.
     pub step: u64,
@@ -440,7 +456,7 @@ ros_type!(RuleBase, "cfcs_msgs", "RuleBase");
 /// `cfcs_msgs/EpisodeStatus`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeStatus {
-    /// Header.
+    /// Simulated time of the status; frame `odom`.
     pub header: Header,
     /// Episode number.
     pub episode: u64,
@@ -448,7 +464,7 @@ pub struct EpisodeStatus {
     pub seed: u64,
     /// `RUNNING`, `SUCCESS` or `TIMEOUT`.
     pub outcome: u8,
-    /// Steps.
+    /// Steps taken so far.
     pub steps: u32,
     /// Collision steps.
     pub collisions: u32,
@@ -476,28 +492,25 @@ pub struct ResetEpisodeRequest {
     /// Episode number (1-based).
     pub episode: u64,
 }
-impl Message for ResetEpisodeRequest {}
 
 /// `cfcs_msgs/ResetEpisode` response.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ResetEpisodeResponse {
-    /// Done.
+    /// Whether the request was carried out.
     pub success: bool,
-    /// Why not.
+    /// Why not (or a note), empty otherwise.
     pub message: String,
     /// World seed used.
     pub seed: u64,
 }
-impl Message for ResetEpisodeResponse {}
 
-/// `cfcs_msgs/ResetEpisode`.
-pub struct ResetEpisode;
-impl RosService for ResetEpisode {
-    type Request = ResetEpisodeRequest;
-    type Response = ResetEpisodeResponse;
-    const PACKAGE: &'static str = "cfcs_msgs";
-    const NAME: &'static str = "ResetEpisode";
-}
+ros_service!(
+    /// `cfcs_msgs/ResetEpisode`.
+    ResetEpisode,
+    ResetEpisodeRequest,
+    ResetEpisodeResponse,
+    "cfcs_msgs"
+);
 
 /// `cfcs_msgs/EndEpisode` request.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -507,14 +520,13 @@ pub struct EndEpisodeRequest {
     /// Reward added before profit sharing.
     pub reward: f64,
 }
-impl Message for EndEpisodeRequest {}
 
 /// `cfcs_msgs/EndEpisode` response.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EndEpisodeResponse {
-    /// Done.
+    /// Whether the request was carried out.
     pub success: bool,
-    /// Why not.
+    /// Why not (or a note), empty otherwise.
     pub message: String,
     /// Episodes ended so far.
     pub episodes: u64,
@@ -533,16 +545,14 @@ pub struct EndEpisodeResponse {
     /// Rules covered so far.
     pub covers: u64,
 }
-impl Message for EndEpisodeResponse {}
 
-/// `cfcs_msgs/EndEpisode`.
-pub struct EndEpisode;
-impl RosService for EndEpisode {
-    type Request = EndEpisodeRequest;
-    type Response = EndEpisodeResponse;
-    const PACKAGE: &'static str = "cfcs_msgs";
-    const NAME: &'static str = "EndEpisode";
-}
+ros_service!(
+    /// `cfcs_msgs/EndEpisode`.
+    EndEpisode,
+    EndEpisodeRequest,
+    EndEpisodeResponse,
+    "cfcs_msgs"
+);
 
 /// `cfcs_msgs/StateFile` request.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -550,25 +560,22 @@ pub struct StateFileRequest {
     /// File; empty for the node's checkpoint path.
     pub path: String,
 }
-impl Message for StateFileRequest {}
 
 /// `cfcs_msgs/StateFile` response.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StateFileResponse {
-    /// Done.
+    /// Whether the request was carried out.
     pub success: bool,
-    /// Why not.
+    /// Why not (or a note), empty otherwise.
     pub message: String,
     /// File written or read.
     pub path: String,
 }
-impl Message for StateFileResponse {}
 
-/// `cfcs_msgs/StateFile`.
-pub struct StateFile;
-impl RosService for StateFile {
-    type Request = StateFileRequest;
-    type Response = StateFileResponse;
-    const PACKAGE: &'static str = "cfcs_msgs";
-    const NAME: &'static str = "StateFile";
-}
+ros_service!(
+    /// `cfcs_msgs/StateFile`.
+    StateFile,
+    StateFileRequest,
+    StateFileResponse,
+    "cfcs_msgs"
+);

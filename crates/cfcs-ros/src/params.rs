@@ -144,6 +144,36 @@ pub fn use_sim_time(description: &'static str) -> Spec {
     Spec::new("use_sim_time", Value::Bool(false), description).dynamic()
 }
 
+/// A node's typed parameters: what it declares, and the struct it reads from them at start.
+pub trait NodeParams: Sized {
+    /// Every parameter of the node.
+    fn specs() -> Vec<Spec>;
+
+    /// The typed parameters from a table of [`NodeParams::specs`].
+    fn read(t: &ParamTable) -> Result<Self, ParamError>;
+
+    /// The defaults.
+    fn defaults() -> Self {
+        Self::read(&ParamTable::new(Self::specs(), &BTreeMap::new()).expect("defaults are valid"))
+            .expect("defaults are valid")
+    }
+}
+
+/// Checks that [`NodeParams::read`] asks for every declared parameter (but ros2-client's own
+/// `use_sim_time`): reading fails when any one is missing from the table.
+#[cfg(test)]
+pub fn assert_every_spec_is_read<P: NodeParams>() {
+    for name in P::specs()
+        .iter()
+        .map(|s| s.name)
+        .filter(|n| *n != "use_sim_time")
+    {
+        let fewer: Vec<Spec> = P::specs().into_iter().filter(|s| s.name != name).collect();
+        let t = ParamTable::new(fewer, &BTreeMap::new()).expect("the other defaults are valid");
+        assert!(P::read(&t).is_err(), "{name} is declared but never read");
+    }
+}
+
 /// A parameter value that is refused, with the reason.
 #[derive(Clone, Debug, Error, PartialEq)]
 pub enum ParamError {

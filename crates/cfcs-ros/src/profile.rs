@@ -1,67 +1,29 @@
 //! Topic profiles of the brain: which topics carry the IR ranges, the camera and the wheel
 //! command, of which type, and how a perception is assembled. Remapping applies on top.
 
-use std::str::FromStr;
-
 use crate::brain::assembly::SyncMode;
-use crate::error::ParseError;
+use crate::error::{choices, ParseError};
 
-/// The named profiles.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ProfileName {
-    /// Our simulator: `ir0`..`ir7`, `camera/image_raw`, `Twist` on `cmd_vel`, exact sync.
-    Sim,
-    /// webots_ros2: device topics under the robot's name, `TwistStamped`, latest sync.
-    Webots,
-}
-
-impl ProfileName {
-    /// The accepted names.
-    pub const CHOICES: &'static [&'static str] = &["sim", "webots"];
-}
-
-impl FromStr for ProfileName {
-    type Err = ParseError;
-
-    fn from_str(s: &str) -> Result<Self, ParseError> {
-        match s {
-            "sim" => Ok(Self::Sim),
-            "webots" => Ok(Self::Webots),
-            _ => Err(ParseError {
-                value: s.into(),
-                expected: "sim or webots",
-            }),
-        }
+choices! {
+    /// The named profiles.
+    pub enum ProfileName {
+        /// Our simulator: `ir0`..`ir7`, `camera/image_raw`, `Twist` on `cmd_vel`, exact sync.
+        Sim = "sim",
+        /// webots_ros2: device topics under the robot's name, `TwistStamped`, latest sync.
+        Webots = "webots",
     }
+    expected "sim or webots"
 }
 
-/// The type of the wheel command.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum CmdVelType {
-    /// `geometry_msgs/Twist`.
-    Twist,
-    /// `geometry_msgs/TwistStamped` (ROS 2 Jazzy's diff_drive_controller, webots_ros2).
-    TwistStamped,
-}
-
-impl CmdVelType {
-    /// The accepted names.
-    pub const CHOICES: &'static [&'static str] = &["twist", "twist_stamped"];
-}
-
-impl FromStr for CmdVelType {
-    type Err = ParseError;
-
-    fn from_str(s: &str) -> Result<Self, ParseError> {
-        match s {
-            "twist" => Ok(Self::Twist),
-            "twist_stamped" => Ok(Self::TwistStamped),
-            _ => Err(ParseError {
-                value: s.into(),
-                expected: "twist or twist_stamped",
-            }),
-        }
+choices! {
+    /// The type of the wheel command.
+    pub enum CmdVelType {
+        /// `geometry_msgs/Twist`.
+        Twist = "twist",
+        /// `geometry_msgs/TwistStamped` (ROS 2 Jazzy's diff_drive_controller, webots_ros2).
+        TwistStamped = "twist_stamped",
     }
+    expected "twist or twist_stamped"
 }
 
 /// A set of topic conventions.

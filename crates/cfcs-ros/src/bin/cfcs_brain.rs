@@ -10,11 +10,11 @@ use std::time::Instant;
 
 use anyhow::Result;
 use cfcs_ros::args::RosArgs;
-use cfcs_ros::brain::params::{specs, BrainParams};
+use cfcs_ros::brain::params::BrainParams;
 use cfcs_ros::brain::{make_learner, BrainEvent, BrainNode, BrainPublish, BrainReply};
 use cfcs_ros::dds::{domain_id, reliable};
 use cfcs_ros::msg::{DiagnosticArray, EndEpisode, Float64, Image, Range, RuleBase, StateFile};
-use cfcs_ros::params::ParamTable;
+use cfcs_ros::params::{NodeParams, ParamTable};
 use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
 use cfcs_ros::shell::{indexed, CmdVel, Shell};
 use futures::StreamExt;
@@ -36,7 +36,7 @@ fn undecodable(topic: &'static str, e: impl std::fmt::Debug) -> BrainEvent {
 }
 
 async fn run(args: RosArgs) -> Result<()> {
-    let table = ParamTable::new(specs(), &args.params)?;
+    let table = ParamTable::new(BrainParams::specs(), &args.params)?;
     let p = BrainParams::read(&table)?;
     let (learner, origin) = make_learner(&p)?;
     let (_ctx, mut sh, mut changes) = Shell::new(args, &table)?;
@@ -109,7 +109,7 @@ fn main() -> ExitCode {
     node_main(
         "cfcs_brain",
         "the CFCS learner as a ROS 2 node",
-        &specs(),
+        &BrainParams::specs(),
         run,
     )
 }

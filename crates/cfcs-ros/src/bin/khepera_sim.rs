@@ -11,16 +11,16 @@ use anyhow::Result;
 use cfcs_ros::args::RosArgs;
 use cfcs_ros::dds::{domain_id, reliable};
 use cfcs_ros::msg::{ResetEpisode, Twist};
-use cfcs_ros::params::ParamTable;
+use cfcs_ros::params::{NodeParams, ParamTable};
 use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
 use cfcs_ros::shell::{Shell, SimPublishers};
-use cfcs_ros::sim::params::{specs, SimNodeParams};
+use cfcs_ros::sim::params::SimNodeParams;
 use cfcs_ros::sim::{world_of, SimEvent, SimNode};
 use futures::StreamExt;
 use ros2_client::ros2::LogLevel::{Info, Warn};
 
 async fn run(args: RosArgs) -> Result<()> {
-    let table = ParamTable::new(specs(), &args.params)?;
+    let table = ParamTable::new(SimNodeParams::specs(), &args.params)?;
     let p = SimNodeParams::read(&table)?;
     let (world, sim_params, world_name) = world_of(&p)?;
     let (_ctx, mut sh, mut changes) = Shell::new(args, &table)?;
@@ -72,7 +72,7 @@ fn main() -> ExitCode {
     node_main(
         "khepera_sim",
         "the simulated Khepera robot as a ROS 2 node",
-        &specs(),
+        &SimNodeParams::specs(),
         run,
     )
 }

@@ -2,43 +2,24 @@
 //! for the learner, paired by stamp (our simulator, lock-step) or by freshness (real robots).
 //! Each perception is answered once: a resend of one already answered is counted and ignored.
 
-use std::str::FromStr;
 use std::time::{Duration, Instant};
 
 use cfcs::{Image, Perception, IR_SENSORS};
 
 use crate::convert::{check_image, decode_checked, ir_of_range, Rejected};
-use crate::error::ParseError;
+use crate::error::choices;
 use crate::msg::{self, Range, Time};
 
-/// How ranges and images are paired into a perception.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SyncMode {
-    /// All six front ranges and the image carry the same stamp (our simulator, lock-step).
-    Exact,
-    /// Each image is paired with the latest ranges no older than the staleness limit
-    /// (real robots, whose sensors are not stamped together).
-    Latest,
-}
-
-impl SyncMode {
-    /// The accepted names.
-    pub const CHOICES: &'static [&'static str] = &["exact", "latest"];
-}
-
-impl FromStr for SyncMode {
-    type Err = ParseError;
-
-    fn from_str(s: &str) -> Result<Self, ParseError> {
-        match s {
-            "exact" => Ok(Self::Exact),
-            "latest" => Ok(Self::Latest),
-            _ => Err(ParseError {
-                value: s.into(),
-                expected: "exact or latest",
-            }),
-        }
+choices! {
+    /// How ranges and images are paired into a perception.
+    pub enum SyncMode {
+        /// All six front ranges and the image carry the same stamp (our simulator, lock-step).
+        Exact = "exact",
+        /// Each image is paired with the latest ranges no older than the staleness limit
+        /// (real robots, whose sensors are not stamped together).
+        Latest = "latest",
     }
+    expected "exact or latest"
 }
 
 /// The perception being assembled.

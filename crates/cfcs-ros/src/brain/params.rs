@@ -4,7 +4,7 @@ use std::time::Duration;
 
 use crate::args::Value;
 use crate::convert::Wheels;
-use crate::params::{use_sim_time, Domain, ParamError, ParamTable, Spec};
+use crate::params::{use_sim_time, Domain, NodeParams, ParamError, ParamTable, Spec};
 use crate::profile::{CmdVelType, Profile, ProfileName};
 
 use super::assembly::SyncMode;
@@ -13,7 +13,7 @@ const CMD_VEL_TYPES: &[&str] = &["", "twist", "twist_stamped"];
 const SYNCS: &[&str] = &["", "exact", "latest"];
 
 /// Every parameter of the brain.
-pub fn specs() -> Vec<Spec> {
+fn specs() -> Vec<Spec> {
     use Value::*;
     vec![
         use_sim_time("stamp /diagnostics and episode-end /cfcs/rules with the latest /clock instead of the wall clock"),
@@ -93,9 +93,12 @@ fn choice<T: std::str::FromStr<Err = crate::error::ParseError>>(
         })
 }
 
-impl BrainParams {
-    /// The typed parameters from a table of [`specs`].
-    pub fn read(t: &ParamTable) -> Result<Self, ParamError> {
+impl NodeParams for BrainParams {
+    fn specs() -> Vec<Spec> {
+        specs()
+    }
+
+    fn read(t: &ParamTable) -> Result<Self, ParamError> {
         let profile_name = t.string("profile")?;
         let robot = t.string("robot_name")?;
         let name: ProfileName = choice("profile", &profile_name)?.unwrap_or(ProfileName::Sim);
@@ -136,12 +139,6 @@ impl BrainParams {
             diagnostics_period: t.f64("diagnostics_period")?,
         })
     }
-
-    /// The defaults.
-    pub fn defaults() -> Self {
-        Self::read(&ParamTable::new(specs(), &Default::default()).expect("defaults are valid"))
-            .expect("defaults are valid")
-    }
 }
 
 #[cfg(test)]
@@ -158,18 +155,7 @@ mod tests {
             (p.camera_width, p.camera_height, p.rules_period),
             (80, 60, 100)
         );
-        // Reading fails for a name the table lacks: every name `read` asks for is declared.
-        let names: Vec<&str> = specs().iter().map(|s| s.name).collect();
-        for n in &names {
-            let fewer: Vec<Spec> = specs().into_iter().filter(|s| s.name != *n).collect();
-            let t = ParamTable::new(fewer, &BTreeMap::new()).unwrap();
-            if *n != "use_sim_time" {
-                assert!(
-                    BrainParams::read(&t).is_err(),
-                    "{n} is declared but never read"
-                );
-            }
-        }
+        crate::params::assert_every_spec_is_read::<BrainParams>();
     }
 
     #[test]

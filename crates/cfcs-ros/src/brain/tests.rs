@@ -1,6 +1,7 @@
 use std::time::Duration;
 
 use super::*;
+use crate::params::NodeParams;
 use crate::sim::params::SimNodeParams;
 use crate::sim::{CommandEffect, Sensors, SimNode};
 use khepera::{SimParams, WorldSpec};

@@ -8,7 +8,6 @@
 
 pub mod params;
 
-use std::str::FromStr;
 use std::time::{Duration, Instant};
 
 use cfcs_experiment::config::ExperimentConfig;
@@ -17,7 +16,7 @@ use ros2_client::ros2::LogLevel;
 
 use crate::args::Value;
 use crate::convert::{image_msg, range_msg, Rejected, Wheels};
-use crate::error::{NodeError, ParseError};
+use crate::error::{choices, NodeError};
 use crate::event::Outputs;
 use crate::msg::{
     Clock, DiagnosticArray, DiagnosticStatus, EpisodeStatus, Header, Image, KeyValue, Odometry,
@@ -28,33 +27,15 @@ use crate::throttle::Throttle;
 
 use params::SimNodeParams;
 
-/// How simulated time advances.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ClockMode {
-    /// One step per command: as fast as the brain answers, deterministic.
-    LockStep,
-    /// A fixed-rate timer of `dt` (scaled by the real-time factor).
-    RealTime,
-}
-
-impl ClockMode {
-    /// The accepted names.
-    pub const CHOICES: &'static [&'static str] = &["lock_step", "real_time"];
-}
-
-impl FromStr for ClockMode {
-    type Err = ParseError;
-
-    fn from_str(s: &str) -> Result<Self, ParseError> {
-        match s {
-            "lock_step" => Ok(Self::LockStep),
-            "real_time" => Ok(Self::RealTime),
-            _ => Err(ParseError {
-                value: s.into(),
-                expected: "lock_step or real_time",
-            }),
-        }
+choices! {
+    /// How simulated time advances.
+    pub enum ClockMode {
+        /// One step per command: as fast as the brain answers, deterministic.
+        LockStep = "lock_step",
+        /// A fixed-rate timer of `dt` (scaled by the real-time factor).
+        RealTime = "real_time",
     }
+    expected "lock_step or real_time"
 }
 
 /// Everything that can happen to the simulator.
@@ -611,6 +592,7 @@ impl SimNode {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::NodeParams;
     use std::time::{Duration, Instant};
 
     fn core(mode: ClockMode) -> SimNode {

@@ -4,12 +4,12 @@
 use std::time::Duration;
 
 use crate::args::Value;
-use crate::params::{use_sim_time, Domain, ParamError, ParamTable, Spec};
+use crate::params::{use_sim_time, Domain, NodeParams, ParamError, ParamTable, Spec};
 
 use super::ClockMode;
 
 /// Every parameter of the simulator node.
-pub fn specs() -> Vec<Spec> {
+fn specs() -> Vec<Spec> {
     use Value::*;
     vec![
         use_sim_time("accepted for ROS tools; the simulator is the clock, so its stamps are simulated time either way"),
@@ -52,9 +52,12 @@ pub struct SimNodeParams {
     pub diagnostics_period: f64,
 }
 
-impl SimNodeParams {
-    /// The typed parameters from a table of [`specs`].
-    pub fn read(t: &ParamTable) -> Result<Self, ParamError> {
+impl NodeParams for SimNodeParams {
+    fn specs() -> Vec<Spec> {
+        specs()
+    }
+
+    fn read(t: &ParamTable) -> Result<Self, ParamError> {
         let mode = t.string("clock_mode")?;
         Ok(Self {
             clock_mode: mode
@@ -74,32 +77,15 @@ impl SimNodeParams {
             diagnostics_period: t.f64("diagnostics_period")?,
         })
     }
-
-    /// The defaults.
-    pub fn defaults() -> Self {
-        Self::read(&ParamTable::new(specs(), &Default::default()).expect("defaults are valid"))
-            .expect("defaults are valid")
-    }
 }
 
 #[cfg(test)]
 mod tests {
-    use std::collections::BTreeMap;
-
     use super::*;
 
     #[test]
     fn every_declared_parameter_is_read() {
         assert_eq!(SimNodeParams::defaults().clock_mode, ClockMode::LockStep);
-        for n in specs().iter().map(|s| s.name) {
-            let fewer: Vec<Spec> = specs().into_iter().filter(|s| s.name != n).collect();
-            let t = ParamTable::new(fewer, &BTreeMap::new()).unwrap();
-            if n != "use_sim_time" {
-                assert!(
-                    SimNodeParams::read(&t).is_err(),
-                    "{n} is declared but never read"
-                );
-            }
-        }
+        crate::params::assert_every_spec_is_read::<SimNodeParams>();
     }
 }
