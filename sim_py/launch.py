@@ -63,6 +63,8 @@ def main(argv=None):
     ap.add_argument("--network", action="store_true",
                     help="discover peers on all interfaces (default: this host only)")
     ap.add_argument("--no-figures", action="store_true")
+    ap.add_argument("--record", default="", metavar="FILE.mcap",
+                    help="also record the run's topics into this MCAP file (cfcs_record)")
     a = ap.parse_args(argv)
     out = os.path.abspath(a.out)
     os.makedirs(os.path.join(out, "logs"), exist_ok=True)
@@ -72,9 +74,11 @@ def main(argv=None):
     ros = ["--ros-args"]
     if a.namespace:
         ros += ["-r", f"__ns:={a.namespace}"]
+    ros_ns = list(ros)  # the recorder takes no config
     if cfg:
         ros += ["-p", f"config_file:={cfg}"]
-    bins = {n: os.path.join(a.bin_dir, n) for n in ("khepera_sim", "cfcs_brain", "cfcs")}
+    names = ("khepera_sim", "cfcs_brain", "cfcs") + (("cfcs_record",) if a.record else ())
+    bins = {n: os.path.join(a.bin_dir, n) for n in names}
     # The orchestrator asks this `cfcs` for the resolved configuration and the criterion.
     os.environ["CFCS_BIN"] = bins["cfcs"]
     for n, b in bins.items():
@@ -82,7 +86,16 @@ def main(argv=None):
             print(f"launch: {b} not found: build with `cargo build --release -p cfcs-ros -p cfcs-cli`",
                   file=sys.stderr)
             return 2
-    logs = {n: open(os.path.join(out, "logs", f"{n}.log"), "w") for n in ("khepera_sim", "cfcs_brain")}
+    logs = {n: open(os.path.join(out, "logs", f"{n}.log"), "w") for n in names if n != "cfcs"}
+    recorder = {}
+    if a.record:
+        # Up (its readers announced) before the nodes start, so that it hears the first step.
+        recorder["cfcs_record"] = start([bins["cfcs_record"]] + ros_ns + [
+            "-p", f"path:={os.path.abspath(a.record)}"], logs["cfcs_record"])
+        if not wait_up(recorder["cfcs_record"], logs["cfcs_record"].name, time.monotonic() + 30.0):
+            print(f"launch: cfcs_record did not come up; see {out}/logs/cfcs_record.log", file=sys.stderr)
+            stop(recorder)
+            return 1
     procs = {
         "khepera_sim": start([bins["khepera_sim"]] + ros, logs["khepera_sim"]),
         "cfcs_brain": start([bins["cfcs_brain"]] + ros + [
@@ -102,6 +115,7 @@ def main(argv=None):
     if late:
         print(f"launch: {late} did not come up; see {out}/logs/{late}.log", file=sys.stderr)
         stop(procs)
+        stop(recorder)
         return 1
     orch = subprocess.Popen(orch_cmd, start_new_session=True)
     try:
@@ -124,6 +138,9 @@ def main(argv=None):
         rc = 130
     finally:
         codes = stop(procs)
+        # The recorder last, once nothing publishes: it has heard everything, then ends the file.
+        time.sleep(0.5 if recorder else 0)
+        codes.update(stop(recorder))
         for f in logs.values():
             f.close()
     bad = {n: c for n, c in codes.items() if c != 0}

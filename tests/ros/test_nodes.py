@@ -95,6 +95,22 @@ class NodeSetTest(Graph):
         sub_nodes = {i.node_name for i in node.get_subscriptions_info_by_topic("/ir3")}
         self.assertIn("cfcs_brain", sub_nodes)
 
+    def test_a_clock_carries_the_documented_two_types(self):
+        """The documented state of /clock (README, docs/UPSTREAM.md): our simulator publishes it
+        typed rosgraph_msgs/msg/Clock, and ros2-client 0.12.1's spinner in each node reads it
+        typed builtin_interfaces/msg/Time, with no publisher of that type. If ros2-client fixes
+        its type, this test fails: then the README's limitation goes."""
+        node = self.c.node
+        types = lambda: dict(node.get_topic_names_and_types()).get("/clock", [])
+        both = {"rosgraph_msgs/msg/Clock", "builtin_interfaces/msg/Time"}
+        self.assertTrue(self.c.spin_until(lambda: set(types()) == both, 20), types())
+        pubs = lambda: [(p.node_name, p.topic_type) for p in node.get_publishers_info_by_topic("/clock")]
+        mine = [("khepera_sim", "rosgraph_msgs/msg/Clock")]
+        self.assertTrue(self.c.spin_until(lambda: pubs() == mine, 10), pubs())
+        subs = {(s.node_name, s.topic_type) for s in node.get_subscriptions_info_by_topic("/clock")}
+        self.assertTrue(subs, "the spinners' readers")
+        self.assertTrue(all(t == "builtin_interfaces/msg/Time" for _, t in subs), subs)
+
     def test_b_parameters(self):
         get = self.c.node.create_client(GetParameters, "/khepera_sim/get_parameters")
         r = self.c.call(get, GetParameters.Request(names=["clock_mode", "cmd_timeout", "use_sim_time"]))
@@ -125,13 +141,15 @@ class NodeSetTest(Graph):
         self.assertTrue(r.values[1].bool_value)
 
     def test_c_episode_messages_and_services(self):
-        node, got = self.c.node, {"ir": [], "img": [], "odom": [], "status": [], "rules": [], "diag": []}
+        node, got = self.c.node, {"ir": [], "img": [], "odom": [], "status": [], "rules": [], "diag": [], "clock": []}
         node.create_subscription(Range, "/ir2", got["ir"].append, qos_profile_sensor_data)
         node.create_subscription(Image, "/camera/image_raw", got["img"].append, reliable(5))
         node.create_subscription(Odometry, "/odom", got["odom"].append, reliable(5))
         node.create_subscription(EpisodeStatus, "/episode_status", got["status"].append, reliable())
         node.create_subscription(RuleBase, "/cfcs/rules", got["rules"].append, reliable())
         node.create_subscription(DiagnosticArray, "/diagnostics", got["diag"].append, reliable())
+        # /clock read with its type named, as the README's workaround does.
+        node.create_subscription(Clock, "/clock", got["clock"].append, qos_profile_sensor_data)
         # Wait until this node's readers are matched, then reset.
         self.c.spin_until(lambda: self.c.node.count_publishers("/episode_status") > 0, 10)
         time.sleep(0.5)  # reader matching on the publisher side (no API for it in rclpy)
@@ -142,6 +160,7 @@ class NodeSetTest(Graph):
         self.assertTrue(ended, f"no episode end\n{self.brain.tail()}")
         st = [s for s in got["status"] if s.outcome != EpisodeStatus.RUNNING][0]
         self.assertEqual((st.episode, st.seed), (1, r1.seed))
+        self.assertEqual(st.header.frame_id, "odom", "episode_status is in odometry's frame")
         self.assertGreater(st.steps, 0)
         self.assertLessEqual(st.steps, 40)
         end = node.create_client(EndEpisode, "/cfcs/end_episode")
@@ -150,7 +169,7 @@ class NodeSetTest(Graph):
         self.assertEqual(e.decisions, st.steps, "one decision per simulated step")
         self.assertEqual(e.episodes, 1)
         # Message contents.
-        self.assertTrue(self.c.spin_until(lambda: got["ir"] and got["img"] and got["odom"], 10))
+        self.assertTrue(self.c.spin_until(lambda: got["ir"] and got["img"] and got["odom"] and got["clock"], 10))
         ir = got["ir"][0]
         self.assertEqual(ir.radiation_type, Range.INFRARED)
         self.assertAlmostEqual(ir.field_of_view, math.pi / 2, places=5)
@@ -200,6 +219,10 @@ class NodeSetTest(Graph):
         rc_s, t_s = self.sim.stop(signal.SIGTERM)
         print(f"\n  shutdown: brain SIGINT -> exit {rc_b} in {t_b:.2f} s, sim SIGTERM -> exit {rc_s} in {t_s:.2f} s")
         self.assertEqual((rc_b, rc_s), (0, 0))
+        for proc in (self.brain, self.sim):
+            with open(proc.log_path) as f:
+                errors = [line for line in f if " ERROR " in line or "\x1b[31mERROR" in line]
+            self.assertEqual(errors, [], f"{proc.name} logged errors in a clean run")
         gone = self.c.spin_until(
             lambda: not ({"khepera_sim", "cfcs_brain"} & set(self.c.node.get_node_names())), 5)
         self.assertTrue(gone, self.c.node.get_node_names())
@@ -321,6 +344,39 @@ class RealTimeTest(Graph):
         latency = time.monotonic() - t_kill
         print(f"\n  real time: {sim:.2f} s simulated in {wall:.2f} s; wheels stopped {latency:.2f} s after the brain exited (cmd_timeout 0.5 s)")
         self.assertLess(latency, 1.5)
+
+
+class StandaloneSimTest(unittest.TestCase):
+    """A real-time khepera_sim alone (no brain, no orchestrator): episodes follow each other
+    (`episodes:=auto`, the default), so it publishes for as long as it runs."""
+
+    def test_publishes_for_a_minute_and_more(self):
+        d = fresh_domain()
+        tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
+        sim = Proc("khepera_sim", ["--ros-args", "-p", "clock_mode:=real_time"], d, tmp)
+        try:
+            up(sim)
+            c = Client(d)
+            ranges, statuses = [], []
+            c.node.create_subscription(Range, "/ir0", lambda m: ranges.append(time.monotonic()), reliable(50))
+            c.node.create_subscription(EpisodeStatus, "/episode_status", statuses.append, reliable(50))
+            self.assertTrue(c.spin_until(lambda: ranges, 20), sim.tail())
+            t0 = time.monotonic()
+            c.spin_until(lambda: False, 65.0)
+            c.close()
+        finally:
+            rc, _ = sim.stop()
+        window = [t for t in ranges if t >= t0]
+        gaps = [b - a for a, b in zip(window, window[1:])]
+        episodes = sorted({m.episode for m in statuses})
+        print(f"\n  standalone real time: {len(window)} /ir0 in {window[-1] - t0:.1f} s, "
+              f"largest gap {max(gaps):.2f} s, episodes {episodes[0]}..{episodes[-1]}")
+        self.assertEqual(rc, 0)
+        self.assertGreater(window[-1] - t0, 64.0, "stopped publishing")
+        self.assertLess(max(gaps), 1.0, "a pause between episodes")
+        # 150 steps of 0.1 s: an episode every 15 s, so at least four in 65 s.
+        self.assertGreaterEqual(len(episodes), 4, episodes)
+        self.assertEqual(episodes, list(range(episodes[0], episodes[-1] + 1)))
 
 
 class MissingNodeTest(unittest.TestCase):

@@ -8,7 +8,8 @@ use anyhow::{Context, Result};
 use cfcs_cli::compare::{run_all, run_summary, summarise, write_summary, SeedRange, Summary};
 use cfcs_cli::{figures, output};
 use cfcs_experiment::config::ExperimentConfig;
-use cfcs_experiment::experiment::{evaluate, train, world_of, Arm, RunResult};
+use cfcs_experiment::experiment::{evaluate, train, train_observed, world_of, Arm, RunResult};
+use cfcs_ros::params::NodeParams;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use khepera::render::Panel;
@@ -40,6 +41,10 @@ enum Cmd {
         /// Output directory.
         #[arg(long, default_value = "results/train")]
         out: PathBuf,
+        /// Also record the training episodes' topics, as the ROS 2 node pair publishes them in
+        /// lock-step, into this MCAP file (ROS 2 `cdr`, simulated time, zstd chunks).
+        #[arg(long)]
+        record: Option<PathBuf>,
     },
     /// FCS against CCS on paired seeds in parallel: summary.json, summary.md, CSVs, Figs. 6-9 and
     /// the Kaplan-Meier curves of the time to criterion.
@@ -171,20 +176,49 @@ fn frozen(cfg: &ExperimentConfig, learner: &cfcs::Learner, seed: u64) -> Result<
     )?))
 }
 
-fn cmd_train(config: Option<PathBuf>, seed: u64, arm: Arm, out: PathBuf) -> Result<()> {
+fn cmd_train(
+    config: Option<PathBuf>,
+    seed: u64,
+    arm: Arm,
+    out: PathBuf,
+    record: Option<PathBuf>,
+) -> Result<()> {
     let cfg = load(config.as_deref())?;
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let pb = bar(
         cfg.max_intervals as u64,
         "{elapsed_precise} [{bar:40}] interval {pos}/{len} {msg}",
     );
-    let r = train(&cfg, arm, seed, &mut |row| {
+    let mut on_interval = |row: &cfcs_experiment::experiment::IntervalRow| {
         pb.set_message(format!(
             "successes {}/{} (mean {:.0} steps)",
             row.successes, cfg.interval_episodes, row.mean_steps
         ));
         pb.inc(1);
-    })?;
+    };
+    let r = match &record {
+        None => train(&cfg, arm, seed, &mut on_interval)?,
+        Some(path) => {
+            let rec = cfcs_ros::record::Recorder::create(path)?;
+            // The brain's default cadence of /cfcs/rules.
+            let brain = cfcs_ros::brain::params::BrainParams::defaults();
+            let mut obs =
+                cfcs_ros::record::InProcess::new(rec, seed, brain.rules_period, brain.wheels);
+            let r = train_observed(&cfg, arm, seed, &mut on_interval, &mut obs)?;
+            let (counts, bytes) = obs.finish()?;
+            let size = std::fs::metadata(path)?.len();
+            println!(
+                "recorded {} messages on {} topics ({:.1} MB of messages, {:.1} MB on disk, {:.2} MB per 1,000 steps) to {}",
+                counts.values().sum::<u64>(),
+                counts.len(),
+                bytes as f64 / 1e6,
+                size as f64 / 1e6,
+                size as f64 / 1e3 / r.steps.max(1) as f64,
+                path.display()
+            );
+            r
+        }
+    };
     pb.finish();
     output::write_run_csvs(&out, "", &r)?;
     std::fs::write(out.join("learner_state.json"), r.learner.save_json())?;
@@ -439,7 +473,8 @@ fn main() -> Result<()> {
             seed,
             arm,
             out,
-        } => cmd_train(config, seed, arm, out),
+            record,
+        } => cmd_train(config, seed, arm, out, record),
         Cmd::Compare {
             config,
             seeds,

@@ -5,8 +5,8 @@
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use cfcs::{ActionKind, Image, Learner, Perception, IR_SENSORS};
-use khepera::{reading_of_range, Outcome, Run, Sim, WorldSpec};
+use cfcs::{ActionKind, Decision, Image, Learner, Perception, IR_SENSORS};
+use khepera::{reading_of_range, IrReading, Outcome, Run, Sim, WorldSpec, IR_COUNT};
 use serde::{Deserialize, Serialize};
 
 use crate::config::ExperimentConfig;
@@ -281,16 +281,28 @@ impl RunResult {
 /// their REP 117 ranges, exactly as the ROS brain reads them off `sensor_msgs/Range`.
 pub fn front_ir(sim: &mut Sim) -> [f32; IR_SENSORS] {
     let ir = sim.read_ir();
+    front_of(sim, &ir)
+}
+
+/// The learner's six front inputs of the simulator's eight readings `ir`.
+fn front_of(sim: &Sim, ir: &[IrReading; IR_COUNT]) -> [f32; IR_SENSORS] {
     let p = &sim.params().ir;
     std::array::from_fn(|i| reading_of_range(p.range_of(ir[i].raw), p.range).unwrap_or(0.0))
 }
 
 /// Reads the simulator's sensors into `p`, reusing its image buffer.
 pub fn perceive(sim: &mut Sim, p: &mut Perception) -> Result<()> {
-    let ir = front_ir(sim);
+    perceive_all(sim, p).map(|_| ())
+}
+
+/// Reads the simulator's sensors into `p` (IR, then camera, the order the ROS simulator
+/// senses in) and returns all eight IR readings, rear ones included.
+fn perceive_all(sim: &mut Sim, p: &mut Perception) -> Result<[IrReading; IR_COUNT]> {
+    let ir = sim.read_ir();
+    let front = front_of(sim, &ir);
     sim.render(p.image_mut().rgb_mut());
-    p.refresh(ir)?;
-    Ok(())
+    p.refresh(front)?;
+    Ok(ir)
 }
 
 /// A perception buffer sized for the simulator's camera.
@@ -300,6 +312,31 @@ pub fn perception_for(sim: &Sim) -> Perception {
         .expect("black image is valid")
 }
 
+/// What a training run shows to whoever watches it step by step (the MCAP recorder of `cfcs
+/// train --record`): each episode's start and end, each perception, each decision. Every
+/// method has a default that does nothing; [`Observer::decide`] may ask the learner for an
+/// explained decision, which is the same decision (the ROS brain explains every
+/// `rules_period`-th one).
+pub trait Observer {
+    /// Episode `episode` began: the simulator was reset to its world.
+    fn started(&mut self, _sim: &Sim, _episode: u64) {}
+    /// The world was sensed: all eight IR readings and the camera image (`rgb8`).
+    fn sensed(&mut self, _sim: &Sim, _ir: &[IrReading; IR_COUNT], _rgb: &[u8]) {}
+    /// Takes the learner's decision on `p`.
+    fn decide(&mut self, learner: &mut Learner, p: &Perception) -> Decision {
+        learner.decide(p)
+    }
+    /// The world stepped with `d`'s action (the learner has the step's reward).
+    fn stepped(&mut self, _sim: &Sim, _learner: &Learner, _d: &Decision) {}
+    /// The episode ended and the learner ended it (profit sharing, the GAs' bookkeeping).
+    fn ended(&mut self, _sim: &Sim, _learner: &Learner, _episode: u64) {}
+}
+
+/// An observer that watches nothing.
+pub struct Unobserved;
+
+impl Observer for Unobserved {}
+
 /// Runs the episode the simulator was reset to: perceive, decide, act, reward, until it ends.
 /// `on_decision` sees the bearing to the light at decision time and the decision. The caller
 /// ends the episode in the learner (profit sharing).
@@ -307,14 +344,27 @@ pub fn run_episode(
     sim: &mut Sim,
     learner: &mut Learner,
     p: &mut Perception,
+    on_decision: impl FnMut(f32, &cfcs::Decision),
+) -> Result<Outcome> {
+    run_episode_observed(sim, learner, p, on_decision, &mut Unobserved)
+}
+
+/// [`run_episode`] shown to `observer`.
+pub fn run_episode_observed(
+    sim: &mut Sim,
+    learner: &mut Learner,
+    p: &mut Perception,
     mut on_decision: impl FnMut(f32, &cfcs::Decision),
+    observer: &mut dyn Observer,
 ) -> Result<Outcome> {
     loop {
-        perceive(sim, p)?;
-        let d = learner.decide(p);
+        let ir = perceive_all(sim, p)?;
+        observer.sensed(sim, &ir, p.image().rgb());
+        let d = observer.decide(learner, p);
         on_decision(sim.bearing_to_light(), &d);
         let r = sim.step(d.action.left, d.action.right);
         learner.reward(r.reward);
+        observer.stepped(sim, learner, &d);
         if r.outcome != Outcome::Running {
             return Ok(r.outcome);
         }
@@ -333,6 +383,17 @@ pub fn train(
     arm: Arm,
     seed: u64,
     on_interval: &mut dyn FnMut(&IntervalRow),
+) -> Result<RunResult> {
+    train_observed(cfg, arm, seed, on_interval, &mut Unobserved)
+}
+
+/// [`train`] with each training episode shown to `observer` (the frozen evaluation is not).
+pub fn train_observed(
+    cfg: &ExperimentConfig,
+    arm: Arm,
+    seed: u64,
+    on_interval: &mut dyn FnMut(&IntervalRow),
+    observer: &mut dyn Observer,
 ) -> Result<RunResult> {
     let start = Instant::now();
     let mut sim = Sim::new(world_of(cfg)?, cfg.sim.clone());
@@ -353,13 +414,17 @@ pub fn train(
             let world_seed = episode_seed(seed, episode);
             episode_seeds.push(world_seed);
             sim.reset(world_seed);
+            observer.started(&sim, episode);
             let (mut biased, mut covered) = (0, 0);
-            let outcome = run_episode(&mut sim, &mut learner, &mut p, |bearing, d| {
+            let on_decision = |bearing, d: &Decision| {
                 acts.record(bearing, d);
                 biased += d.biased as u32;
                 covered += d.covered as u32;
-            })?;
+            };
+            let outcome =
+                run_episode_observed(&mut sim, &mut learner, &mut p, on_decision, observer)?;
             let report = learner.end_episode();
+            observer.ended(&sim, &learner, episode);
             let success = outcome == Outcome::Success;
             successes += success as u32;
             steps_sum += sim.steps() as u64;

@@ -59,11 +59,15 @@ pub struct Wheels {
 pub const WHEEL_EPSILON: f64 = 1e-12;
 
 impl Wheels {
-    /// From the simulator's robot parameters.
+    /// From the simulator's robot parameters. Each f32 is widened to the f64 of its shortest
+    /// decimal (0.15f32 gives 0.15, not 0.15000000596...), the value the brain's f64
+    /// parameters hold: so a command the brain makes with its defaults reads back here as
+    /// exactly the wheel actions it chose, and the world over DDS steps as in process.
     pub fn of(p: &khepera::robot::RobotParams) -> Self {
+        let widen = |x: f32| x.to_string().parse::<f64>().unwrap_or(x as f64);
         Self {
-            max_speed: p.max_wheel_speed as f64,
-            separation: p.wheel_separation as f64,
+            max_speed: widen(p.max_wheel_speed),
+            separation: widen(p.wheel_separation),
         }
     }
 

@@ -18,6 +18,7 @@
 //! | [`dds`] | DDS context, domain, QoS, names, stamps |
 //! | [`shell`] | a running node: parameters in ros2-client's store, endpoints, services, logging |
 //! | [`run`] | a node process: `--help`, exit codes, runtime, signals, timers |
+//! | [`record`] | MCAP recording: `ros2msg` schemas, messages as published, the in-process recorder of `cfcs train --record` |
 //! | [`throttle`] | log lines throttled per reason |
 //! | [`error`] | the crate's errors |
 #![warn(missing_docs)]
@@ -31,6 +32,7 @@ pub mod event;
 pub mod msg;
 pub mod params;
 pub mod profile;
+pub mod record;
 pub mod run;
 pub mod shell;
 pub mod sim;

@@ -318,6 +318,25 @@ impl ParamTable {
         })
     }
 
+    /// The start value of a string parameter read as one of a `choices!` enum; `None` when
+    /// empty (a parameter whose empty value means "the profile's default").
+    pub fn choice<T: std::str::FromStr<Err = crate::error::ParseError>>(
+        &self,
+        name: &str,
+    ) -> Result<Option<T>, ParamError> {
+        let s = self.string(name)?;
+        if s.is_empty() {
+            return Ok(None);
+        }
+        s.parse()
+            .map(Some)
+            .map_err(|e: crate::error::ParseError| ParamError::Domain {
+                name: name.into(),
+                value: format!("{s:?}"),
+                domain: format!("is not {}", e.expected),
+            })
+    }
+
     /// Whether `name` is a parameter that may change while the node runs.
     pub fn is_dynamic(&self, name: &str) -> bool {
         self.specs.iter().any(|s| s.name == name && s.dynamic)

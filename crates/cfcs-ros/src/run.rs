@@ -9,15 +9,51 @@ use crate::args::RosArgs;
 use crate::params::Spec;
 
 /// Sets up `tracing` to stderr (`RUST_LOG` filter, default info; RustDDS's per-datagram
-/// warnings are filtered).
+/// warnings are filtered, and so are the two known upstream ERROR lines of [`KnownUpstream`]).
 pub fn init_tracing() {
     let _ = tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
+        .with_writer(|| KnownUpstream(std::io::stderr()))
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=warn,rustdds::network=error,ros2_client=warn,ros2_client::distributions=error")),
         )
         .try_init();
+}
+
+/// Stderr without two ERROR lines of our dependencies that say nothing is wrong with the node,
+/// both written up in `docs/UPSTREAM.md`: RustDDS's "Inconsistent topic update" about `/clock`
+/// (ros2-client's spinner reads it typed `builtin_interfaces/Time`, we publish
+/// `rosgraph_msgs/Clock`), and "leave_multicast_group" when a loopback-only participant closes
+/// (RustDDS leaves the group on the unspecified interface, not the one it joined on). Any other
+/// inconsistent topic, and every other line, gets through. (The log lines come from the `log`
+/// crate through tracing-log, which bypasses tracing's per-event filters; tracing's formatter
+/// writes each line with one call, so the line is filtered here.)
+pub struct KnownUpstream<W>(pub W);
+
+impl<W> KnownUpstream<W> {
+    /// Whether a formatted log line is one of the two.
+    pub fn is_known(line: &str) -> bool {
+        (line.contains("rustdds::discovery")
+            && line.contains("Inconsistent topic update")
+            && line.contains("rosgraph_msgs::msg::dds_::Clock_")
+            && line.contains("builtin_interfaces::msg::dds_::Time_"))
+            || (line.contains("rustdds::network::udp_listener")
+                && line.contains("leave_multicast_group")
+                && line.contains("AddrNotAvailable"))
+    }
+}
+
+impl<W: std::io::Write> std::io::Write for KnownUpstream<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if Self::is_known(&String::from_utf8_lossy(buf)) {
+            return Ok(buf.len());
+        }
+        self.0.write(buf)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush()
+    }
 }
 
 /// The `--help` text of a node: its usage line and every declared parameter.
@@ -104,5 +140,26 @@ where
             eprintln!("{name}: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    #[test]
+    fn only_the_two_known_upstream_lines_are_dropped() {
+        let clock = "ERROR rustdds::discovery::discovery_db: Inconsistent topic update from GUID {01}: type was: \"rosgraph_msgs::msg::dds_::Clock_\" new type: \"builtin_interfaces::msg::dds_::Time_\"\n";
+        let other = "ERROR rustdds::discovery::discovery_db: Inconsistent topic update from GUID {01}: type was: \"sensor_msgs::msg::dds_::Range_\" new type: \"std_msgs::msg::dds_::Float64_\"\n";
+        let leave = "ERROR rustdds::network::udp_listener: leave_multicast_group: Os { code: 99, kind: AddrNotAvailable, message: \"Cannot assign requested address\" }\n";
+        let mut w = KnownUpstream(Vec::new());
+        for line in [clock, other, leave, "INFO khepera_sim up\n"] {
+            w.write_all(line.as_bytes()).unwrap();
+        }
+        assert_eq!(
+            String::from_utf8(w.0).unwrap(),
+            format!("{other}INFO khepera_sim up\n")
+        );
     }
 }

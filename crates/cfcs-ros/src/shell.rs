@@ -230,6 +230,7 @@ pub struct Shell {
     /// Its ROS arguments.
     pub args: RosArgs,
     participant: DomainParticipant,
+    spinner: Option<tokio::task::JoinHandle<()>>,
 }
 
 impl Shell {
@@ -271,6 +272,7 @@ impl Shell {
             node,
             args,
             participant,
+            spinner: None,
         };
         for w in table.warnings() {
             sh.log(LogLevel::Warn, w);
@@ -354,8 +356,22 @@ impl Shell {
             .node
             .spinner()
             .map_err(|e| NodeError::dds("the spinner", e))?;
-        tokio::spawn(spinner.spin());
+        self.spinner = Some(tokio::spawn(async move {
+            let _ = spinner.spin().await;
+        }));
         Ok(())
+    }
+
+    /// A clean stop: the node goes away (which tells its spinner to stop) and the spinner is
+    /// awaited (at most a second) while the caller still holds the context. Without this the
+    /// runtime drops the spinner after the DDS participant, and RustDDS logs an ERROR ("Cannot
+    /// remove Reader/Writer ... Disconnected") for each of its parameter services' endpoints.
+    pub async fn shutdown(self) {
+        let Shell { node, spinner, .. } = self;
+        drop(node);
+        if let Some(h) = spinner {
+            let _ = tokio::time::timeout(std::time::Duration::from_secs(1), h).await;
+        }
     }
 
     /// Logs to `tracing` and `/rosout`.

@@ -102,6 +102,7 @@ async fn run(args: RosArgs) -> Result<()> {
             sh.log(Warn, &e.to_string());
         }
     }
+    sh.shutdown().await;
     Ok(())
 }
 

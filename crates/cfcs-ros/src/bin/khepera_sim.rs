@@ -65,6 +65,7 @@ async fn run(args: RosArgs) -> Result<()> {
             }
         }
     }
+    sh.shutdown().await;
     Ok(())
 }
 

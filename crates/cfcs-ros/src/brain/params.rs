@@ -77,31 +77,14 @@ pub struct BrainParams {
     pub diagnostics_period: f64,
 }
 
-fn choice<T: std::str::FromStr<Err = crate::error::ParseError>>(
-    name: &str,
-    s: &str,
-) -> Result<Option<T>, ParamError> {
-    if s.is_empty() {
-        return Ok(None);
-    }
-    s.parse()
-        .map(Some)
-        .map_err(|e: crate::error::ParseError| ParamError::Domain {
-            name: name.into(),
-            value: format!("{s:?}"),
-            domain: format!("is not {}", e.expected),
-        })
-}
-
 impl NodeParams for BrainParams {
     fn specs() -> Vec<Spec> {
         specs()
     }
 
     fn read(t: &ParamTable) -> Result<Self, ParamError> {
-        let profile_name = t.string("profile")?;
         let robot = t.string("robot_name")?;
-        let name: ProfileName = choice("profile", &profile_name)?.unwrap_or(ProfileName::Sim);
+        let name: ProfileName = t.choice("profile")?.unwrap_or(ProfileName::Sim);
         let mut profile = Profile::new(name, &robot).map_err(|e| ParamError::Domain {
             name: "robot_name".into(),
             value: format!("{robot:?}"),
@@ -111,10 +94,10 @@ impl NodeParams for BrainParams {
         if !prefix.is_empty() {
             profile = profile.with_ir_prefix(&prefix);
         }
-        if let Some(c) = choice::<CmdVelType>("cmd_vel_type", &t.string("cmd_vel_type")?)? {
+        if let Some(c) = t.choice::<CmdVelType>("cmd_vel_type")? {
             profile = profile.with_cmd_vel_type(c);
         }
-        if let Some(s) = choice::<SyncMode>("sync", &t.string("sync")?)? {
+        if let Some(s) = t.choice::<SyncMode>("sync")? {
             profile = profile.with_sync(s);
         }
         Ok(Self {
@@ -127,7 +110,7 @@ impl NodeParams for BrainParams {
             checkpoint_path: t.string("checkpoint_path")?,
             checkpoint_every: t.u64("checkpoint_every")?,
             rules_period: t.u64("rules_period")?,
-            profile_name,
+            profile_name: t.string("profile")?,
             profile,
             sensor_timeout: Duration::from_secs_f64(t.f64("sensor_timeout")?),
             camera_width: t.u64("camera_width")? as usize,

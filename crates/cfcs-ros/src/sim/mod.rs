@@ -6,22 +6,22 @@
 //! time a timer steps it with the latest command, or with the wheels stopped once commands are
 //! older than the timeout. The `khepera_sim` binary only wires this to topics and timers.
 
+pub mod messages;
 pub mod params;
 
 use std::time::{Duration, Instant};
 
 use cfcs_experiment::config::ExperimentConfig;
-use khepera::{Outcome, Sim, SimParams, WorldSpec, IR_COUNT};
+use khepera::{Outcome, Sim, SimParams, WorldSpec};
 use ros2_client::ros2::LogLevel;
 
 use crate::args::Value;
-use crate::convert::{image_msg, range_msg, Rejected, Wheels};
+use crate::convert::{Rejected, Wheels};
 use crate::error::{choices, NodeError};
 use crate::event::Outputs;
 use crate::msg::{
     Clock, DiagnosticArray, DiagnosticStatus, EpisodeStatus, Header, Image, KeyValue, Odometry,
-    Point, Pose, PoseWithCovariance, Quaternion, Range, ResetEpisodeRequest, ResetEpisodeResponse,
-    Time, Twist, TwistWithCovariance, Vector3,
+    Range, ResetEpisodeRequest, ResetEpisodeResponse, Time, Twist,
 };
 use crate::throttle::Throttle;
 
@@ -36,6 +36,19 @@ choices! {
         RealTime = "real_time",
     }
     expected "lock_step or real_time"
+}
+
+choices! {
+    /// Who starts the episodes of a real-time run (lock-step episodes always start by service:
+    /// their pace is the brain's and the orchestrator's).
+    pub enum EpisodeMode {
+        /// The next episode (same run seed, next number) starts one step after an episode ends,
+        /// so a simulator alone, or with a brain, runs for any duration.
+        Auto = "auto",
+        /// Only `reset_episode` starts an episode; an ended one publishes nothing until then.
+        Service = "service",
+    }
+    expected "auto or service"
 }
 
 /// Everything that can happen to the simulator.
@@ -155,6 +168,8 @@ pub struct SimNode {
     mode: ClockMode,
     phase: Phase,
     episode: u64,
+    /// The run seed of the episode under way (episode seeds derive from it).
+    run_seed: u64,
     seed: u64,
     clock_nanos: u64,
     step_nanos: u64,
@@ -197,13 +212,14 @@ impl SimNode {
         let c = &sim.params().camera;
         let image = vec![0; c.width * c.height * 3];
         // Whole microseconds: dt = 0.1 (f32) is 100 ms on the clock, not 100000001 ns.
-        let step_nanos = (sim.params().dt as f64 * 1e6).round() as u64 * 1000;
+        let step_nanos = messages::step_nanos(sim.params());
         Self {
             sim,
             wheels,
             mode: node.clock_mode,
             phase: Phase::Idle,
             episode: 0,
+            run_seed: 0,
             seed: 0,
             clock_nanos: 0,
             step_nanos,
@@ -301,6 +317,14 @@ impl SimNode {
                 });
             }
             SimEvent::Tick => match self.mode {
+                ClockMode::RealTime
+                    if self.phase == Phase::Done && self.node.episodes == EpisodeMode::Auto =>
+                {
+                    let (st, s) = self.reset(self.run_seed, self.episode + 1);
+                    out.publish(SimPublish::Status(st));
+                    out.publish(SimPublish::Sensors(Box::new(s)));
+                    self.last_sent = Some(now);
+                }
                 ClockMode::RealTime => match self.tick(now, self.node.cmd_timeout) {
                     Some(effect) => self.effect(effect, now, &mut out),
                     None => {
@@ -415,6 +439,7 @@ impl SimNode {
     /// Starts episode `episode` of the run seeded `run_seed` (world seed as in process).
     pub fn reset(&mut self, run_seed: u64, episode: u64) -> (EpisodeStatus, Sensors) {
         self.reset_by = None;
+        self.run_seed = run_seed;
         self.seed = cfcs_experiment::experiment::episode_seed(run_seed, episode);
         self.episode = episode;
         self.sim.reset(self.seed);
@@ -442,82 +467,41 @@ impl SimNode {
 
     /// The episode status now.
     pub fn status(&self) -> EpisodeStatus {
-        EpisodeStatus {
-            header: self.header("map"),
-            episode: self.episode,
-            seed: self.seed,
-            outcome: match self.sim.outcome() {
-                Outcome::Running => EpisodeStatus::RUNNING,
-                Outcome::Success => EpisodeStatus::SUCCESS,
-                Outcome::Timeout => EpisodeStatus::TIMEOUT,
-            },
-            steps: self.sim.steps(),
-            collisions: self.sim.collisions(),
-            reward: self.sim.total_reward(),
-            distance_to_light: self.sim.distance_to_light(),
-        }
-    }
-
-    fn header(&self, frame: &str) -> Header {
-        Header {
-            stamp: self.now(),
-            frame_id: format!("{}{frame}", self.frame_prefix),
-        }
+        messages::episode_status(
+            &self.sim,
+            self.episode,
+            self.seed,
+            &self.frame_prefix,
+            self.now(),
+        )
     }
 
     /// Reads the sensors in the in-process order (IR, then camera) and builds the messages.
     fn sense(&mut self) -> Sensors {
         let ir = self.sim.read_ir();
         self.sim.render(&mut self.image);
-        let p = self.sim.params();
-        let ranges = (0..IR_COUNT)
-            .map(|i| range_msg(&p.ir, ir[i].raw, self.header(&format!("ir{i}"))))
-            .collect();
-        let (w, h) = (p.camera.width, p.camera.height);
-        let image = image_msg(w, h, &self.image, self.header("camera"));
-        let s = Sensors {
-            ranges,
-            image,
-            odom: self.odom(),
-            clock: Clock { clock: self.now() },
-        };
+        let s = messages::sensors(
+            &self.sim,
+            &ir,
+            &self.image,
+            self.command,
+            &self.wheels,
+            &self.frame_prefix,
+            self.now(),
+        );
         self.last = Some(s.clone());
         s
     }
 
     /// The ground-truth odometry now.
     fn odom(&self) -> Odometry {
-        let pose = self.sim.pose();
-        let (l, r) = self.command;
-        let twist = self.wheels.to_twist(l, r);
-        Odometry {
-            header: self.header("odom"),
-            child_frame_id: format!("{}base_link", self.frame_prefix),
-            pose: PoseWithCovariance {
-                pose: Pose {
-                    position: Point {
-                        x: pose.x as f64,
-                        y: pose.y as f64,
-                        z: 0.0,
-                    },
-                    orientation: Quaternion::yaw(pose.theta as f64),
-                },
-                covariance: Default::default(),
-            },
-            twist: TwistWithCovariance {
-                twist: Twist {
-                    linear: Vector3 {
-                        x: twist.linear.x,
-                        ..Default::default()
-                    },
-                    angular: Vector3 {
-                        z: twist.angular.z,
-                        ..Default::default()
-                    },
-                },
-                covariance: Default::default(),
-            },
-        }
+        messages::odometry(
+            &self.sim,
+            self.command,
+            &self.wheels,
+            &self.frame_prefix,
+            self.now(),
+        )
     }
 
     fn advance(&mut self, left: f32, right: f32) -> CommandEffect {
@@ -752,6 +736,68 @@ mod tests {
             "not again before another period"
         );
         assert_eq!(c.tick_period(), Duration::from_millis(250));
+    }
+
+    /// Ticks a real-time node (wheels stopped) until its episode ends; the ending tick's outputs.
+    fn tick_to_end(c: &mut SimNode, t: Instant) -> SimOutputs {
+        for _ in 0..10_000 {
+            let out = c.handle(SimEvent::Tick, t);
+            if out
+                .publish
+                .iter()
+                .any(|p| matches!(p, SimPublish::Ended(..)))
+            {
+                return out;
+            }
+        }
+        panic!("the episode never ended");
+    }
+
+    #[test]
+    fn real_time_auto_episodes_follow_each_other_and_service_mode_waits() {
+        let mut c = core(ClockMode::RealTime);
+        let t0 = Instant::now();
+        c.start(t0);
+        let first_seed = c.status().seed;
+        tick_to_end(&mut c, t0);
+        assert_eq!(c.phase(), Phase::Done);
+        let out = c.handle(SimEvent::Tick, t0);
+        assert!(
+            matches!(
+                out.publish[..],
+                [SimPublish::Status(_), SimPublish::Sensors(_)]
+            ),
+            "auto: the next tick starts the next episode"
+        );
+        assert_eq!((c.phase(), c.status().episode), (Phase::Running, 1));
+        assert_eq!(
+            c.status().seed,
+            cfcs_experiment::experiment::episode_seed(0, 1),
+            "episode 1 of the same run"
+        );
+        assert_ne!(c.status().seed, first_seed);
+        tick_to_end(&mut c, t0);
+        c.handle(SimEvent::Tick, t0);
+        assert_eq!(c.status().episode, 2, "and so on");
+
+        let node = SimNodeParams {
+            clock_mode: ClockMode::RealTime,
+            episodes: EpisodeMode::Service,
+            ..SimNodeParams::defaults()
+        };
+        let mut c = SimNode::new(
+            WorldSpec::named_or_file("fig4").unwrap(),
+            SimParams::default(),
+            node,
+            "/khepera_sim",
+        );
+        c.start(t0);
+        tick_to_end(&mut c, t0);
+        for _ in 0..5 {
+            let out = c.handle(SimEvent::Tick, t0);
+            assert!(out.publish.is_empty(), "service: nothing until a reset");
+        }
+        assert_eq!(c.phase(), Phase::Done);
     }
 
     #[test]

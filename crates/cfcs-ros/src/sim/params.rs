@@ -6,7 +6,7 @@ use std::time::Duration;
 use crate::args::Value;
 use crate::params::{use_sim_time, Domain, NodeParams, ParamError, ParamTable, Spec};
 
-use super::ClockMode;
+use super::{ClockMode, EpisodeMode};
 
 /// Every parameter of the simulator node.
 fn specs() -> Vec<Spec> {
@@ -20,6 +20,9 @@ fn specs() -> Vec<Spec> {
             "experiment TOML (the file `cfcs train --config` takes); its world and sim sections are used. Empty: defaults"),
         Spec::new("world", String(std::string::String::new()),
             "world name (fig4, obstacles) or TOML file; overrides the config file's"),
+        Spec::new("episodes", String("auto".into()),
+            "real_time mode: auto, the next episode starts as soon as one ends (a simulator alone runs for any duration); service, only reset_episode starts one. Lock-step episodes always start by service")
+            .within(Domain::OneOf(EpisodeMode::CHOICES)),
         Spec::new("real_time_factor", Double(1.0), "real_time mode: simulated seconds per wall second").within(Domain::Positive),
         Spec::new("cmd_timeout", Double(0.5), "real_time mode: seconds after which a silent cmd_vel stops the wheels").within(Domain::Positive).dynamic(),
         Spec::new("resend_period", Double(0.5), "lock_step mode: seconds after which an unanswered perception is sent again").within(Domain::Positive),
@@ -38,6 +41,8 @@ pub struct SimNodeParams {
     pub config_file: String,
     /// World overriding the config file's, empty for none.
     pub world: String,
+    /// Real time: who starts episodes.
+    pub episodes: EpisodeMode,
     /// Real time: simulated seconds per wall second.
     pub real_time_factor: f64,
     /// Real time: silence after which the wheels stop (may change at run time).
@@ -58,17 +63,11 @@ impl NodeParams for SimNodeParams {
     }
 
     fn read(t: &ParamTable) -> Result<Self, ParamError> {
-        let mode = t.string("clock_mode")?;
         Ok(Self {
-            clock_mode: mode
-                .parse()
-                .map_err(|e: crate::error::ParseError| ParamError::Domain {
-                    name: "clock_mode".into(),
-                    value: format!("{mode:?}"),
-                    domain: format!("is not {}", e.expected),
-                })?,
+            clock_mode: req(t, "clock_mode")?,
             config_file: t.string("config_file")?,
             world: t.string("world")?,
+            episodes: req(t, "episodes")?,
             real_time_factor: t.f64("real_time_factor")?,
             cmd_timeout: Duration::from_secs_f64(t.f64("cmd_timeout")?),
             resend_period: Duration::from_secs_f64(t.f64("resend_period")?),
@@ -77,6 +76,18 @@ impl NodeParams for SimNodeParams {
             diagnostics_period: t.f64("diagnostics_period")?,
         })
     }
+}
+
+/// A choice parameter that has no empty default.
+fn req<T: std::str::FromStr<Err = crate::error::ParseError>>(
+    t: &ParamTable,
+    name: &str,
+) -> Result<T, ParamError> {
+    t.choice(name)?.ok_or_else(|| ParamError::Domain {
+        name: name.into(),
+        value: "\"\"".into(),
+        domain: "is empty".into(),
+    })
 }
 
 #[cfg(test)]

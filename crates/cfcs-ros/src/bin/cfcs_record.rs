@@ -1,0 +1,219 @@
+//! `cfcs_record`: records the run's topics over DDS into an MCAP file (`cfcs_ros::record`): the
+//! eight ranges, the camera image, `cmd_vel`, `odom`, `/clock`, `/cfcs/rules` and
+//! `episode_status`, each message re-serialised exactly as our writers serialise it, logged at
+//! simulated time (its header stamp; `/clock` its value; `cmd_vel`, which has no header, the
+//! latest clock). SIGINT or SIGTERM ends the file. `sim_py/launch.py --record FILE` runs it.
+
+use std::process::ExitCode;
+
+use anyhow::Result;
+use cfcs_ros::args::{RosArgs, Value};
+use cfcs_ros::dds::reliable;
+use cfcs_ros::msg::{Clock, EpisodeStatus, Image, Odometry, Range, RuleBase, Twist};
+use cfcs_ros::params::{use_sim_time, NodeParams, ParamError, ParamTable, Spec};
+use cfcs_ros::record::Recorder;
+use cfcs_ros::run::{node_main, shutdown_signal};
+use cfcs_ros::shell::Shell;
+use futures::StreamExt;
+use ros2_client::ros2::LogLevel::{Info, Warn};
+
+/// The recorder's parameters.
+struct RecordParams {
+    path: String,
+}
+
+impl NodeParams for RecordParams {
+    fn specs() -> Vec<Spec> {
+        vec![
+            use_sim_time(
+                "accepted for ROS tools; log times are the messages' simulated stamps either way",
+            ),
+            Spec::new(
+                "path",
+                Value::String("cfcs.mcap".into()),
+                "the MCAP file to write (created or truncated)",
+            ),
+        ]
+    }
+
+    fn read(t: &ParamTable) -> Result<Self, ParamError> {
+        Ok(Self {
+            path: t.string("path")?,
+        })
+    }
+}
+
+/// One arrival, its topic and its log time (nanoseconds; `None`: the latest clock).
+enum Arrival {
+    Range(usize, Range),
+    Image(Image),
+    Cmd(Twist),
+    Odom(Box<Odometry>),
+    Clock(Clock),
+    Rules(RuleBase),
+    Status(EpisodeStatus),
+    Unreadable(&'static str, String),
+}
+
+async fn run(args: RosArgs) -> Result<()> {
+    let table = ParamTable::new(RecordParams::specs(), &args.params)?;
+    let p = RecordParams::read(&table)?;
+    let mut rec = Recorder::create(std::path::Path::new(&p.path))?;
+    let (_ctx, mut sh, _changes) = Shell::new(args, &table)?;
+    let q = || reliable(100);
+    let ranges = (0..8)
+        .map(|i| sh.subscription::<Range>(&format!("ir{i}"), q()))
+        .collect::<Result<Vec<_>, _>>()?;
+    let image = sh.subscription::<Image>("camera/image_raw", q())?;
+    let cmd = sh.subscription::<Twist>("cmd_vel", q())?;
+    let odom = sh.subscription::<Odometry>("odom", q())?;
+    let clock = sh.subscription::<Clock>("/clock", q())?;
+    let rules = sh.subscription::<RuleBase>("cfcs/rules", q())?;
+    let status = sh.subscription::<EpisodeStatus>("episode_status", q())?;
+    sh.spin()?;
+    let names: Vec<String> = (0..8).map(|i| sh.args.resolve(&format!("ir{i}"))).collect();
+    let topic = |t: &str| sh.args.resolve(t);
+    let (t_image, t_cmd, t_odom, t_clock, t_rules, t_status) = (
+        topic("camera/image_raw"),
+        topic("cmd_vel"),
+        topic("odom"),
+        topic("/clock"),
+        topic("cfcs/rules"),
+        topic("episode_status"),
+    );
+    let mut arrivals = futures::stream::select_all(
+        ranges
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                s.async_stream()
+                    .map(move |m| {
+                        m.map_or_else(
+                            |e| Arrival::Unreadable("ir", format!("{e:?}")),
+                            |(r, _)| Arrival::Range(i, r),
+                        )
+                    })
+                    .boxed_local()
+            })
+            .chain([
+                image
+                    .async_stream()
+                    .map(|m| {
+                        m.map_or_else(
+                            |e| Arrival::Unreadable("image", format!("{e:?}")),
+                            |(x, _)| Arrival::Image(x),
+                        )
+                    })
+                    .boxed_local(),
+                cmd.async_stream()
+                    .map(|m| {
+                        m.map_or_else(
+                            |e| Arrival::Unreadable("cmd_vel", format!("{e:?}")),
+                            |(x, _)| Arrival::Cmd(x),
+                        )
+                    })
+                    .boxed_local(),
+                odom.async_stream()
+                    .map(|m| {
+                        m.map_or_else(
+                            |e| Arrival::Unreadable("odom", format!("{e:?}")),
+                            |(x, _)| Arrival::Odom(Box::new(x)),
+                        )
+                    })
+                    .boxed_local(),
+                clock
+                    .async_stream()
+                    .map(|m| {
+                        m.map_or_else(
+                            |e| Arrival::Unreadable("clock", format!("{e:?}")),
+                            |(x, _)| Arrival::Clock(x),
+                        )
+                    })
+                    .boxed_local(),
+                rules
+                    .async_stream()
+                    .map(|m| {
+                        m.map_or_else(
+                            |e| Arrival::Unreadable("rules", format!("{e:?}")),
+                            |(x, _)| Arrival::Rules(x),
+                        )
+                    })
+                    .boxed_local(),
+                status
+                    .async_stream()
+                    .map(|m| {
+                        m.map_or_else(
+                            |e| Arrival::Unreadable("status", format!("{e:?}")),
+                            |(x, _)| Arrival::Status(x),
+                        )
+                    })
+                    .boxed_local(),
+            ]),
+    );
+    sh.log(
+        Info,
+        &format!(
+            "{} up: recording to {}",
+            sh.args.fully_qualified_node(),
+            p.path
+        ),
+    );
+    let stop = shutdown_signal();
+    tokio::pin!(stop);
+    let mut now = 0u64;
+    let mut unreadable = 0u64;
+    loop {
+        let a = tokio::select! {
+            sig = &mut stop => { sh.log(Info, &format!("{sig}: ending the file")); break; }
+            Some(a) = arrivals.next() => a,
+        };
+        let written = match a {
+            Arrival::Range(i, m) => rec.write(&names[i], &m, m.header.stamp.as_nanos()),
+            Arrival::Image(m) => rec.write(&t_image, &m, m.header.stamp.as_nanos()),
+            Arrival::Cmd(m) => rec.write(&t_cmd, &m, now),
+            Arrival::Odom(m) => rec.write(&t_odom, m.as_ref(), m.header.stamp.as_nanos()),
+            Arrival::Clock(m) => {
+                now = now.max(m.clock.as_nanos());
+                rec.write(&t_clock, &m, m.clock.as_nanos())
+            }
+            Arrival::Rules(m) => rec.write(&t_rules, &m, m.header.stamp.as_nanos()),
+            Arrival::Status(m) => rec.write(&t_status, &m, m.header.stamp.as_nanos()),
+            Arrival::Unreadable(topic, e) => {
+                unreadable += 1;
+                if unreadable == 1 {
+                    sh.log(
+                        Warn,
+                        &format!("{topic}: unreadable message, not recorded: {e}"),
+                    );
+                }
+                Ok(())
+            }
+        };
+        if let Err(e) = written {
+            sh.log(Warn, &format!("recording failed: {e}"));
+            break;
+        }
+    }
+    drop(arrivals);
+    let (counts, bytes) = rec.finish()?;
+    sh.log(
+        Info,
+        &format!(
+            "wrote {} messages ({:.1} MB before compression, {unreadable} unreadable not recorded) to {}: {counts:?}",
+            counts.values().sum::<u64>(),
+            bytes as f64 / 1e6,
+            p.path
+        ),
+    );
+    sh.shutdown().await;
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    node_main(
+        "cfcs_record",
+        "records the run's topics into an MCAP file",
+        &RecordParams::specs(),
+        run,
+    )
+}
