@@ -15,7 +15,7 @@ from collections import Counter, defaultdict
 from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 
-from graph import BIN, LEARNING, ROOT, write_config
+from graph import BIN, LEARNING, ROOT, fresh_domain, node_env, write_config
 
 TOPICS = {f"/ir{i}" for i in range(8)} | {"/camera/image_raw", "/cmd_vel", "/odom", "/clock",
                                           "/cfcs/rules", "/episode_status"}
@@ -35,6 +35,15 @@ def read(path):
     encodings = {c.topic: c.message_encoding for c in summary.channels.values()}
     chunks = {c.compression for c in summary.chunk_indexes}
     return by_topic, schemas, encodings, chunks, header.profile
+
+
+def raw(path):
+    """The undecoded message bytes of a file, by topic, in the order written."""
+    out = defaultdict(list)
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            out[channel.topic].append(message.data)
+    return out
 
 
 class RecordingChecks:
@@ -120,6 +129,38 @@ class InProcessRecordTest(unittest.TestCase, RecordingChecks):
         self.assertIn("recorded", r.stdout)
         steps, size = self.check(path, out)
         print(f"\n  in process: {steps} steps, {size / 1e6:.2f} MB, {size / 1e3 / steps:.2f} MB per 1,000 steps")
+
+
+class DdsRecordTest(unittest.TestCase, RecordingChecks):
+    def test_launch_record_reads_back_and_equals_the_in_process_recording(self):
+        tmp = tempfile.mkdtemp(prefix="cfcs-record-dds-")
+        config = write_config(tmp, LEARNING)
+        out = os.path.join(tmp, "ros")
+        path = os.path.join(tmp, "ros.mcap")
+        r = subprocess.run([sys.executable, os.path.join(ROOT, "sim_py", "launch.py"), "--bin-dir", BIN,
+                            "--config", config, "--seed", "3", "--out", out, "--record", path,
+                            "--no-figures"], env=node_env(fresh_domain()), capture_output=True,
+                           text=True, timeout=600)
+        self.assertEqual(r.returncode, 0, r.stderr[-3000:])
+        # The orchestrator saves the learner state; its rules in the shape of rules.json.
+        with open(os.path.join(out, "learner_state.json")) as f:
+            state = json.load(f)
+        rules = [{"strength": x["strength"], "activations": x["stats"]["activations"],
+                  "action": x["action"]} for x in state["rules"]["rules"]]
+        with open(os.path.join(out, "rules.json"), "w") as f:
+            json.dump({"rules": rules}, f)
+        steps, size = self.check(path, out)
+        # Message for message what the in-process recording of the same run holds.
+        ref = os.path.join(tmp, "inproc.mcap")
+        subprocess.run([os.path.join(BIN, "cfcs"), "train", "--config", config, "--seed", "3",
+                        "--out", os.path.join(tmp, "inproc"), "--record", ref], check=True,
+                       capture_output=True)
+        a, b = raw(path), raw(ref)
+        for topic in sorted(TOPICS):
+            self.assertEqual(len(a[topic]), len(b[topic]), topic)
+            same = sum(x == y for x, y in zip(a[topic], b[topic]))
+            self.assertEqual(same, len(b[topic]), f"{topic}: {len(b[topic]) - same} messages differ")
+        print(f"\n  over DDS: {steps} steps, {size / 1e6:.2f} MB, every message equal to the in-process recording")
 
 
 if __name__ == "__main__":

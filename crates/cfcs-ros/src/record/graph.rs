@@ -79,9 +79,10 @@ impl<W: Write + Seek> InProcess<W> {
         }
     }
 
-    fn rules(&mut self, learner: &Learner) {
+    /// The rule base stamped `stamp`.
+    fn rules(&mut self, learner: &Learner, stamp: Time) {
         let header = Header {
-            stamp: self.now(),
+            stamp,
             frame_id: String::new(),
         };
         let m = rule_base_msg(learner, self.last.as_ref(), self.matched, header);
@@ -137,7 +138,7 @@ impl<W: Write + Seek> Observer for InProcess<W> {
         self.command = sim.from_twist(&twist).unwrap_or((0.0, 0.0));
         self.last = Some(d);
         if explained {
-            self.rules(learner);
+            self.rules(learner, self.now());
         }
         d
     }
@@ -157,6 +158,8 @@ impl<W: Write + Seek> Observer for InProcess<W> {
         let seed = episode_seed(self.run_seed, episode);
         let st = messages::episode_status(sim, episode, seed, "", self.now());
         self.put("/episode_status", &st);
-        self.rules(learner);
+        // The brain stamps it with the perception it answered last, one step before the end.
+        let last = Time::from_nanos(self.clock_nanos - self.step_nanos);
+        self.rules(learner, last);
     }
 }
