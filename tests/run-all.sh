@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite: formatting, lints, every test of the workspace, then the ROS 2
-# integration tests (nodes as processes, checked from rclpy in a private network namespace).
+# integration tests (nodes as processes, checked from rclpy in a private network namespace),
+# then the container test (tests/docker.sh: the image built with podman, the graph as three
+# containers of one pod, about 8 minutes here).
 # Bootstraps what it needs on a fresh machine: Debian fonts and iproute2, the pinned ROS 2
 # wheels and cfcs_msgs in .venv (sim_py/setup.sh).
 set -euo pipefail
@@ -12,3 +14,4 @@ cargo test --workspace --locked
 PY="$(./sim_py/setup.sh)"
 cargo build --locked -p cfcs-ros -p cfcs-cli --bins --examples
 CFCS_PY="$PY" ./tests/ros/run.sh
+./tests/docker.sh

@@ -158,6 +158,66 @@ class BrainRestartTest(unittest.TestCase):
             c.close()
 
 
+class SimRestartTest(unittest.TestCase):
+    """A khepera_sim restarted under a running brain (its clock starts again): the brain takes
+    the new stamps as a new time base and commands again at once, in both clock modes."""
+
+    def restart(self, sim_args, lock_step):
+        from cfcs_msgs.srv import ResetEpisode
+        d = fresh_domain()
+        tmp = tempfile.mkdtemp(prefix="cfcs-restart-")
+        sim = Proc("khepera_sim", sim_args, d, tmp)
+        brain = Proc("cfcs_brain", [], d, tmp)
+        c = None
+        try:
+            up(sim, brain)
+            c = Client(d)
+            cmds, percs = [], []
+            c.node.create_subscription(Twist, "/cmd_vel", lambda m: cmds.append(time.monotonic()), QOS)
+            c.node.create_subscription(Image, "/camera/image_raw", lambda m: percs.append(time.monotonic()), QOS)
+            reset = c.node.create_client(ResetEpisode, "/reset_episode")
+            if lock_step:
+                self.assertTrue(c.call(reset, ResetEpisode.Request(run_seed=1, episode=1)).success)
+            self.assertTrue(c.spin_until(lambda: len(cmds) > 20, 30), brain.tail())
+            sim.stop(signal.SIGKILL)
+            sim = Proc("khepera_sim", sim_args, d, tmp)
+            up(sim)
+            n, t_up = len(cmds), time.monotonic()
+            if lock_step:
+                # As the orchestrator does: retry until the new server has matched this client
+                # (the dead server's endpoints linger in the graph until its lease ends, and a
+                # request sent before the new one matched is lost).
+                deadline, ok = time.monotonic() + 30, False
+                while not ok and time.monotonic() < deadline:
+                    try:
+                        ok = c.call(reset, ResetEpisode.Request(run_seed=1, episode=2), timeout=2.0).success
+                    except TimeoutError:
+                        pass
+                self.assertTrue(ok, sim.tail())
+            self.assertTrue(c.spin_until(lambda: len(cmds) > n + 5, 20),
+                            f"no commands after the restart\n{brain.tail()}")
+            seen = next(t for t in percs if t >= t_up)
+            first = next(t for t in cmds[n:] if t >= seen)
+            print(f"\n  {'lock-step' if lock_step else 'real time'}: commands again "
+                  f"{first - seen:.3f} s after the new simulator's first perception")
+            self.assertLess(first - seen, 1.0)
+            with open(brain.log_path) as f:
+                self.assertIn("went back in time", f.read())
+            rc, _ = brain.stop()
+            self.assertEqual(rc, 0)
+        finally:
+            if c:
+                c.close()
+            sim.stop()
+            brain.stop()
+
+    def test_real_time(self):
+        self.restart(["--ros-args", "-p", "clock_mode:=real_time"], lock_step=False)
+
+    def test_lock_step(self):
+        self.restart([], lock_step=True)
+
+
 class CheckpointKillTest(unittest.TestCase):
     def test_checkpoint_killed_mid_write_is_never_corrupt(self):
         tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")

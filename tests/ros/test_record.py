@@ -96,7 +96,8 @@ class RecordingChecks:
         for m in by_topic["/clock"]:
             c = m.ros_msg.clock
             self.assertEqual(m.log_time_ns, c.sec * 10**9 + c.nanosec)
-        self.assertEqual(by_topic["/clock"][-1].log_time_ns, steps * 100_000_000)
+        self.assertEqual(by_topic["/clock"][0].log_time_ns, 100_000_000, "one step at launch")
+        self.assertEqual(by_topic["/clock"][-1].log_time_ns, (steps + 1) * 100_000_000)
         # The last rule base (at the last episode's end) is the saved one, and its fired
         # rule is one of its rules.
         last = by_topic["/cfcs/rules"][-1].ros_msg

@@ -28,6 +28,28 @@ pub enum Rejected {
     /// Image dimensions, step or data length inconsistent.
     #[error("image {0}")]
     ImageLayout(String),
+    /// A stamp that is no time: nanoseconds of 1e9 or more, or negative seconds.
+    #[error("stamp {0}")]
+    BadStamp(String),
+    /// A stamp further ahead of the local clock than `max_stamp_lead` (real robots only).
+    #[error("stamp {0:.3} s ahead of the local clock")]
+    StampAhead(f64),
+    /// A `radiation_type` that is neither ULTRASOUND (0) nor INFRARED (1).
+    #[error("radiation_type {0} is neither ULTRASOUND (0) nor INFRARED (1)")]
+    RadiationType(u8),
+    /// A negative value where none can be (field_of_view, min_range, variance).
+    #[error("{0} is negative")]
+    Negative(&'static str),
+    /// A field longer than its limit.
+    #[error("{field} has {len} bytes, more than the limit of {max}")]
+    TooLarge {
+        /// The field.
+        field: &'static str,
+        /// Its length.
+        len: usize,
+        /// The limit (a parameter).
+        max: usize,
+    },
 }
 
 impl Rejected {
@@ -40,6 +62,11 @@ impl Rejected {
             Rejected::BelowMin(..) => "range_below_min",
             Rejected::Encoding(_) => "image_encoding",
             Rejected::ImageLayout(_) => "image_layout",
+            Rejected::BadStamp(_) => "bad_stamp",
+            Rejected::StampAhead(_) => "stamp_ahead",
+            Rejected::RadiationType(_) => "radiation_type",
+            Rejected::Negative(_) => "negative",
+            Rejected::TooLarge { .. } => "too_large",
         }
     }
 }
@@ -122,12 +149,46 @@ pub fn range_msg(p: &IrParams, raw: f32, header: Header) -> Range {
     }
 }
 
-/// The learner's normalised reading of a Range message ([`khepera::reading_of_range`]).
+/// Checks a stamp: nanoseconds below 1e9, seconds not negative.
+pub fn check_stamp(t: &msg::Time) -> Result<(), Rejected> {
+    if t.nanosec >= 1_000_000_000 {
+        return Err(Rejected::BadStamp(format!(
+            "nanosec {} is 1e9 or more",
+            t.nanosec
+        )));
+    }
+    if t.sec < 0 {
+        return Err(Rejected::BadStamp(format!("sec {} is negative", t.sec)));
+    }
+    Ok(())
+}
+
+/// The learner's normalised reading of a Range message ([`khepera::reading_of_range`]), with
+/// every field checked against its meaning (REP 117 and sensor_msgs/Range): the stamp, a
+/// defined radiation type, finite non-negative field_of_view, min_range and variance, a
+/// positive finite max_range, and the range itself (NaN invalid, below min_range discarded,
+/// +Inf nothing in range, -Inf contact).
 pub fn ir_of_range(r: &Range) -> Result<f32, Rejected> {
+    check_stamp(&r.header.stamp)?;
+    if r.radiation_type > Range::INFRARED {
+        return Err(Rejected::RadiationType(r.radiation_type));
+    }
+    for (name, x) in [
+        ("field_of_view", r.field_of_view),
+        ("min_range", r.min_range),
+        ("variance", r.variance),
+    ] {
+        if !x.is_finite() {
+            return Err(Rejected::NotFinite(name));
+        }
+        if x < 0.0 {
+            return Err(Rejected::Negative(name));
+        }
+    }
     if r.range.is_nan() {
         return Err(Rejected::InvalidRange);
     }
-    if r.range.is_finite() && r.min_range.is_finite() && r.range < r.min_range {
+    if r.range.is_finite() && r.range < r.min_range {
         return Err(Rejected::BelowMin(r.range, r.min_range));
     }
     khepera::reading_of_range(r.range, r.max_range).ok_or(Rejected::BadMaxRange(r.max_range))
@@ -156,6 +217,7 @@ pub struct Layout {
 
 /// Checks that `img` can be decoded (encoding, dimensions, step, data length).
 pub fn check_image(img: &msg::Image) -> Result<Layout, Rejected> {
+    check_stamp(&img.header.stamp)?;
     let (bpp, map) =
         channels(&img.encoding).ok_or_else(|| Rejected::Encoding(img.encoding.clone()))?;
     let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);

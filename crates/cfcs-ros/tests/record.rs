@@ -181,8 +181,9 @@ fn the_in_process_recording_holds_the_bytes_the_nodes_publish() {
             assert!(a == b, "{topic}: message {i} differs");
         }
     }
-    // Log times are simulated time: 0.1 s per step, never decreasing.
+    // Log times are simulated time: 0.1 s per step from 0.1 s, never decreasing.
     let clock = &times["/clock"];
     assert!(clock.windows(2).all(|w| w[0] <= w[1]));
-    assert_eq!(*clock.last().unwrap(), steps as u64 * 100_000_000);
+    assert_eq!(clock[0], 100_000_000);
+    assert_eq!(*clock.last().unwrap(), (steps as u64 + 1) * 100_000_000);
 }

@@ -22,32 +22,114 @@ choices! {
     expected "exact or latest"
 }
 
+/// Bounds on what an input may carry (parameters of the brain).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    /// Longest `frame_id` accepted, in bytes.
+    pub max_frame_id: usize,
+    /// Largest image `data` accepted, in bytes.
+    pub max_image_bytes: usize,
+    /// With [`SyncMode::Latest`]: how far a stamp may lead the local clock (a real robot's
+    /// clock and ours agree to well within this); `None`: no such check.
+    pub max_stamp_lead: Option<Duration>,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_frame_id: 256,
+            max_image_bytes: 8 << 20,
+            max_stamp_lead: None,
+        }
+    }
+}
+
 /// The perception being assembled.
+///
+/// Stamps: a stamp older than the perception answered last is a new time base (a restarted
+/// simulator, a world reset, a clock that went back): counted, and assembly goes on from it. A
+/// zero stamp is "unstamped" (a driver that does not stamp): counted, paired as it comes and
+/// never taken for a resend. With [`SyncMode::Latest`], a stamp far ahead of the local clock is
+/// refused, so that one absurd stamp neither decides nor moves the time base.
 pub struct Assembly {
     perception: Perception,
     sync: SyncMode,
     stale_after: Duration,
+    limits: Limits,
     ranges: [Option<(Time, f32, Instant)>; IR_SENSORS],
     image: Option<Time>,
     answered: Option<Time>,
     /// Perceptions seen again after they were answered (lock-step resends).
     pub duplicates: u64,
+    /// Inputs stamped before the perception answered last: new time bases.
+    pub jumps_back: u64,
+    /// Inputs with a zero stamp.
+    pub unstamped: u64,
 }
+
+const ZERO: Time = Time { sec: 0, nanosec: 0 };
 
 impl Assembly {
     /// Assembles perceptions with images of `width` x `height` (others are rescaled); with
     /// [`SyncMode::Latest`], ranges older than `stale_after` do not pair with an image.
     pub fn new(width: usize, height: usize, sync: SyncMode, stale_after: Duration) -> Self {
+        Self::with_limits(width, height, sync, stale_after, Limits::default())
+    }
+
+    /// [`Assembly::new`] with bounds on the inputs.
+    pub fn with_limits(
+        width: usize,
+        height: usize,
+        sync: SyncMode,
+        stale_after: Duration,
+        limits: Limits,
+    ) -> Self {
         Self {
             perception: Perception::new([0.0; IR_SENSORS], Image::black(width, height))
                 .expect("a black image is a valid perception"),
             sync,
             stale_after,
+            limits,
             ranges: [None; IR_SENSORS],
             image: None,
             answered: None,
             duplicates: 0,
+            jumps_back: 0,
+            unstamped: 0,
         }
+    }
+
+    /// Checks the header against the limits and the stamp against the local `clock` (ROS
+    /// time now, zero when unknown); a stamp before the last answered one starts a new time
+    /// base. Returns whether the time base was reset.
+    fn admit(&mut self, header: &msg::Header, clock: Time) -> Result<bool, Rejected> {
+        if header.frame_id.len() > self.limits.max_frame_id {
+            return Err(Rejected::TooLarge {
+                field: "frame_id",
+                len: header.frame_id.len(),
+                max: self.limits.max_frame_id,
+            });
+        }
+        let stamp = header.stamp;
+        if stamp == ZERO {
+            self.unstamped += 1;
+            return Ok(false);
+        }
+        if let (SyncMode::Latest, Some(lead), true) =
+            (self.sync, self.limits.max_stamp_lead, clock != ZERO)
+        {
+            let ahead = stamp.as_nanos() as f64 * 1e-9 - clock.as_nanos() as f64 * 1e-9;
+            if ahead > lead.as_secs_f64() {
+                return Err(Rejected::StampAhead(ahead));
+            }
+        }
+        if self.answered.is_some_and(|a| a != ZERO && stamp < a) {
+            self.jumps_back += 1;
+            self.answered = None;
+            self.image = None;
+            return Ok(true);
+        }
+        Ok(false)
     }
 
     /// The sync mode.
@@ -60,46 +142,66 @@ impl Assembly {
         &self.perception
     }
 
-    /// Front IR sensor `i` (0..6; the rear ones are not perceived) reported `r`. Returns the
-    /// stamp of the perception it completes.
+    /// IR sensor `i` (0..8) reported `r` at ROS time `clock`. Every sensor is checked; the
+    /// six front ones (0..6) are perceived. Returns the stamp of the perception it completes
+    /// and whether the time base went back.
     pub fn on_range(
         &mut self,
         i: usize,
         r: &Range,
         now: Instant,
-    ) -> Result<Option<Time>, Rejected> {
-        if i >= IR_SENSORS {
-            return Ok(None);
-        }
+        clock: Time,
+    ) -> Result<(Option<Time>, bool), Rejected> {
         let x = ir_of_range(r)?;
+        let jumped = self.admit(&r.header, clock)?;
+        if i >= IR_SENSORS {
+            return Ok((None, jumped));
+        }
         self.ranges[i] = Some((r.header.stamp, x, now));
         Ok(if self.sync == SyncMode::Exact {
-            self.complete(now)
+            (self.complete(now), jumped)
         } else {
-            None
+            (None, jumped)
         })
     }
 
-    /// The camera reported `img`. Returns the stamp of the perception it completes.
-    pub fn on_image(&mut self, img: &msg::Image, now: Instant) -> Result<Option<Time>, Rejected> {
-        let stamp = img.header.stamp;
+    /// The camera reported `img` at ROS time `clock`. Returns the stamp of the perception it
+    /// completes and whether the time base went back.
+    pub fn on_image(
+        &mut self,
+        img: &msg::Image,
+        now: Instant,
+        clock: Time,
+    ) -> Result<(Option<Time>, bool), Rejected> {
         // A bad image is refused whatever its stamp; a good one already answered is a resend
         // and must not overwrite the image of the perception being assembled.
+        if img.data.len() > self.limits.max_image_bytes {
+            return Err(Rejected::TooLarge {
+                field: "image data",
+                len: img.data.len(),
+                max: self.limits.max_image_bytes,
+            });
+        }
         let layout = check_image(img)?;
-        if self.answered.is_some_and(|a| stamp <= a) && self.sync == SyncMode::Exact {
+        let jumped = self.admit(&img.header, clock)?;
+        let stamp = img.header.stamp;
+        if stamp != ZERO
+            && self.answered.is_some_and(|a| stamp <= a)
+            && self.sync == SyncMode::Exact
+        {
             self.duplicates += 1;
-            return Ok(None);
+            return Ok((None, jumped));
         }
         decode_checked(img, layout, self.perception.image_mut());
         self.image = Some(stamp);
-        Ok(self.complete(now))
+        Ok((self.complete(now), jumped))
     }
 
     /// When the image and every front range are there (same stamp, or fresh), makes them the
     /// perception and returns its stamp; it is then answered.
     fn complete(&mut self, now: Instant) -> Option<Time> {
         let stamp = self.image?;
-        if self.answered.is_some_and(|a| stamp <= a) {
+        if stamp != ZERO && self.answered.is_some_and(|a| stamp <= a) {
             return None;
         }
         let mut ir = [0.0f32; IR_SENSORS];

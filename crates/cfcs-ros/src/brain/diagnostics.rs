@@ -1,5 +1,6 @@
 //! The brain's `/diagnostics`: step latency, refused inputs per reason, rule-base statistics,
-//! stale sensors.
+//! stale sensors, stamps that went back or were missing. The level is about the period since the
+//! previous message (WARN only if an input was refused in it), the counts are totals.
 
 use crate::msg::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
 
@@ -34,9 +35,15 @@ pub(super) fn message(brain: &mut BrainNode, stale: bool, stamp: Time) -> Diagno
         kv("decisions_in_period", lat.count.to_string()),
         kv("rejected_inputs", rejected_total.to_string()),
         kv(
+            "refused_in_period",
+            (rejected_total - brain.rejected_at_last_report).to_string(),
+        ),
+        kv(
             "duplicate_perceptions",
             brain.assembly.duplicates.to_string(),
         ),
+        kv("time_jumps_back", brain.assembly.jumps_back.to_string()),
+        kv("unstamped_inputs", brain.assembly.unstamped.to_string()),
         kv("rules", l.rules().len().to_string()),
         kv("mean_strength", format!("{:.4}", l.rules().mean_strength())),
         kv("max_strength", format!("{max:.4}")),
@@ -58,14 +65,19 @@ pub(super) fn message(brain: &mut BrainNode, stale: bool, stamp: Time) -> Diagno
             DiagnosticStatus::STALE,
             "no complete perception within sensor_timeout".to_string(),
         )
-    } else if rejected_total > 0 {
+    } else if rejected_total > brain.rejected_at_last_report {
+        // The level is about the period since the last message; the totals stay in the values.
         (
             DiagnosticStatus::WARN,
-            format!("{rejected_total} inputs refused"),
+            format!(
+                "{} inputs refused since the last report ({rejected_total} in all)",
+                rejected_total - brain.rejected_at_last_report
+            ),
         )
     } else {
         (DiagnosticStatus::OK, "running".to_string())
     };
+    brain.rejected_at_last_report = rejected_total;
     DiagnosticArray {
         header: Header {
             stamp,

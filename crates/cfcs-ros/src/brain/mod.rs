@@ -120,8 +120,11 @@ pub struct BrainNode {
     latency: Latency,
     last_perception: Option<Instant>,
     stale_reported: bool,
+    unstamped_reported: bool,
     moving: bool,
     throttle: Throttle,
+    /// Refusals counted when the last `/diagnostics` went out (its level is about the period).
+    rejected_at_last_report: u64,
 }
 
 /// Reads a learner state file.
@@ -201,11 +204,12 @@ impl BrainNode {
     /// A brain over `learner` with `params`; `name` (the node's fully qualified name) labels
     /// its diagnostics.
     pub fn new(params: BrainParams, learner: Learner, name: &str) -> Self {
-        let assembly = Assembly::new(
+        let assembly = Assembly::with_limits(
             params.camera_width,
             params.camera_height,
             params.profile.sync,
             params.sensor_timeout,
+            params.limits,
         );
         Self {
             params,
@@ -221,6 +225,8 @@ impl BrainNode {
             last_perception: None,
             last_stamp: None,
             stale_reported: false,
+            unstamped_reported: false,
+            rejected_at_last_report: 0,
             moving: false,
             throttle: Throttle::new(std::time::Duration::from_secs(5)),
         }
@@ -272,11 +278,11 @@ impl BrainNode {
         let mut out = BrainOutputs::default();
         match event {
             BrainEvent::Range(i, r) => {
-                let done = self.assembly.on_range(i, &r, now);
+                let done = self.assembly.on_range(i, &r, now, stamp);
                 self.perceived(done, now, &mut out);
             }
             BrainEvent::Image(img) => {
-                let done = self.assembly.on_image(&img, now);
+                let done = self.assembly.on_image(&img, now, stamp);
                 self.perceived(done, now, &mut out);
             }
             BrainEvent::Undecodable { topic, error } => {
@@ -386,13 +392,31 @@ impl BrainNode {
     /// An input was assembled (or refused).
     fn perceived(
         &mut self,
-        done: Result<Option<Time>, Rejected>,
+        done: Result<(Option<Time>, bool), Rejected>,
         now: Instant,
         out: &mut BrainOutputs,
     ) {
+        if let Ok((_, true)) = done {
+            if self.throttle.hit("time_jump_back", now) {
+                out.log(
+                    LogLevel::Warn,
+                    format!(
+                        "sensor stamps went back in time (a restarted simulator, a world reset): a new time base, deciding on [{} so far]",
+                        self.assembly.jumps_back
+                    ),
+                );
+            }
+        }
+        if self.assembly.unstamped == 1 && !self.unstamped_reported {
+            self.unstamped_reported = true;
+            out.log(
+                LogLevel::Warn,
+                "an input with a zero stamp: taken as unstamped (paired as it comes, never a resend)",
+            );
+        }
         match done {
-            Ok(Some(stamp)) => self.decide(stamp, now, out),
-            Ok(None) => {}
+            Ok((Some(stamp), _)) => self.decide(stamp, now, out),
+            Ok((None, _)) => {}
             Err(why) => {
                 *self.rejected.entry(why.key()).or_default() += 1;
                 if self.throttle.hit(why.key(), now) {

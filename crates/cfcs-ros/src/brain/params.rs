@@ -7,7 +7,7 @@ use crate::convert::Wheels;
 use crate::params::{use_sim_time, Domain, NodeParams, ParamError, ParamTable, Spec};
 use crate::profile::{CmdVelType, Profile, ProfileName};
 
-use super::assembly::SyncMode;
+use super::assembly::{Limits, SyncMode};
 
 const CMD_VEL_TYPES: &[&str] = &["", "twist", "twist_stamped"];
 const SYNCS: &[&str] = &["", "exact", "latest"];
@@ -32,6 +32,9 @@ fn specs() -> Vec<Spec> {
         Spec::new("cmd_vel_type", String(std::string::String::new()), "twist or twist_stamped instead of the profile's; empty: the profile's").within(Domain::OneOf(CMD_VEL_TYPES)),
         Spec::new("sync", String(std::string::String::new()), "exact: ranges and image with the same stamp make a perception (our simulator); latest: each image with the latest fresh ranges (real robots); empty: the profile's").within(Domain::OneOf(SYNCS)),
         Spec::new("sensor_timeout", Double(1.0), "seconds without a perception after which the brain reports stale sensors (and, with sync latest, stops the wheels)").within(Domain::Positive),
+        Spec::new("max_frame_id", Integer(256), "longest frame_id accepted on a range or image, in bytes").within(Domain::Positive),
+        Spec::new("max_image_bytes", Integer(8 << 20), "largest image data accepted, in bytes").within(Domain::Positive),
+        Spec::new("max_stamp_lead", Double(5.0), "sync latest: seconds a sensor stamp may lead the local clock (ROS time) before it is refused; 0: no check").within(Domain::NonNegative),
         Spec::new("camera_width", Integer(80), "image width the rule base expects; other sizes are rescaled").within(Domain::Positive),
         Spec::new("camera_height", Integer(60), "image height the rule base expects").within(Domain::Positive),
         Spec::new("max_wheel_speed", Double(0.15), "m/s at wheel action 1 (Khepera: see docs)").within(Domain::Positive),
@@ -67,6 +70,8 @@ pub struct BrainParams {
     pub profile: Profile,
     /// Silence after which sensors are stale.
     pub sensor_timeout: Duration,
+    /// Bounds on inputs: frame ids, image sizes, stamps ahead of the clock.
+    pub limits: Limits,
     /// Image size the rule base expects.
     pub camera_width: usize,
     /// Image size the rule base expects.
@@ -113,6 +118,14 @@ impl NodeParams for BrainParams {
             profile_name: t.string("profile")?,
             profile,
             sensor_timeout: Duration::from_secs_f64(t.f64("sensor_timeout")?),
+            limits: Limits {
+                max_frame_id: t.u64("max_frame_id")? as usize,
+                max_image_bytes: t.u64("max_image_bytes")? as usize,
+                max_stamp_lead: match t.f64("max_stamp_lead")? {
+                    x if x > 0.0 => Some(Duration::from_secs_f64(x)),
+                    _ => None,
+                },
+            },
             camera_width: t.u64("camera_width")? as usize,
             camera_height: t.u64("camera_height")? as usize,
             wheels: Wheels {

@@ -1,6 +1,7 @@
 use std::time::Duration;
 
 use super::*;
+use crate::msg::DiagnosticStatus;
 use crate::params::NodeParams;
 use crate::sim::params::SimNodeParams;
 use crate::sim::{CommandEffect, Sensors, SimNode};
@@ -364,4 +365,198 @@ fn learning_follows_its_parameter_at_run_time() {
     b.save(&p).unwrap();
     b.load(&p).unwrap();
     assert!(!b.learner().learning());
+}
+
+/// Feeds one step's sensors (ranges, then the image) with ROS time `clock`; the command.
+fn feed_clock(b: &mut BrainNode, s: &Sensors, now: Instant, clock: Time) -> Option<Twist> {
+    let mut cmds = Vec::new();
+    for (i, r) in s.ranges.iter().enumerate() {
+        cmds.extend(commands(&b.handle(
+            BrainEvent::Range(i, r.clone()),
+            now,
+            clock,
+        )));
+    }
+    cmds.extend(commands(&b.handle(
+        BrainEvent::Image(s.image.clone()),
+        now,
+        clock,
+    )));
+    assert!(cmds.len() <= 1, "one decision per perception");
+    cmds.pop()
+}
+
+/// `s` with every stamp set to `t`.
+fn stamped(s: &Sensors, t: Time) -> Sensors {
+    let mut s = s.clone();
+    for r in &mut s.ranges {
+        r.header.stamp = t;
+    }
+    s.image.header.stamp = t;
+    s
+}
+
+/// The two profiles' brains: our simulator's (pairing by stamp) and a real robot's (latest).
+fn both_profiles() -> [(&'static str, BrainNode); 2] {
+    let mut latest = BrainParams::defaults();
+    latest.profile = latest.profile.with_sync(SyncMode::Latest);
+    [("exact", brain()), ("latest", brain_with(latest))]
+}
+
+/// Steps `sim` with `twist` (resetting it when the episode ends); its next sensors.
+fn next(sim: &mut SimNode, twist: &Twist) -> Sensors {
+    match sim.command(twist, Instant::now()).0 {
+        CommandEffect::Stepped(n) => *n,
+        _ => sim.reset(1, 2).1,
+    }
+}
+
+#[test]
+fn an_absurd_future_stamp_costs_at_most_one_decision() {
+    for (name, mut b) in both_profiles() {
+        let mut sim = lock_step_sim();
+        let (_, s) = sim.reset(1, 1);
+        let t = feed_clock(&mut b, &s, Instant::now(), T0).expect("first perception");
+        let s = next(&mut sim, &t);
+        let far = Time {
+            sec: i32::MAX,
+            nanosec: 0,
+        };
+        feed_clock(&mut b, &stamped(&s, far), Instant::now(), T0);
+        let s2 = next(&mut sim, &t);
+        assert!(
+            feed_clock(&mut b, &s2, Instant::now(), T0).is_some(),
+            "{name}: the next good perception is decided"
+        );
+        assert!(
+            b.assembly.jumps_back >= 1,
+            "{name}: counted as a new time base"
+        );
+    }
+    // With a real robot's clock known, such a stamp is refused outright.
+    let [_, (_, mut b)] = both_profiles();
+    let mut sim = lock_step_sim();
+    let (_, s) = sim.reset(1, 1);
+    let wall = Time::now();
+    let far = Time {
+        sec: i32::MAX,
+        nanosec: 0,
+    };
+    assert!(feed_clock(&mut b, &stamped(&s, far), Instant::now(), wall).is_none());
+    assert_eq!(
+        b.rejected["stamp_ahead"], 9,
+        "the eight ranges and the image"
+    );
+    assert!(feed_clock(&mut b, &stamped(&s, wall), Instant::now(), wall).is_some());
+    assert_eq!(
+        b.assembly.jumps_back, 0,
+        "a refused stamp never moves the time base"
+    );
+}
+
+#[test]
+fn a_robot_that_does_not_stamp_is_decided_on_every_perception() {
+    for (name, mut b) in both_profiles() {
+        let mut sim = lock_step_sim();
+        let (_, mut s) = sim.reset(1, 1);
+        for k in 0..5 {
+            let t = feed_clock(&mut b, &stamped(&s, T0), Instant::now(), T0);
+            let t = t.unwrap_or_else(|| panic!("{name}: perception {k} not decided"));
+            s = next(&mut sim, &t);
+        }
+        assert!(b.assembly.unstamped > 0);
+        assert_eq!(b.duplicates(), 0, "{name}: no zero stamp is a resend");
+    }
+}
+
+#[test]
+fn a_clock_that_goes_back_or_a_restarted_simulator_is_a_new_time_base() {
+    for (name, mut b) in both_profiles() {
+        // An old simulator that has run for a while...
+        let mut old = lock_step_sim();
+        let (_, mut s) = old.reset(1, 1);
+        for _ in 0..30 {
+            let t = feed_clock(&mut b, &s, Instant::now(), T0).expect("decided");
+            s = next(&mut old, &t);
+        }
+        // ...then a new one, its clock from the start: decided at once, and on.
+        let mut new = lock_step_sim();
+        let (_, mut s) = new.reset(1, 1);
+        for k in 0..3 {
+            let t = feed_clock(&mut b, &s, Instant::now(), T0);
+            let t =
+                t.unwrap_or_else(|| panic!("{name}: step {k} of the new simulator not decided"));
+            s = next(&mut new, &t);
+        }
+        assert_eq!(b.assembly.jumps_back, 1, "{name}");
+        // The jump is logged, and resends are still resends.
+        let t = feed_clock(&mut b, &s, Instant::now(), T0).expect("decided");
+        assert!(
+            feed_clock(&mut b, &s, Instant::now(), T0).is_none(),
+            "{name}: a resend"
+        );
+        let _ = next(&mut new, &t);
+    }
+}
+
+#[test]
+fn every_field_of_a_range_is_checked_on_all_eight_sensors() {
+    let mut sim = lock_step_sim();
+    let (_, s) = sim.reset(1, 1);
+    let good = s.ranges[7].clone();
+    type Spoil = Box<dyn Fn(&mut Range)>;
+    let cases: Vec<(&str, Spoil)> = vec![
+        ("radiation_type", Box::new(|r| r.radiation_type = 2)),
+        ("non_finite", Box::new(|r| r.field_of_view = f32::NAN)),
+        ("non_finite", Box::new(|r| r.variance = f32::INFINITY)),
+        ("non_finite", Box::new(|r| r.min_range = f32::NAN)),
+        ("negative", Box::new(|r| r.min_range = -1.0)),
+        ("bad_stamp", Box::new(|r| r.header.stamp.nanosec = u32::MAX)),
+        ("bad_stamp", Box::new(|r| r.header.stamp.sec = -5)),
+        (
+            "too_large",
+            Box::new(|r| r.header.frame_id = "x".repeat(1 << 20)),
+        ),
+        ("range_nan", Box::new(|r| r.range = f32::NAN)),
+    ];
+    for (key, spoil) in cases {
+        let mut b = brain();
+        for i in [0, 6, 7] {
+            let mut r = good.clone();
+            spoil(&mut r);
+            b.handle(BrainEvent::Range(i, r), Instant::now(), T0);
+        }
+        assert_eq!(b.rejected.get(key), Some(&3), "{key}: {:?}", b.rejected);
+    }
+    let mut b = brain();
+    let mut img = s.image.clone();
+    img.data = vec![0; (8 << 20) + 1];
+    b.handle(BrainEvent::Image(img), Instant::now(), T0);
+    assert_eq!(b.rejected.get("too_large"), Some(&1));
+}
+
+#[test]
+fn the_diagnostic_level_is_about_the_last_period() {
+    let mut b = brain();
+    let level = |b: &mut BrainNode| {
+        let out = b.handle(BrainEvent::Diagnostics, Instant::now(), T0);
+        match &out.publish[..] {
+            [BrainPublish::Diagnostics(d)] => d.status[0].level,
+            other => panic!("{other:?}"),
+        }
+    };
+    let mut sim = lock_step_sim();
+    let (_, s) = sim.reset(1, 1);
+    feed_clock(&mut b, &s, Instant::now(), T0);
+    assert_eq!(level(&mut b), DiagnosticStatus::OK);
+    let mut r = s.ranges[0].clone();
+    r.range = f32::NAN;
+    b.handle(BrainEvent::Range(0, r), Instant::now(), T0);
+    assert_eq!(level(&mut b), DiagnosticStatus::WARN);
+    assert_eq!(
+        level(&mut b),
+        DiagnosticStatus::OK,
+        "no refusal since: OK again"
+    );
+    assert_eq!(b.rejected_total(), 1, "the total stays");
 }

@@ -90,10 +90,15 @@ impl<W: Write + Seek> InProcess<W> {
     }
 
     fn wheels(&mut self, sim: &Sim) -> Wheels {
-        *self.wheels.get_or_insert_with(|| {
-            self.step_nanos = messages::step_nanos(sim.params());
-            Wheels::of(&sim.params().robot)
-        })
+        if let Some(w) = self.wheels {
+            return w;
+        }
+        self.step_nanos = messages::step_nanos(sim.params());
+        // As the simulator node's clock: one step at launch.
+        self.clock_nanos = self.step_nanos;
+        let w = Wheels::of(&sim.params().robot);
+        self.wheels = Some(w);
+        w
     }
 }
 

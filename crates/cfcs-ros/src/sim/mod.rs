@@ -221,7 +221,9 @@ impl SimNode {
             episode: 0,
             run_seed: 0,
             seed: 0,
-            clock_nanos: 0,
+            // The first perception is one step after launch, never at time zero: a zero stamp
+            // means "unstamped" to the brain (a driver that does not stamp).
+            clock_nanos: step_nanos,
             step_nanos,
             image,
             last: None,
