@@ -58,8 +58,8 @@ def main(argv=None):
     ap.add_argument("--max-intervals", type=int, default=None)
     ap.add_argument("--namespace", default="")
     ap.add_argument("--bin-dir", default=os.path.join(ROOT, "target", "release"))
-    ap.add_argument("--checkpoint-every", type=int, default=100,
-                    help="episodes between brain checkpoints (0: none)")
+    ap.add_argument("--checkpoint-every", type=int, default=1,
+                    help="episodes between brain checkpoints (0: none; 1: a crash loses at most the episode under way)")
     ap.add_argument("--network", action="store_true",
                     help="discover peers on all interfaces (default: this host only)")
     ap.add_argument("--no-figures", action="store_true")

@@ -101,6 +101,10 @@ class AnyRobotTest(unittest.TestCase):
         stopped = lambda: any(m.twist.linear.x == 0 and m.twist.angular.z == 0 for _, m in r.commands[n0:])
         self.assertTrue(c.spin_until(stopped, 5), "no stop command")
         stop_latency = time.monotonic() - t0
+        # sensor_timeout (1 s) after the last perception (at most one 10 Hz tick before t0),
+        # found by the watchdog: neither early nor late.
+        self.assertGreaterEqual(stop_latency, 1.0 - 0.15)
+        self.assertLessEqual(stop_latency, 1.0 + 0.4)
         stale = lambda: any(k.key == "sensors_stale" and k.value == "true" for d in diags[-3:] for k in d.status[0].values)
         self.assertTrue(c.spin_until(stale, 5), "stale sensors not reported")
         n1 = len(r.commands)

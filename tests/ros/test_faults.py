@@ -30,6 +30,9 @@ from sensor_msgs.msg import Image, Range
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
+MARK = 7.0  # linear.y of the tests' own hostile twists
+
+
 def finite_twist(t):
     return all(math.isfinite(v) for v in (t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z))
 
@@ -73,6 +76,7 @@ class HostileInputTest(unittest.TestCase):
                 cam.publish(bad_images[i % 4])
                 t = Twist()
                 t.linear.x, t.angular.z = bad_twists[i % 3]
+                t.linear.y = MARK  # ours: the brain never sets linear.y (the sim ignores it)
                 cmd.publish(t)
                 for k in sent:
                     sent[k] += 1
@@ -84,11 +88,12 @@ class HostileInputTest(unittest.TestCase):
             self.assertEqual(s["run"]["episodes"], 8, "the episode loop went on")
             self.assertIsNone(brain.p.poll(), "brain alive")
             self.assertIsNone(sim.p.poll(), "sim alive")
-            brain_twists = [t for t in cmds if (t.linear.x, t.angular.z) not in
-                            {(a, b) for a, b in bad_twists} and finite_twist(t)]
-            self.assertGreater(len(brain_twists), 0)
-            ours = [t for t in cmds if not any(math.isnan(v) or math.isinf(v) or abs(v) > 1e100 for v in (t.linear.x, t.angular.z))]
-            self.assertTrue(all(finite_twist(t) for t in ours))
+            # The brain's commands are every twist without the mark, finite or not.
+            brain_twists = [t for t in cmds if t.linear.y != MARK]
+            self.assertGreater(len(brain_twists), 100)
+            self.assertEqual([t for t in brain_twists if not finite_twist(t)], [],
+                             "the brain published a non-finite command")
+            self.assertGreater(len(cmds) - len(brain_twists), 0, "the hostile twists were heard")
             self.assertTrue(all(math.isfinite(o.pose.pose.position.x) and math.isfinite(o.pose.pose.position.y)
                                 and 0 <= o.pose.pose.position.x <= 1 and 0 <= o.pose.pose.position.y <= 1 for o in odoms))
             b, sv = diag_values(diags, "brain"), diag_values(diags, "simulator")
@@ -118,8 +123,9 @@ class BrainRestartTest(unittest.TestCase):
         d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-ros-test-")
         cfg = write_config(tmp, "interval_episodes = 5\nmax_intervals = 2\n[sim.episode]\nmax_steps = 40\n")
         ckpt = os.path.join(tmp, "checkpoint.json")
+        # checkpoint_every at its default: every episode.
         bargs = ["--ros-args", "-p", f"config_file:={cfg}", "-p", f"checkpoint_path:={ckpt}",
-                 "-p", "checkpoint_every:=3", "-p", "resume:=true"]
+                 "-p", "resume:=true"]
         sim = Proc("khepera_sim", ["--ros-args", "-p", f"config_file:={cfg}"], d, tmp)
         procs = {"brain": Proc("cfcs_brain", bargs, d, tmp)}
         up(sim, procs["brain"])
@@ -127,7 +133,7 @@ class BrainRestartTest(unittest.TestCase):
         killed = {}
 
         def on_status(m):
-            # Kill the brain in the middle of episode 6 (checkpoint after episode 3).
+            # Kill the brain in the middle of episode 6 (checkpoint after episode 5).
             if m.episode == 6 and m.outcome == EpisodeStatus.RUNNING and not killed:
                 killed["at"] = time.monotonic()
                 procs["brain"].stop(signal.SIGKILL)
@@ -147,14 +153,59 @@ class BrainRestartTest(unittest.TestCase):
             with open(os.path.join(tmp, "final.json")) as f:
                 learned = json.load(f)["counters"]["episodes"]
             lost = s["run"]["episodes"] - learned
-            print(f"\n  restart: brain SIGKILLed in episode 6, restarted from the checkpoint of episode 3; "
+            print(f"\n  restart: brain SIGKILLed in episode 6, restarted from the checkpoint of episode 5; "
                   f"run finished {s['run']['episodes']} episodes in {time.monotonic() - t0:.1f} s, "
                   f"brain learned {learned}: {lost} episodes of learning lost")
-            self.assertEqual(lost, 2, "episodes 4 and 5 (after the last checkpoint) are lost, no more")
+            # At most the episode in progress: here the restarted brain answers the rest of
+            # episode 6 and ends it, so only its first decisions' credit is gone.
+            self.assertLessEqual(lost, 1, "more than the episode in progress was lost")
             self.assertIn("resumed from checkpoint", open(procs["brain"].log_path).read())
         finally:
             sim.stop()
             procs["brain"].stop()
+            c.close()
+
+
+class OrchestratorRetryTest(unittest.TestCase):
+    def test_a_lost_reply_is_retried_and_answered_once(self):
+        """The orchestrator's retry loop against a server whose first reply is lost: the server
+        sleeps through the first attempt (its executor starts after the call timeout) and then
+        answers both requests; the client has dropped the first, so the retry's answer is the
+        one returned. (The brain answers a numbered retry from its cache, learning once: brain
+        unit test a_repeated_episode_end_learns_once.)"""
+        import threading
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from cfcs_msgs.srv import EndEpisode
+        c = Client(fresh_domain())
+        server = rclpy.create_node("fake_brain", context=c.node.context)
+        ex = SingleThreadedExecutor(context=c.node.context)
+        ex.add_node(server)
+        seen, stop = [], threading.Event()
+
+        def serve(req, resp):
+            seen.append(req.episode)
+            resp.success, resp.episodes = True, 40 + len(seen)
+            return resp
+        server.create_service(EndEpisode, "/cfcs/end_episode", serve)
+        spinner = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
+        try:
+            orch = orchestrator.Orchestrator(c.node, call_timeout=1.0, executor=c.executor)
+            threading.Timer(1.3, spinner.start).start()
+            t0 = time.monotonic()
+            r = orch.call(orch.end, EndEpisode.Request(episode=7, reward=1.0), "cfcs/end_episode", retries=2)
+            took = time.monotonic() - t0
+            self.assertEqual(seen, [7, 7], "sent once, then once again")
+            self.assertTrue(r.success)
+            self.assertEqual(r.episodes, 42, "the retry's answer, not the lost one's")
+            self.assertGreaterEqual(took, 1.0, "the retry came after the call timeout")
+            print(f"\n  retry: the first reply lost, the retry answered after {took:.2f} s")
+        finally:
+            stop.set()
+            if spinner.is_alive():
+                spinner.join(5)
+            ex.shutdown()
+            server.destroy_node()
             c.close()
 
 
@@ -222,9 +273,12 @@ class CheckpointKillTest(unittest.TestCase):
     def test_checkpoint_killed_mid_write_is_never_corrupt(self):
         tmp = tempfile.mkdtemp(prefix="cfcs-ros-test-")
         ckpt = os.path.join(tmp, "state.json")
-        rounds, leftovers = 8, 0
+        rounds, leftovers = 0, 0
         rng = random.Random(5)
-        for k in range(rounds):
+        # Until two kills have landed mid-write (a temporary file left behind proves it): the
+        # test is about those, so it asserts they happened.
+        while leftovers < 2 and rounds < 30:
+            rounds += 1
             d = fresh_domain()
             b = Proc("cfcs_brain", ["--ros-args", "-p", f"checkpoint_path:={ckpt}", "-p", "resume:=true"], d, tmp)
             up(b)
@@ -248,6 +302,7 @@ class CheckpointKillTest(unittest.TestCase):
                 os.remove(os.path.join(tmp, x))
         print(f"\n  checkpoints: {rounds} SIGKILLs during back-to-back saves; the checkpoint parsed every time; "
               f"{leftovers} kills landed mid-write (a temporary file left, the checkpoint intact)")
+        self.assertGreaterEqual(leftovers, 1, "no kill landed mid-write: the test proved nothing")
 
 
 class ParallelGraphsTest(unittest.TestCase):

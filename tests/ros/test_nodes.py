@@ -150,9 +150,12 @@ class NodeSetTest(Graph):
         node.create_subscription(DiagnosticArray, "/diagnostics", got["diag"].append, reliable())
         # /clock read with its type named, as the README's workaround does.
         node.create_subscription(Clock, "/clock", got["clock"].append, qos_profile_sensor_data)
-        # Wait until this node's readers are matched, then reset.
+        # Wait until the simulator has matched this node's readers (rclpy has no API for the
+        # publisher's side): a /diagnostics message from it shows its participant has processed
+        # our reader announcements, which come together.
         self.c.spin_until(lambda: self.c.node.count_publishers("/episode_status") > 0, 10)
-        time.sleep(0.5)  # reader matching on the publisher side (no API for it in rclpy)
+        from_sim = lambda: any(s.name.endswith("simulator") for d in got["diag"] for s in d.status)
+        self.assertTrue(self.c.spin_until(from_sim, 10), "no /diagnostics from the simulator")
         reset = node.create_client(ResetEpisode, "/reset_episode")
         r1 = self.c.call(reset, ResetEpisode.Request(run_seed=9, episode=1))
         self.assertTrue(r1.success)
@@ -343,7 +346,10 @@ class RealTimeTest(Graph):
         self.assertTrue(self.c.spin_until(stopped, 5), "wheels still turning")
         latency = time.monotonic() - t_kill
         print(f"\n  real time: {sim:.2f} s simulated in {wall:.2f} s; wheels stopped {latency:.2f} s after the brain exited (cmd_timeout 0.5 s)")
-        self.assertLess(latency, 1.5)
+        # cmd_timeout (0.5 s) after the last command, which came at most one 0.1 s tick before
+        # the brain exited; the wheels stop at the first tick past it.
+        self.assertGreaterEqual(latency, 0.5 - 0.15)
+        self.assertLessEqual(latency, 0.5 + 0.4)
 
 
 class StandaloneSimTest(unittest.TestCase):

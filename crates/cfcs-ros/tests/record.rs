@@ -111,7 +111,10 @@ fn published_by_the_nodes(config_file: &str) -> Topics {
                     let o = brain.handle(BrainEvent::Image(s.image.clone()), now, sim.now());
                     cmd = cmd.or(brain_out(&mut t, o.publish));
                     let cmd = cmd.expect("one command per perception");
-                    last = sim_out(&mut t, sim.handle(SimEvent::Command(cmd), now).publish);
+                    last = sim_out(
+                        &mut t,
+                        sim.handle(SimEvent::Command(cmd, [2; 16]), now).publish,
+                    );
                 }
                 Some(SimPublish::Ended(st, ..)) => {
                     let req = EndEpisodeRequest {

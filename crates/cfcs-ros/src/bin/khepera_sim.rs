@@ -42,7 +42,7 @@ async fn run(args: RosArgs) -> Result<()> {
         let mut asked = None;
         let event = tokio::select! {
             sig = &mut stop => { sh.log(Info, &format!("{sig}: shutting down")); break; }
-            Some(m) = cmds.next() => m.map_or_else(|e| SimEvent::Undecodable(format!("{e:?}")), |(t, _)| SimEvent::Command(t)),
+            Some(m) = cmds.next() => m.map_or_else(|e| SimEvent::Undecodable(format!("{e:?}")), |(t, info)| SimEvent::Command(t, info.publisher_gid().to_bytes16())),
             Some(r) = resets.next() => match r {
                 Ok((id, request)) => {
                     // Only once the reply can be heard: a lost reply makes the client retry.

@@ -24,7 +24,7 @@ fn specs() -> Vec<Spec> {
         Spec::new("state_file", String(std::string::String::new()), "learner state to load at start (from save_state, a checkpoint or `cfcs train`)"),
         Spec::new("resume", Bool(false), "start from checkpoint_path when it exists (after a crash), else as configured"),
         Spec::new("checkpoint_path", String(std::string::String::new()), "file for periodic checkpoints and the default of save_state/load_state (empty: none)"),
-        Spec::new("checkpoint_every", Integer(0), "episodes between checkpoints (0: none)").within(Domain::NonNegative),
+        Spec::new("checkpoint_every", Integer(1), "episodes between checkpoints to checkpoint_path (0: none; 1, the default, loses at most the episode in progress to a crash)").within(Domain::NonNegative),
         Spec::new("rules_period", Integer(100), "decisions between /cfcs/rules messages, also sent at each episode end (0: episode ends only)").within(Domain::NonNegative),
         Spec::new("profile", String("sim".into()), "topic profile: sim (our simulator: ir0..ir7, camera/image_raw, Twist cmd_vel, exact sync) or webots (webots_ros2: /<robot_name>/ds0..ds7, /<robot_name>/camera/image_color, TwistStamped /<robot_name>/cmd_vel, latest sync, best-effort sensors)").within(Domain::OneOf(ProfileName::CHOICES)),
         Spec::new("robot_name", String("Khepera".into()), "webots profile: the robot's node name, prefix of its device topics"),

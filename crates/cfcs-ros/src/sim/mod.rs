@@ -54,8 +54,8 @@ choices! {
 /// Everything that can happen to the simulator.
 #[derive(Clone, Debug)]
 pub enum SimEvent {
-    /// A `cmd_vel` command.
-    Command(Twist),
+    /// A `cmd_vel` command and the writer it came from (an id of the publishing endpoint).
+    Command(Twist, [u8; 16]),
     /// A `cmd_vel` message that could not be decoded.
     Undecodable(String),
     /// `reset_episode` was called by `client` (an id of the requesting endpoint).
@@ -159,6 +159,11 @@ pub struct SimCounters {
     pub repeated_resets: u64,
     /// `cmd_vel` messages that could not be decoded.
     pub undecodable_commands: u64,
+    /// Lock-step commands from a writer other than the episode's brain, ignored.
+    pub foreign_commands: u64,
+    /// Lock-step episodes whose commands passed to a new writer (a restarted brain) after the
+    /// paired one was silent for `resend_period`.
+    pub re_paired: u64,
 }
 
 /// The simulator node's state.
@@ -180,6 +185,8 @@ pub struct SimNode {
     frame_prefix: String,
     /// Who asked for the episode under way, and which one: (client, run seed, episode).
     reset_by: Option<([u8; 16], u64, u64)>,
+    /// Lock-step: the writer whose commands step this episode, and when it last did.
+    paired: Option<([u8; 16], Instant)>,
     /// Counters.
     pub counters: SimCounters,
     node: SimNodeParams,
@@ -231,6 +238,7 @@ impl SimNode {
             command_at: None,
             frame_prefix: node.frame_prefix.clone(),
             reset_by: None,
+            paired: None,
             counters: SimCounters::default(),
             node,
             name: name.to_string(),
@@ -274,8 +282,8 @@ impl SimNode {
     pub fn handle(&mut self, event: SimEvent, now: Instant) -> SimOutputs {
         let mut out = SimOutputs::default();
         match event {
-            SimEvent::Command(t) => {
-                let (effect, why) = self.command(&t, now);
+            SimEvent::Command(t, from) => {
+                let (effect, why) = self.command_from(&t, from, now);
                 if let Some(why) = why {
                     if self.throttle.hit(why.key(), now) {
                         out.log(
@@ -403,6 +411,8 @@ impl SimNode {
                     kv("timeout_stops", c.timeout_stops),
                     kv("resends", c.resends),
                     kv("repeated_resets", c.repeated_resets),
+                    kv("foreign_commands", c.foreign_commands),
+                    kv("re_paired", c.re_paired),
                 ],
             }],
         }
@@ -441,6 +451,7 @@ impl SimNode {
     /// Starts episode `episode` of the run seeded `run_seed` (world seed as in process).
     pub fn reset(&mut self, run_seed: u64, episode: u64) -> (EpisodeStatus, Sensors) {
         self.reset_by = None;
+        self.paired = None;
         self.run_seed = run_seed;
         self.seed = cfcs_experiment::experiment::episode_seed(run_seed, episode);
         self.episode = episode;
@@ -523,14 +534,40 @@ impl SimNode {
         }
     }
 
-    /// A `cmd_vel` command. Non-finite twists are counted and act as "stop" (so lock-step
-    /// never stalls on a bad command); the reason is returned for the log.
+    /// A `cmd_vel` command from an unnamed writer ([`SimNode::command_from`]).
     pub fn command(
         &mut self,
         t: &Twist,
         now: std::time::Instant,
     ) -> (CommandEffect, Option<Rejected>) {
+        self.command_from(t, [0; 16], now)
+    }
+
+    /// A `cmd_vel` command from writer `from`. Non-finite twists are counted and act as "stop"
+    /// (so lock-step never stalls on a bad command); the reason is returned for the log. In
+    /// lock-step only the episode's brain steps the world: the writer of its first command,
+    /// until that writer is silent for `resend_period` (a restarted brain then takes over);
+    /// commands of any other writer are counted and ignored.
+    pub fn command_from(
+        &mut self,
+        t: &Twist,
+        from: [u8; 16],
+        now: std::time::Instant,
+    ) -> (CommandEffect, Option<Rejected>) {
         self.counters.commands += 1;
+        if self.mode == ClockMode::LockStep && self.phase == Phase::Running {
+            match self.paired {
+                Some((w, last)) if w != from => {
+                    if now.saturating_duration_since(last) < self.node.resend_period {
+                        self.counters.foreign_commands += 1;
+                        return (CommandEffect::Ignored, None);
+                    }
+                    self.counters.re_paired += 1;
+                }
+                _ => {}
+            }
+            self.paired = Some((from, now));
+        }
         let (lr, why) = match self.wheels.from_twist(t) {
             Ok(lr) => (lr, None),
             Err(e) => {
@@ -756,6 +793,40 @@ mod tests {
     }
 
     #[test]
+    fn lock_step_steps_only_for_the_episodes_brain_until_it_falls_silent() {
+        let mut c = core(ClockMode::LockStep);
+        let t0 = Instant::now();
+        c.reset(1, 1);
+        let w = c.wheels();
+        let go = w.to_twist(0.5, 0.5);
+        let (brain, stranger) = ([1; 16], [9; 16]);
+        let stepped = |e: &CommandEffect| matches!(e, CommandEffect::Stepped(_));
+        assert!(
+            stepped(&c.command_from(&go, brain, t0).0),
+            "the first command pairs"
+        );
+        for _ in 0..100 {
+            assert!(matches!(
+                c.command_from(&go, stranger, t0).0,
+                CommandEffect::Ignored
+            ));
+        }
+        assert_eq!((c.counters.foreign_commands, c.counters.steps), (100, 1));
+        assert!(stepped(&c.command_from(&go, brain, t0).0));
+        // The brain falls silent (killed); after resend_period a new one takes over.
+        let later = t0 + c.node.resend_period;
+        assert!(stepped(&c.command_from(&go, stranger, later).0));
+        assert_eq!(c.counters.re_paired, 1);
+        assert!(
+            matches!(c.command_from(&go, brain, later).0, CommandEffect::Ignored),
+            "the old writer is now the stranger"
+        );
+        // A new episode pairs afresh.
+        c.reset(1, 2);
+        assert!(stepped(&c.command_from(&go, brain, later).0));
+    }
+
+    #[test]
     fn real_time_auto_episodes_follow_each_other_and_service_mode_waits() {
         let mut c = core(ClockMode::RealTime);
         let t0 = Instant::now();
@@ -813,7 +884,7 @@ mod tests {
         ));
         assert_eq!(c.status().episode, 0);
         let w = c.wheels();
-        c.handle(SimEvent::Command(w.to_twist(1.0, 1.0)), t0);
+        c.handle(SimEvent::Command(w.to_twist(1.0, 1.0), [0; 16]), t0);
         c.handle(
             SimEvent::Parameter("cmd_timeout".into(), Value::Double(5.0)),
             t0,
@@ -826,7 +897,7 @@ mod tests {
         );
         let mut t = Twist::default();
         t.linear.x = f64::NAN;
-        let out = c.handle(SimEvent::Command(t), t0);
+        let out = c.handle(SimEvent::Command(t, [0; 16]), t0);
         assert!(out.log[0].1.contains("cmd_vel refused"), "{:?}", out.log);
         let out = c.handle(SimEvent::Undecodable("short".into()), t0);
         assert_eq!(out.log.len(), 1);
