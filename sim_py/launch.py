@@ -15,19 +15,31 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
 
-def start(cmd, log):
-    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+def start(cmd, log, max_memory_mb=0):
+    """Starts a node; with `max_memory_mb`, under that address-space limit (RLIMIT_AS), so that
+    an allocation a hostile datagram asks for fails at once instead of taking the machine's
+    memory (docs/UPSTREAM.md, RustDDS's DATA_FRAG)."""
+    def limit():
+        if max_memory_mb:
+            import resource
+            b = max_memory_mb << 20
+            resource.setrlimit(resource.RLIMIT_AS, (b, b))
+    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                            preexec_fn=limit)
 
 
-def wait_up(p, log_path, deadline):
+def wait_up(p, log_path, deadline, after=0):
     """Whether the node process `p` logged its "up:" line (its endpoints exist) to `log_path`
-    before it exited or `deadline` (time.monotonic) passed. An rclpy participant is created only
-    after this: Fast DDS and RustDDS participants started in the same instant now and then never
-    exchange their endpoints."""
+    (after the `after`-th restart marker) before it exited or `deadline` (time.monotonic)
+    passed. An rclpy participant is created only after this: Fast DDS and RustDDS participants
+    started in the same instant now and then never exchange their endpoints."""
     while True:
         with open(log_path) as f:
-            if " up: " in f.read():
-                return True
+            text = f.read()
+        if after:
+            text = text.split(f"--- launch: restart {after} ---", 1)[-1]
+        if " up: " in text:
+            return True
         if p.poll() is not None or time.monotonic() > deadline:
             return False
         time.sleep(0.01)
@@ -63,6 +75,12 @@ def main(argv=None):
     ap.add_argument("--network", action="store_true",
                     help="discover peers on all interfaces (default: this host only)")
     ap.add_argument("--no-figures", action="store_true")
+    ap.add_argument("--no-supervise", action="store_true",
+                    help="end the run when a node dies, instead of restarting the nodes")
+    ap.add_argument("--max-restarts", type=int, default=5)
+    ap.add_argument("--max-memory", type=int, default=2048, metavar="MB",
+                    help="address-space limit of each node (0: none); a hostile datagram that "
+                         "asks RustDDS for gigabytes then kills the node, which is restarted")
     ap.add_argument("--record", default="", metavar="FILE.mcap",
                     help="also record the run's topics into this MCAP file (cfcs_record)")
     a = ap.parse_args(argv)
@@ -96,13 +114,14 @@ def main(argv=None):
             print(f"launch: cfcs_record did not come up; see {out}/logs/cfcs_record.log", file=sys.stderr)
             stop(recorder)
             return 1
-    procs = {
-        "khepera_sim": start([bins["khepera_sim"]] + ros, logs["khepera_sim"]),
-        "cfcs_brain": start([bins["cfcs_brain"]] + ros + [
+    cmds = {
+        "khepera_sim": [bins["khepera_sim"]] + ros,
+        "cfcs_brain": [bins["cfcs_brain"]] + ros + [
             "-p", f"seed:={a.seed}", "-p", f"slga:={'true' if a.arm == 'ccs' else 'false'}",
             "-p", f"checkpoint_path:={os.path.join(out, 'checkpoint.json')}",
-            "-p", f"checkpoint_every:={a.checkpoint_every}"], logs["cfcs_brain"]),
+            "-p", f"checkpoint_every:={a.checkpoint_every}"],
     }
+    procs = {n: start(c, logs[n], a.max_memory) for n, c in cmds.items()}
     orch_cmd = [sys.executable, os.path.join(HERE, "orchestrator.py"), "--seed", str(a.seed),
                 "--arm", a.arm, "--out", out, "--namespace", a.namespace]
     if cfg:
@@ -118,20 +137,41 @@ def main(argv=None):
         stop(recorder)
         return 1
     orch = subprocess.Popen(orch_cmd, start_new_session=True)
+    restarts = 0
     try:
         while orch.poll() is None:
-            for n, p in procs.items():
-                if p.poll() is not None:
-                    print(f"launch: {n} exited early with {p.returncode}; see {out}/logs/{n}.log",
-                          file=sys.stderr)
-                    orch.send_signal(signal.SIGINT)
-                    orch.wait(10)
-                    break
-            else:
-                time.sleep(0.2)
+            dead = {n: p.returncode for n, p in procs.items() if p.poll() is not None}
+            if not dead:
+                time.sleep(0.1)
                 continue
-            break
+            print(f"launch: {', '.join(f'{n} exited with {c}' for n, c in dead.items())}; "
+                  f"see {out}/logs/", file=sys.stderr)
+            if a.no_supervise or restarts >= a.max_restarts:
+                orch.send_signal(signal.SIGINT)
+                orch.wait(10)
+                break
+            # The graph restarts as a whole: a new simulator, and a brain resumed from the
+            # checkpoint of the last episode ended; the orchestrator runs the episode under way
+            # again from its start, so no episode is learned twice and none is lost.
+            restarts += 1
+            stop(procs, grace=3.0)
+            for n in procs:
+                logs[n].write(f"\n--- launch: restart {restarts} ---\n")
+                logs[n].flush()
+            procs = {n: start(c + (["-p", "resume:=true"] if n == "cfcs_brain" else []), logs[n],
+                              a.max_memory) for n, c in cmds.items()}
+            late = next((n for n, p in procs.items()
+                         if not wait_up(p, logs[n].name, time.monotonic() + 30.0, after=restarts)), None)
+            if late:
+                print(f"launch: {late} did not come up again", file=sys.stderr)
+                orch.send_signal(signal.SIGINT)
+                orch.wait(10)
+                break
+            orch.send_signal(signal.SIGUSR1)
+            print(f"launch: nodes restarted ({restarts}/{a.max_restarts})", file=sys.stderr)
         rc = orch.wait()
+        if restarts and rc == 0:
+            print(f"launch: the run went on through {restarts} restart(s)", file=sys.stderr)
     except KeyboardInterrupt:
         orch.send_signal(signal.SIGINT)
         orch.wait(10)

@@ -102,6 +102,14 @@ class Orchestrator:
         self.finals = {}
         node.create_subscription(EpisodeStatus, p + "episode_status", self._status, qos)
         self.call_timeout = call_timeout
+        # Set (by SIGUSR1 from a supervising launcher) when the nodes were restarted: the
+        # episode under way is run again from its start, by a brain resumed from the checkpoint
+        # of the last episode ended (so no episode is learned twice, and none lost).
+        self.restarted = False
+
+    def nodes_restarted(self, *_):
+        """Signal handler: the supervisor restarted the nodes."""
+        self.restarted = True
 
     def _status(self, m):
         if m.outcome != EpisodeStatus.RUNNING:
@@ -128,16 +136,17 @@ class Orchestrator:
                     raise NodeMissing(f"{who} not found after {timeout:.0f} s: is the node running "
                                       f"in this ROS_DOMAIN_ID ({os.environ.get('ROS_DOMAIN_ID', '0')})?")
 
-    def call(self, client, req, what, retries=0):
+    def call(self, client, req, what, retries=0, timeout=None):
+        timeout = timeout or self.call_timeout
         for attempt in range(retries + 1):
             # A restarted node is a new server: wait until it is matched before sending.
-            if not self.spin_until(lambda: client.service_is_ready(), self.call_timeout):
+            if not self.spin_until(lambda: client.service_is_ready(), timeout):
                 continue
             fut = client.call_async(req)
-            if self.spin_until(fut.done, self.call_timeout):
+            if self.spin_until(fut.done, timeout):
                 return fut.result()
             client.remove_pending_request(fut)
-            self.node.get_logger().warn(f"{what}: no answer in {self.call_timeout} s "
+            self.node.get_logger().warn(f"{what}: no answer in {timeout} s "
                                         f"(attempt {attempt + 1}/{retries + 1})")
         raise NodeMissing(f"{what}: no answer after {retries + 1} attempts")
 
@@ -149,16 +158,24 @@ class Orchestrator:
         return r.path
 
     def episode(self, run_seed, episode, episode_timeout):
-        """Runs one episode; returns (final EpisodeStatus, EndEpisode response)."""
-        self.finals.pop(episode, None)
-        # The simulator answers a retry from this client without restarting the episode.
-        r = self.call(self.reset, ResetEpisode.Request(run_seed=run_seed, episode=episode),
-                      "reset_episode", retries=2)
-        if not r.success:
-            raise RuntimeError(f"reset_episode refused: {r.message}")
-        if not self.spin_until(lambda: episode in self.finals, episode_timeout):
-            raise NodeMissing(f"episode {episode} did not end within {episode_timeout:.0f} s: "
-                              "is cfcs_brain answering the simulator's perceptions?")
+        """Runs one episode; returns (final EpisodeStatus, EndEpisode response). If the nodes
+        are restarted before it ends, it is run again from its start."""
+        while True:
+            self.restarted = False
+            self.finals.pop(episode, None)
+            # The simulator answers a retry from this client without restarting the episode.
+            r = self.call(self.reset, ResetEpisode.Request(run_seed=run_seed, episode=episode),
+                          "reset_episode", retries=10, timeout=min(2.0, self.call_timeout))
+            if not r.success:
+                raise RuntimeError(f"reset_episode refused: {r.message}")
+            ended = lambda: episode in self.finals or self.restarted
+            if not self.spin_until(ended, episode_timeout):
+                raise NodeMissing(f"episode {episode} did not end within {episode_timeout:.0f} s: "
+                                  "is cfcs_brain answering the simulator's perceptions?")
+            if self.restarted:
+                self.node.get_logger().warn(f"nodes restarted during episode {episode}: running it again")
+                continue
+            break
         st = self.finals.pop(episode)
         # Numbered, so the brain answers a retry from cache instead of learning twice.
         e = self.call(self.end, EndEpisode.Request(episode=episode, reward=st.reward),
@@ -251,6 +268,8 @@ def main(argv=None):
     node = Node("cfcs_orchestrator")
     try:
         orch = Orchestrator(node, a.namespace)
+        import signal
+        signal.signal(signal.SIGUSR1, orch.nodes_restarted)
         orch.wait_for_nodes(a.wait)
         s = train(orch, cfg, a.seed, a.arm, a.out, a.max_intervals)
         if a.save_state:

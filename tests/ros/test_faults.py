@@ -100,9 +100,12 @@ class HostileInputTest(unittest.TestCase):
             for key in ("rejected_range_nan", "rejected_range_below_min", "rejected_image_layout", "rejected_image_encoding"):
                 self.assertGreater(int(b.get(key, "0")), 0, f"{key}: {b}")
             self.assertGreater(int(sv.get("rejected_commands", "0")), 0, sv)
+            # In lock-step, the hostile publisher's twists never stepped the world.
+            self.assertGreater(int(sv.get("foreign_commands", "0")), 0, sv)
             print(f"\n  hostile: sent {sent}; brain refused {b['rejected_inputs']} "
                   f"({ {k[9:]: v for k, v in b.items() if k.startswith('rejected_') and k != 'rejected_inputs'} }), "
-                  f"sim refused {sv['rejected_commands']} twists; both alive, all odometry finite and in the arena")
+                  f"sim refused {sv['rejected_commands']} twists and ignored {sv['foreign_commands']} foreign ones; "
+                  f"both alive, all odometry finite and in the arena")
             # Invalid parameter values are refused with a reason and the old value kept.
             setp = n.create_client(SetParameters, "/khepera_sim/set_parameters")
             v = lambda x: Parameter(name="cmd_timeout", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=x))
@@ -207,6 +210,74 @@ class OrchestratorRetryTest(unittest.TestCase):
             ex.shutdown()
             server.destroy_node()
             c.close()
+
+
+DATAGRAM = bytes.fromhex(
+    "525450530203010f010fdeadbeef0000000000021601200000001c00000100c7000100c200000000070000000100000001000004f0ffffff")
+
+
+class DatagramTest(unittest.TestCase):
+    """RustDDS 0.15.1's DATA_FRAG bug (docs/UPSTREAM.md): one datagram claiming a 4 GiB sample
+    kills both nodes (under launch.py's address-space limit, at once). The supervising launcher
+    restarts the graph, the brain resumes from its checkpoint, the orchestrator runs the
+    interrupted episode again: the run's CSVs equal the in-process run, nothing lost, nothing
+    learned twice."""
+
+    def test_the_supervised_graph_serves_again_and_loses_nothing(self):
+        import socket
+        from graph import BIN
+        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-datagram-")
+        cfg = write_config(tmp, "interval_episodes = 10\nmax_intervals = 2\nfrozen_episodes = 0\n"
+                                "[sim.episode]\nmax_steps = 100\nsuccess_radius = 0.35\n"
+                                "[learner.rule_ga]\ninterval = 40\n")
+        out = os.path.join(tmp, "ros")
+        run = subprocess.Popen([sys.executable, os.path.join(ROOT, "sim_py", "launch.py"), "--bin-dir", BIN,
+                                "--config", cfg, "--seed", "3", "--out", out, "--no-figures",
+                                "--max-memory", "2048"], env=node_env(d),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        c = None
+        try:
+            logs = [os.path.join(out, "logs", f"{n}.log") for n in ("khepera_sim", "cfcs_brain")]
+            deadline = time.monotonic() + 30
+            def text(f):
+                if not os.path.exists(f):
+                    return ""
+                with open(f) as h:
+                    return h.read()
+            while not all(" up: " in text(f) for f in logs):
+                self.assertLess(time.monotonic(), deadline, "nodes not up")
+                time.sleep(0.05)
+            c = Client(d)
+            seen = []
+            c.node.create_subscription(EpisodeStatus, "/episode_status",
+                                       lambda m: seen.append((time.monotonic(), m.episode, m.outcome)), QOS)
+            self.assertTrue(c.spin_until(lambda: any(e >= 4 for _, e, _ in seen), 60), "no episode 4")
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton("127.0.0.1"))
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+            t_sent = time.monotonic()
+            sock.sendto(DATAGRAM, ("239.255.0.1", 7400 + 250 * d))
+            sock.close()
+            # Serving again: an episode starts after the restart.
+            again = lambda: any(t > t_sent + 0.5 and o == EpisodeStatus.RUNNING for t, _, o in seen)
+            self.assertTrue(c.spin_until(again, 30), "the graph did not serve again")
+            back = next(t for t, _, o in seen if t > t_sent + 0.5 and o == EpisodeStatus.RUNNING) - t_sent
+            _, err = run.communicate(timeout=300)
+            self.assertEqual(run.returncode, 0, err[-3000:])
+            self.assertIn("nodes restarted", err)
+            died = [f for f in logs if "memory allocation of 4294967280 bytes failed" in text(f)]
+            self.assertTrue(died, "no node died of the datagram (did it arrive?)")
+            ref = in_process_files(cfg, 3, os.path.join(tmp, "inproc"))
+            self.assertEqual(read_run(out), ref, "the run differs from the in-process one")
+            print(f"\n  datagram: {len(died)} node(s) aborted on it; the graph served again {back:.2f} s after it, "
+                  f"and the run's CSVs equal the in-process run")
+            self.assertLess(back, 10.0)
+        finally:
+            if run.poll() is None:
+                run.send_signal(signal.SIGINT)
+                run.wait(30)
+            if c:
+                c.close()
 
 
 class SimRestartTest(unittest.TestCase):
