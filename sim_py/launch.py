@@ -84,6 +84,13 @@ def main(argv=None):
     ap.add_argument("--record", default="", metavar="FILE.mcap",
                     help="also record the run's topics into this MCAP file (cfcs_record)")
     a = ap.parse_args(argv)
+    # Stopped by SIGINT or SIGTERM, the launcher stops its nodes and the orchestrator first
+    # (they run in their own sessions and would outlive it). SIGINT is reset because a
+    # launcher started in the background of a script inherits it ignored.
+    def interrupted(*_):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGINT, interrupted)
+    signal.signal(signal.SIGTERM, interrupted)
     out = os.path.abspath(a.out)
     os.makedirs(os.path.join(out, "logs"), exist_ok=True)
     if not a.network:  # inherited by the nodes and the orchestrator

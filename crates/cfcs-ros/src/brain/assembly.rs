@@ -57,6 +57,9 @@ pub struct Assembly {
     stale_after: Duration,
     limits: Limits,
     ranges: [Option<(Time, f32, Instant)>; IR_SENSORS],
+    /// [`SyncMode::Exact`]: the front readings of the last few stamps, so that a range with a
+    /// foreign stamp (another publisher, a stale resend) never evicts the step's own.
+    by_stamp: std::collections::VecDeque<(Time, [Option<f32>; IR_SENSORS])>,
     image: Option<Time>,
     answered: Option<Time>,
     /// Perceptions seen again after they were answered (lock-step resends).
@@ -91,6 +94,7 @@ impl Assembly {
             stale_after,
             limits,
             ranges: [None; IR_SENSORS],
+            by_stamp: std::collections::VecDeque::new(),
             image: None,
             answered: None,
             duplicates: 0,
@@ -102,7 +106,7 @@ impl Assembly {
     /// Checks the header against the limits and the stamp against the local `clock` (ROS
     /// time now, zero when unknown); a stamp before the last answered one starts a new time
     /// base. Returns whether the time base was reset.
-    fn admit(&mut self, header: &msg::Header, clock: Time) -> Result<bool, Rejected> {
+    fn admit(&mut self, header: &msg::Header, clock: Time, image: bool) -> Result<bool, Rejected> {
         if header.frame_id.len() > self.limits.max_frame_id {
             return Err(Rejected::TooLarge {
                 field: "frame_id",
@@ -123,7 +127,9 @@ impl Assembly {
                 return Err(Rejected::StampAhead(ahead));
             }
         }
-        if self.answered.is_some_and(|a| a != ZERO && stamp < a) {
+        // Only the camera moves the time base: a stray range with an old stamp pairs with
+        // nothing and is forgotten.
+        if image && self.answered.is_some_and(|a| a != ZERO && stamp < a) {
             self.jumps_back += 1;
             self.answered = None;
             self.image = None;
@@ -153,11 +159,25 @@ impl Assembly {
         clock: Time,
     ) -> Result<(Option<Time>, bool), Rejected> {
         let x = ir_of_range(r)?;
-        let jumped = self.admit(&r.header, clock)?;
+        let jumped = self.admit(&r.header, clock, false)?;
         if i >= IR_SENSORS {
             return Ok((None, jumped));
         }
         self.ranges[i] = Some((r.header.stamp, x, now));
+        if self.sync == SyncMode::Exact {
+            let stamp = r.header.stamp;
+            match self.by_stamp.iter_mut().find(|(t, _)| *t == stamp) {
+                Some((_, slots)) => slots[i] = Some(x),
+                None => {
+                    let mut slots = [None; IR_SENSORS];
+                    slots[i] = Some(x);
+                    self.by_stamp.push_back((stamp, slots));
+                    if self.by_stamp.len() > 8 {
+                        self.by_stamp.pop_front();
+                    }
+                }
+            }
+        }
         Ok(if self.sync == SyncMode::Exact {
             (self.complete(now), jumped)
         } else {
@@ -183,7 +203,7 @@ impl Assembly {
             });
         }
         let layout = check_image(img)?;
-        let jumped = self.admit(&img.header, clock)?;
+        let jumped = self.admit(&img.header, clock, true)?;
         let stamp = img.header.stamp;
         if stamp != ZERO
             && self.answered.is_some_and(|a| stamp <= a)
@@ -205,14 +225,22 @@ impl Assembly {
             return None;
         }
         let mut ir = [0.0f32; IR_SENSORS];
-        for (k, slot) in self.ranges.iter().enumerate() {
-            let (t, x, at) = (*slot)?;
-            match self.sync {
-                SyncMode::Exact if t != stamp => return None,
-                SyncMode::Latest if now.duration_since(at) > self.stale_after => return None,
-                _ => {}
+        match self.sync {
+            SyncMode::Exact => {
+                let (_, slots) = self.by_stamp.iter().find(|(t, _)| *t == stamp)?;
+                for (k, x) in slots.iter().enumerate() {
+                    ir[k] = (*x)?;
+                }
             }
-            ir[k] = x;
+            SyncMode::Latest => {
+                for (k, slot) in self.ranges.iter().enumerate() {
+                    let (_, x, at) = (*slot)?;
+                    if now.duration_since(at) > self.stale_after {
+                        return None;
+                    }
+                    ir[k] = x;
+                }
+            }
         }
         self.perception
             .refresh(ir)

@@ -560,3 +560,23 @@ fn the_diagnostic_level_is_about_the_last_period() {
     );
     assert_eq!(b.rejected_total(), 1, "the total stays");
 }
+
+#[test]
+fn a_range_with_a_foreign_stamp_does_not_delay_the_step() {
+    let mut sim = lock_step_sim();
+    let (_, s) = sim.reset(1, 1);
+    let mut b = brain();
+    let now = Instant::now();
+    for (i, r) in s.ranges.iter().enumerate() {
+        b.handle(BrainEvent::Range(i, r.clone()), now, T0);
+        // Another publisher's reading of the same sensor, stamped otherwise (future, past).
+        for sec in [i32::MAX, 0, 5] {
+            let mut f = r.clone();
+            f.header.stamp = Time { sec, nanosec: 7 };
+            b.handle(BrainEvent::Range(i, f), now, T0);
+        }
+    }
+    let out = b.handle(BrainEvent::Image(s.image.clone()), now, T0);
+    assert_eq!(commands(&out).len(), 1, "decided on the step's own readings");
+    assert_eq!(b.assembly.jumps_back, 0, "stray ranges never move the time base");
+}
