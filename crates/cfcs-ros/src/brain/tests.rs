@@ -577,6 +577,13 @@ fn a_range_with_a_foreign_stamp_does_not_delay_the_step() {
         }
     }
     let out = b.handle(BrainEvent::Image(s.image.clone()), now, T0);
-    assert_eq!(commands(&out).len(), 1, "decided on the step's own readings");
-    assert_eq!(b.assembly.jumps_back, 0, "stray ranges never move the time base");
+    assert_eq!(
+        commands(&out).len(),
+        1,
+        "decided on the step's own readings"
+    );
+    assert_eq!(
+        b.assembly.jumps_back, 0,
+        "stray ranges never move the time base"
+    );
 }
