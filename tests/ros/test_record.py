@@ -118,16 +118,20 @@ class RecordingChecks:
         return steps, os.path.getsize(path)
 
 
+def record_in_process(config, out, path):
+    """`cfcs train --record` of the LEARNING run (seed 3); its stdout."""
+    r = subprocess.run([os.path.join(BIN, "cfcs"), "train", "--config", config, "--seed", "3",
+                        "--out", out, "--record", path], capture_output=True, text=True, timeout=300)
+    if r.returncode != 0:
+        raise RuntimeError(r.stderr)
+    return r.stdout
+
+
 class InProcessRecordTest(unittest.TestCase, RecordingChecks):
     def test_cfcs_train_record_reads_back_with_mcap_ros2(self):
         tmp = tempfile.mkdtemp(prefix="cfcs-record-")
-        config = write_config(tmp, LEARNING)
-        out = os.path.join(tmp, "run")
-        path = os.path.join(tmp, "run.mcap")
-        r = subprocess.run([os.path.join(BIN, "cfcs"), "train", "--config", config, "--seed", "3",
-                            "--out", out, "--record", path], capture_output=True, text=True, timeout=300)
-        self.assertEqual(r.returncode, 0, r.stderr)
-        self.assertIn("recorded", r.stdout)
+        out, path = os.path.join(tmp, "run"), os.path.join(tmp, "run.mcap")
+        self.assertIn("recorded", record_in_process(write_config(tmp, LEARNING), out, path))
         steps, size = self.check(path, out)
         print(f"\n  in process: {steps} steps, {size / 1e6:.2f} MB, {size / 1e3 / steps:.2f} MB per 1,000 steps")
 
@@ -153,9 +157,7 @@ class DdsRecordTest(unittest.TestCase, RecordingChecks):
         steps, size = self.check(path, out)
         # Message for message what the in-process recording of the same run holds.
         ref = os.path.join(tmp, "inproc.mcap")
-        subprocess.run([os.path.join(BIN, "cfcs"), "train", "--config", config, "--seed", "3",
-                        "--out", os.path.join(tmp, "inproc"), "--record", ref], check=True,
-                       capture_output=True)
+        record_in_process(config, os.path.join(tmp, "inproc"), ref)
         a, b = raw(path), raw(ref)
         for topic in sorted(TOPICS):
             self.assertEqual(len(a[topic]), len(b[topic]), topic)

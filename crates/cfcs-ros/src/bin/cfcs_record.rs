@@ -55,6 +55,22 @@ enum Arrival {
     Unreadable(&'static str, String),
 }
 
+/// A subscription's messages as arrivals (an undecodable one as `Unreadable`).
+fn arrivals<'a, M: serde::de::DeserializeOwned + 'static>(
+    s: &'a ros2_client::Subscription<M>,
+    topic: &'static str,
+    wrap: impl Fn(M) -> Arrival + 'a,
+) -> futures::stream::LocalBoxStream<'a, Arrival> {
+    s.async_stream()
+        .map(move |m| {
+            m.map_or_else(
+                |e| Arrival::Unreadable(topic, format!("{e:?}")),
+                |(x, _)| wrap(x),
+            )
+        })
+        .boxed_local()
+}
+
 async fn run(args: RosArgs) -> Result<()> {
     let table = ParamTable::new(RecordParams::specs(), &args.params)?;
     let p = RecordParams::read(&table)?;
@@ -85,69 +101,14 @@ async fn run(args: RosArgs) -> Result<()> {
         ranges
             .iter()
             .enumerate()
-            .map(|(i, s)| {
-                s.async_stream()
-                    .map(move |m| {
-                        m.map_or_else(
-                            |e| Arrival::Unreadable("ir", format!("{e:?}")),
-                            |(r, _)| Arrival::Range(i, r),
-                        )
-                    })
-                    .boxed_local()
-            })
+            .map(|(i, s)| arrivals(s, "ir", move |r| Arrival::Range(i, r)))
             .chain([
-                image
-                    .async_stream()
-                    .map(|m| {
-                        m.map_or_else(
-                            |e| Arrival::Unreadable("image", format!("{e:?}")),
-                            |(x, _)| Arrival::Image(x),
-                        )
-                    })
-                    .boxed_local(),
-                cmd.async_stream()
-                    .map(|m| {
-                        m.map_or_else(
-                            |e| Arrival::Unreadable("cmd_vel", format!("{e:?}")),
-                            |(x, _)| Arrival::Cmd(x),
-                        )
-                    })
-                    .boxed_local(),
-                odom.async_stream()
-                    .map(|m| {
-                        m.map_or_else(
-                            |e| Arrival::Unreadable("odom", format!("{e:?}")),
-                            |(x, _)| Arrival::Odom(Box::new(x)),
-                        )
-                    })
-                    .boxed_local(),
-                clock
-                    .async_stream()
-                    .map(|m| {
-                        m.map_or_else(
-                            |e| Arrival::Unreadable("clock", format!("{e:?}")),
-                            |(x, _)| Arrival::Clock(x),
-                        )
-                    })
-                    .boxed_local(),
-                rules
-                    .async_stream()
-                    .map(|m| {
-                        m.map_or_else(
-                            |e| Arrival::Unreadable("rules", format!("{e:?}")),
-                            |(x, _)| Arrival::Rules(x),
-                        )
-                    })
-                    .boxed_local(),
-                status
-                    .async_stream()
-                    .map(|m| {
-                        m.map_or_else(
-                            |e| Arrival::Unreadable("status", format!("{e:?}")),
-                            |(x, _)| Arrival::Status(x),
-                        )
-                    })
-                    .boxed_local(),
+                arrivals(&image, "image", Arrival::Image),
+                arrivals(&cmd, "cmd_vel", Arrival::Cmd),
+                arrivals(&odom, "odom", |m| Arrival::Odom(Box::new(m))),
+                arrivals(&clock, "clock", Arrival::Clock),
+                arrivals(&rules, "rules", Arrival::Rules),
+                arrivals(&status, "status", Arrival::Status),
             ]),
     );
     sh.log(
