@@ -318,10 +318,18 @@ class SimRestartTest(unittest.TestCase):
                 self.assertTrue(ok, sim.tail())
             self.assertTrue(c.spin_until(lambda: len(cmds) > n + 5, 20),
                             f"no commands after the restart\n{brain.tail()}")
-            seen = next(t for t in percs if t >= t_up)
-            first = next(t for t in cmds[n:] if t >= seen)
+            # Readers match the new simulator at their own pace (this client's, the brain's): a
+            # perception sent before the brain matched is sent again (lock-step resends it).
+            # Measured: from the last perception this client saw before the brain's next
+            # command, the one the brain answered.
+            self.assertTrue(c.spin_until(lambda: any(t >= t_up for t in percs), 10), "no new perception")
+            seen_first = next(t for t in percs if t >= t_up)
+            self.assertTrue(c.spin_until(lambda: any(t >= seen_first for t in cmds[n:]), 5))
+            first = next(t for t in cmds[n:] if t >= seen_first)
+            seen = max(t for t in percs if seen_first <= t <= first)
             print(f"\n  {'lock-step' if lock_step else 'real time'}: commands again "
-                  f"{first - seen:.3f} s after the new simulator's first perception")
+                  f"{first - seen:.3f} s after the new simulator's perception, "
+                  f"{first - t_up:.2f} s after it was up")
             self.assertLess(first - seen, 1.0)
             with open(brain.log_path) as f:
                 self.assertIn("went back in time", f.read())

@@ -159,10 +159,10 @@ pub struct SimCounters {
     pub repeated_resets: u64,
     /// `cmd_vel` messages that could not be decoded.
     pub undecodable_commands: u64,
-    /// Lock-step commands from a writer other than the episode's brain, ignored.
+    /// Lock-step commands from a writer other than the brain, ignored.
     pub foreign_commands: u64,
-    /// Lock-step episodes whose commands passed to a new writer (a restarted brain) after the
-    /// paired one was silent for `resend_period`.
+    /// Times the lock-step commands passed to a new writer (a restarted brain) after the paired
+    /// one was silent for `resend_period`.
     pub re_paired: u64,
 }
 
@@ -185,7 +185,8 @@ pub struct SimNode {
     frame_prefix: String,
     /// Who asked for the episode under way, and which one: (client, run seed, episode).
     reset_by: Option<([u8; 16], u64, u64)>,
-    /// Lock-step: the writer whose commands step this episode, and when it last did.
+    /// Lock-step: the writer whose commands step the world (the first to command, kept across
+    /// episodes), and when it last did.
     paired: Option<([u8; 16], Instant)>,
     /// Counters.
     pub counters: SimCounters,
@@ -451,7 +452,6 @@ impl SimNode {
     /// Starts episode `episode` of the run seeded `run_seed` (world seed as in process).
     pub fn reset(&mut self, run_seed: u64, episode: u64) -> (EpisodeStatus, Sensors) {
         self.reset_by = None;
-        self.paired = None;
         self.run_seed = run_seed;
         self.seed = cfcs_experiment::experiment::episode_seed(run_seed, episode);
         self.episode = episode;
@@ -545,9 +545,9 @@ impl SimNode {
 
     /// A `cmd_vel` command from writer `from`. Non-finite twists are counted and act as "stop"
     /// (so lock-step never stalls on a bad command); the reason is returned for the log. In
-    /// lock-step only the episode's brain steps the world: the writer of its first command,
-    /// until that writer is silent for `resend_period` (a restarted brain then takes over);
-    /// commands of any other writer are counted and ignored.
+    /// lock-step only the brain steps the world: the writer of the first command, across
+    /// episodes, until that writer is silent for `resend_period` (a restarted brain then takes
+    /// over); commands of any other writer are counted and ignored.
     pub fn command_from(
         &mut self,
         t: &Twist,
@@ -793,7 +793,7 @@ mod tests {
     }
 
     #[test]
-    fn lock_step_steps_only_for_the_episodes_brain_until_it_falls_silent() {
+    fn lock_step_steps_only_for_its_brain_until_it_falls_silent() {
         let mut c = core(ClockMode::LockStep);
         let t0 = Instant::now();
         c.reset(1, 1);
@@ -821,9 +821,14 @@ mod tests {
             matches!(c.command_from(&go, brain, later).0, CommandEffect::Ignored),
             "the old writer is now the stranger"
         );
-        // A new episode pairs afresh.
+        // The pairing holds across episodes: a stranger commanding first in a new episode does
+        // not take the world over.
         c.reset(1, 2);
-        assert!(stepped(&c.command_from(&go, brain, later).0));
+        assert!(matches!(
+            c.command_from(&go, brain, later).0,
+            CommandEffect::Ignored
+        ));
+        assert!(stepped(&c.command_from(&go, stranger, later).0));
     }
 
     #[test]
