@@ -135,9 +135,17 @@ def main(argv=None):
         orch_cmd += ["--config", cfg]
     if a.max_intervals:
         orch_cmd += ["--max-intervals", str(a.max_intervals)]
+    def first_late(procs, after=0):
+        """The first node of `procs` not up within 30 s (after the `after`-th restart), or None."""
+        deadline = time.monotonic() + 30.0
+        return next((n for n, p in procs.items() if not wait_up(p, logs[n].name, deadline, after)), None)
+
+    def end_orchestrator():
+        orch.send_signal(signal.SIGINT)
+        orch.wait(10)
+
     rc = 1
-    deadline = time.monotonic() + 30.0
-    late = next((n for n, p in procs.items() if not wait_up(p, logs[n].name, deadline)), None)
+    late = first_late(procs)
     if late:
         print(f"launch: {late} did not come up; see {out}/logs/{late}.log", file=sys.stderr)
         stop(procs)
@@ -154,8 +162,7 @@ def main(argv=None):
             print(f"launch: {', '.join(f'{n} exited with {c}' for n, c in dead.items())}; "
                   f"see {out}/logs/", file=sys.stderr)
             if a.no_supervise or restarts >= a.max_restarts:
-                orch.send_signal(signal.SIGINT)
-                orch.wait(10)
+                end_orchestrator()
                 break
             # The graph restarts as a whole: a new simulator, and a brain resumed from the
             # checkpoint of the last episode ended; the orchestrator runs the episode under way
@@ -167,12 +174,10 @@ def main(argv=None):
                 logs[n].flush()
             procs = {n: start(c + (["-p", "resume:=true"] if n == "cfcs_brain" else []), logs[n],
                               a.max_memory) for n, c in cmds.items()}
-            late = next((n for n, p in procs.items()
-                         if not wait_up(p, logs[n].name, time.monotonic() + 30.0, after=restarts)), None)
+            late = first_late(procs, after=restarts)
             if late:
                 print(f"launch: {late} did not come up again", file=sys.stderr)
-                orch.send_signal(signal.SIGINT)
-                orch.wait(10)
+                end_orchestrator()
                 break
             orch.send_signal(signal.SIGUSR1)
             print(f"launch: nodes restarted ({restarts}/{a.max_restarts})", file=sys.stderr)
@@ -180,8 +185,7 @@ def main(argv=None):
         if restarts and rc == 0:
             print(f"launch: the run went on through {restarts} restart(s)", file=sys.stderr)
     except KeyboardInterrupt:
-        orch.send_signal(signal.SIGINT)
-        orch.wait(10)
+        end_orchestrator()
         rc = 130
     finally:
         codes = stop(procs)

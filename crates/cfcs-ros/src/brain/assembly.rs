@@ -56,7 +56,8 @@ pub struct Assembly {
     sync: SyncMode,
     stale_after: Duration,
     limits: Limits,
-    ranges: [Option<(Time, f32, Instant)>; IR_SENSORS],
+    /// [`SyncMode::Latest`]: each front sensor's latest reading and when it came.
+    ranges: [Option<(f32, Instant)>; IR_SENSORS],
     /// [`SyncMode::Exact`]: the front readings of the last few stamps, so that a range with a
     /// foreign stamp (another publisher, a stale resend) never evicts the step's own.
     by_stamp: std::collections::VecDeque<(Time, [Option<f32>; IR_SENSORS])>,
@@ -138,6 +139,12 @@ impl Assembly {
         Ok(false)
     }
 
+    /// The stamp of the perception answered last (`None` before the first, and after the time
+    /// base went back until the next).
+    pub fn answered(&self) -> Option<Time> {
+        self.answered
+    }
+
     /// The sync mode.
     pub fn sync(&self) -> SyncMode {
         self.sync
@@ -163,26 +170,27 @@ impl Assembly {
         if i >= IR_SENSORS {
             return Ok((None, jumped));
         }
-        self.ranges[i] = Some((r.header.stamp, x, now));
-        if self.sync == SyncMode::Exact {
-            let stamp = r.header.stamp;
-            match self.by_stamp.iter_mut().find(|(t, _)| *t == stamp) {
-                Some((_, slots)) => slots[i] = Some(x),
-                None => {
-                    let mut slots = [None; IR_SENSORS];
-                    slots[i] = Some(x);
-                    self.by_stamp.push_back((stamp, slots));
-                    if self.by_stamp.len() > 8 {
-                        self.by_stamp.pop_front();
+        let stamp = r.header.stamp;
+        match self.sync {
+            SyncMode::Exact => {
+                match self.by_stamp.iter_mut().find(|(t, _)| *t == stamp) {
+                    Some((_, slots)) => slots[i] = Some(x),
+                    None => {
+                        let mut slots = [None; IR_SENSORS];
+                        slots[i] = Some(x);
+                        self.by_stamp.push_back((stamp, slots));
+                        if self.by_stamp.len() > 8 {
+                            self.by_stamp.pop_front();
+                        }
                     }
                 }
+                Ok((self.complete(now), jumped))
+            }
+            SyncMode::Latest => {
+                self.ranges[i] = Some((x, now));
+                Ok((None, jumped))
             }
         }
-        Ok(if self.sync == SyncMode::Exact {
-            (self.complete(now), jumped)
-        } else {
-            (None, jumped)
-        })
     }
 
     /// The camera reported `img` at ROS time `clock`. Returns the stamp of the perception it
@@ -234,7 +242,7 @@ impl Assembly {
             }
             SyncMode::Latest => {
                 for (k, slot) in self.ranges.iter().enumerate() {
-                    let (_, x, at) = (*slot)?;
+                    let (x, at) = (*slot)?;
                     if now.duration_since(at) > self.stale_after {
                         return None;
                     }

@@ -110,8 +110,6 @@ pub struct BrainNode {
     learner: Learner,
     assembly: Assembly,
     last: Option<Decision>,
-    /// The stamp of the perception last answered.
-    last_stamp: Option<Time>,
     last_matched: u32,
     tally: EpisodeTally,
     last_end: Option<(u64, EndEpisodeResponse)>,
@@ -223,7 +221,6 @@ impl BrainNode {
             rejected: BTreeMap::new(),
             latency: Latency::default(),
             last_perception: None,
-            last_stamp: None,
             stale_reported: false,
             unstamped_reported: false,
             rejected_at_last_report: 0,
@@ -309,7 +306,7 @@ impl BrainNode {
                 // Stamped in the robot's time: the perception last answered (the episode's
                 // last decision), so that the same run gives the same messages in any clock.
                 out.publish(BrainPublish::Rules(self.rules_msg(Header {
-                    stamp: self.last_stamp.unwrap_or(stamp),
+                    stamp: self.assembly.answered().unwrap_or(stamp),
                     frame_id: String::new(),
                 })));
                 let every = self.params.checkpoint_every;
@@ -449,7 +446,6 @@ impl BrainNode {
         self.tally.covered += d.covered as u32;
         let twist = self.params.wheels.to_twist(d.action.left, d.action.right);
         self.last = Some(d);
-        self.last_stamp = Some(stamp);
         self.last_perception = Some(now);
         if self.stale_reported {
             out.log(LogLevel::Info, "sensors back: deciding again");

@@ -94,8 +94,7 @@ impl<W: Write + Seek> InProcess<W> {
             return w;
         }
         self.step_nanos = messages::step_nanos(sim.params());
-        // As the simulator node's clock: one step at launch.
-        self.clock_nanos = self.step_nanos;
+        self.clock_nanos = messages::launch_nanos(sim.params());
         let w = Wheels::of(&sim.params().robot);
         self.wheels = Some(w);
         w

@@ -19,6 +19,12 @@ pub fn step_nanos(p: &SimParams) -> u64 {
     (p.dt as f64 * 1e6).round() as u64 * 1000
 }
 
+/// The simulated time of launch, and of the first perception: one step, never zero, because
+/// a zero stamp means "unstamped" to the brain (a driver that does not stamp).
+pub fn launch_nanos(p: &SimParams) -> u64 {
+    step_nanos(p)
+}
+
 /// A header in frame `prefix` + `frame`.
 pub fn header(prefix: &str, frame: &str, stamp: Time) -> Header {
     Header {

@@ -219,8 +219,10 @@ impl SimNode {
         let wheels = Wheels::of(&sim.params().robot);
         let c = &sim.params().camera;
         let image = vec![0; c.width * c.height * 3];
-        // Whole microseconds: dt = 0.1 (f32) is 100 ms on the clock, not 100000001 ns.
-        let step_nanos = messages::step_nanos(sim.params());
+        let (step_nanos, launch_nanos) = (
+            messages::step_nanos(sim.params()),
+            messages::launch_nanos(sim.params()),
+        );
         Self {
             sim,
             wheels,
@@ -229,9 +231,7 @@ impl SimNode {
             episode: 0,
             run_seed: 0,
             seed: 0,
-            // The first perception is one step after launch, never at time zero: a zero stamp
-            // means "unstamped" to the brain (a driver that does not stamp).
-            clock_nanos: step_nanos,
+            clock_nanos: launch_nanos,
             step_nanos,
             image,
             last: None,
