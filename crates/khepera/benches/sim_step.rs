@@ -1,6 +1,6 @@
 //! One full simulator step (kinematics + collisions + 8 IR + camera), the camera and the IR
-//! alone, Enki's sensor load (8 IR + a 50 x 1 camera), and the bare parry2d ray-cast rate
-//! against the same scene, all in one run so that ratios are meaningful. Throughput in
+//! alone, Enki's sensor load (8 IR + a 50 x 1 camera), and the ray-cast rate against the same
+//! scene through parry2d and through our kernels, all in one run so that ratios are meaningful. Throughput in
 //! steps/s (rays/s for the bare rays).
 
 use std::f32::consts::TAU;
@@ -9,6 +9,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use khepera::{Outcome, Sim, SimParams, WorldSpec};
 use nalgebra::{Point2, Vector2};
+use parry2d::query::Ray;
 
 fn full_step(sim: &mut Sim, img: &mut [u8], k: &mut u64) {
     let ir = sim.read_ir();
@@ -84,11 +85,27 @@ fn bench(c: &mut Criterion) {
             b.iter(|| full_step(&mut sim1d, &mut img1d, &mut k))
         });
     }
-    // The bare cost of one parry2d ray against the fig4 scene (nearest hit over all solids).
+    // One ray against the fig4 scene (nearest hit over all solids): through parry2d's own ray
+    // casts, and through the analytic kernels the sensors use.
     let sim = Sim::new(WorldSpec::fig4(), SimParams::default());
     let scene = sim.scene().clone();
     let mut a = 0.0f32;
     g.bench_function("bare_ray_fig4", |b| {
+        b.iter(|| {
+            a = (a + 0.618) % TAU;
+            let ray = Ray::new(Point2::new(0.4, 0.3), Vector2::new(a.cos(), a.sin()));
+            let mut limit = 3.0;
+            let mut best = None;
+            for (i, s) in scene.solids().iter().enumerate() {
+                if let Some(t) = s.shape.cast_ray(&s.iso, &ray, limit, true) {
+                    best = Some((t, i));
+                    limit = t;
+                }
+            }
+            black_box(best)
+        })
+    });
+    g.bench_function("kernel_ray_fig4", |b| {
         b.iter(|| {
             a = (a + 0.618) % TAU;
             black_box(scene.cast_ray(Point2::new(0.4, 0.3), Vector2::new(a.cos(), a.sin()), 3.0))

@@ -10,11 +10,11 @@
 //! solid the column's ray enters is painted far to near over its vertical extent, and the
 //! light is depth-tested against them pixel by pixel.
 
-use nalgebra::{Point2, Vector2};
+use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
 use crate::robot::{wrap_angle, Pose};
-use crate::scene::{Scene, Wedge};
+use crate::scene::Scene;
 use crate::world::{Illumination, Rgb, WorldSpec};
 
 /// Entries of the lit-floor table.
@@ -55,6 +55,11 @@ pub struct Camera {
     focal: f32,
     /// Per column, the ray's angle from the optical axis (positive = left) and its cosine.
     columns: Vec<(f32, f32)>,
+    /// Per column, the ray's direction in the world (per frame), x and y apart for the fan.
+    dir_x: Vec<f32>,
+    dir_y: Vec<f32>,
+    /// Per solid and column, the ray's time of impact (+inf for none; per frame).
+    toi: Vec<f32>,
     /// Per image row below the horizon, the ground distance along the optical axis.
     floor_depth: Vec<f32>,
     /// Per column, 1 / cos of its angle: ground distance along the ray per unit of depth.
@@ -63,17 +68,19 @@ pub struct Camera {
     b_terms: Vec<f32>,
     /// Scratch: the floor table index of each pixel of one row.
     row_index: Vec<u32>,
-    /// Lit floor colour by squared distance to the light, for the world in `floor_key`; a
-    /// fixed-size table so that a masked index needs no bounds check.
-    floor_lut: Box<[Rgb; FLOOR_LUT]>,
+    /// Lit floor colour by squared distance to the light, for the world in `floor_key`, each
+    /// entry padded to four bytes so that a pixel is one store; a fixed-size table so that a
+    /// masked index needs no bounds check.
+    floor_lut: Box<[[u8; 4]; FLOOR_LUT]>,
     /// One image row of sky, for the world in `floor_key`.
     sky_row: Vec<u8>,
     floor_key: Option<(Rgb, Rgb, Illumination)>,
-    hits: Vec<(f32, usize)>,
-    /// Per solid, the directions its ray hits can come from (per frame).
-    wedges: Vec<Wedge>,
-    /// Per column, the solids the ray enters, far first; kept for the light's depth test.
-    spans: Vec<Vec<Span>>,
+    /// Per column and solid, the solids the ray enters that show in the image, far first,
+    /// `span_count` of them per column; kept for the light's depth test.
+    spans: Vec<Span>,
+    span_count: Vec<usize>,
+    /// Scratch: one column's hits.
+    hits: ColumnHits,
     /// Per column, the first image row of floor not hidden by a solid standing across the
     /// horizon.
     floor_from: Vec<usize>,
@@ -83,6 +90,10 @@ impl Camera {
     /// A camera; panics on a zero-sized image or a field of view outside (0, 180).
     pub fn new(params: CameraParams) -> Self {
         assert!(params.width > 0 && params.height > 0, "camera needs pixels");
+        assert!(
+            u32::try_from(params.height).is_ok(),
+            "rows fit a span's u32"
+        );
         assert!(
             params.hfov_deg > 0.0 && params.hfov_deg < 180.0,
             "field of view in (0, 180)"
@@ -106,14 +117,17 @@ impl Camera {
             inv_cos,
             b_terms: vec![0.0; params.width],
             row_index: vec![0; params.width],
-            floor_lut: Box::new([[0; 3]; FLOOR_LUT]),
+            floor_lut: Box::new([[0; 4]; FLOOR_LUT]),
+            dir_x: vec![0.0; params.width],
+            dir_y: vec![0.0; params.width],
+            toi: Vec::new(),
             sky_row: Vec::new(),
             floor_key: None,
             columns,
             floor_depth,
-            hits: Vec::new(),
-            wedges: Vec::new(),
-            spans: vec![Vec::new(); params.width],
+            spans: Vec::new(),
+            span_count: vec![0; params.width],
+            hits: ColumnHits::default(),
             floor_from: vec![0; params.width],
             params,
         }
@@ -160,54 +174,94 @@ impl Camera {
         // |cam + along * dir - L|^2 = A + along * (B_c + along).
         let (ex, ey) = (pose.x - light[0], pose.y - light[1]);
         let a_term = ex * ex + ey * ey;
-        scene.wedges_from(origin, &mut self.wedges);
+        for (c, &(a, _)) in self.columns.iter().enumerate() {
+            let (dyr, dxr) = (pose.theta + a).sin_cos();
+            self.dir_x[c] = dxr;
+            self.dir_y[c] = dyr;
+        }
+        scene.cast_fan(origin, &self.dir_x, &self.dir_y, max, &mut self.toi);
+        let solids = scene.solids();
+        let n = solids.len();
+        self.spans.resize(w * n, Span::default());
+        let hits = &mut self.hits;
         for c in 0..w {
-            let (a, cos_a) = self.columns[c];
-            let th = pose.theta + a;
-            let (dyr, dxr) = th.sin_cos();
-            let dir = Vector2::new(dxr, dyr);
-            scene.cast_ray_all_in(&self.wedges, origin, dir, max, &mut self.hits);
+            let cos_a = self.columns[c].1;
+            let (dxr, dyr) = (self.dir_x[c], self.dir_y[c]);
             self.b_terms[c] = 2.0 * (dxr * ex + dyr * ey);
-            let spans = &mut self.spans[c];
-            spans.clear();
-            for &(d, i) in &self.hits {
+            // The solids the ray enters, with their depths and rows. Kept as separate arrays
+            // and ordered through indices: each value is read back as it was written (a whole
+            // span copied right after its fields were stored stalls the store buffer).
+            hits.clear();
+            for (i, solid) in solids.iter().enumerate() {
+                let d = self.toi[i * w + c];
+                if d > max {
+                    continue;
+                }
                 let z = (d * cos_a).max(1e-4);
-                let s = &scene.solids[i];
-                let top = horizon - self.focal * (s.height - cam_h) / z;
+                let top = horizon - self.focal * (solid.height - cam_h) / z;
                 let bottom = horizon + self.focal * cam_h / z;
-                let f = lit(pose.x + d * dxr, pose.y + d * dyr);
-                spans.push(Span {
-                    z,
-                    top,
-                    bottom,
-                    rows: (row_of(top), row_of(bottom)),
-                    colour: scale(shade(s.colour, z), f),
-                });
+                hits.z.push(z);
+                hits.d.push(d);
+                hits.rows.push([row_of(top) as u32, row_of(bottom) as u32]);
+                hits.solid.push(i as u32);
             }
-            // Painter's order: far to near, so nearer solids cover farther ones. Insertion sort:
-            // a column enters one to three solids.
-            for i in 1..spans.len() {
+            // Painter's order: far to near, so nearer solids cover farther ones; a stable
+            // insertion sort (a column enters one to three solids).
+            let k = hits.z.len();
+            hits.order.clear();
+            hits.order.extend(0..k as u32);
+            for i in 1..k {
                 let mut j = i;
-                while j > 0 && spans[j - 1].z < spans[j].z {
-                    spans.swap(j - 1, j);
+                while j > 0 && hits.z[hits.order[j - 1] as usize] < hits.z[hits.order[j] as usize] {
+                    hits.order.swap(j - 1, j);
                     j -= 1;
                 }
             }
-            // A solid whose span starts at or above the horizon hides the floor down to its
-            // bottom; the floor above a lower solid is drawn and then painted over.
-            self.floor_from[c] = spans
-                .iter()
-                .filter(|s| s.rows.0 <= split)
-                .map(|s| s.rows.1)
-                .fold(split, usize::max);
+            // A solid whose rows a nearer one covers shows nowhere (and hides the light nowhere
+            // the nearer one does not): dropped. The others are lit and shaded.
+            let spans = &mut self.spans[c * n..(c + 1) * n];
+            let mut kept = 0;
+            let mut floor_from = split;
+            for (at, &o) in hits.order.iter().enumerate() {
+                let [r0, r1] = hits.rows[o as usize];
+                let mut hidden = false;
+                for &near in &hits.order[at + 1..] {
+                    let [n0, n1] = hits.rows[near as usize];
+                    hidden |= n0 <= r0 && r1 <= n1;
+                }
+                if hidden {
+                    continue;
+                }
+                let (z, d) = (hits.z[o as usize], hits.d[o as usize]);
+                let f = lit(pose.x + d * dxr, pose.y + d * dyr);
+                spans[kept] = Span {
+                    z,
+                    rows: (r0, r1),
+                    colour: scale(shade(solids[hits.solid[o as usize] as usize].colour, z), f),
+                };
+                kept += 1;
+                // A solid whose span starts at or above the horizon hides the floor down to its
+                // bottom; the floor above a lower solid is drawn and then painted over.
+                if r0 as usize <= split {
+                    floor_from = floor_from.max(r1 as usize);
+                }
+            }
+            self.span_count[c] = kept;
+            self.floor_from[c] = floor_from;
         }
-        // Sky and lit floor, row-major so that the arithmetic runs over contiguous columns. The
-        // lit floor colour comes from a table over the squared distance to the light.
+        // Sky, and lit floor from the first row that some column shows, row-major so that the
+        // arithmetic runs over contiguous columns. The lit floor colour comes from a table over
+        // the squared distance to the light; floor hidden behind solids is drawn and then
+        // painted over, cheaper than a test per pixel.
         self.ensure_floor_lut(world);
         let lut_scale = (FLOOR_LUT - 1) as f32 / FLOOR_LUT_MAX_D2;
+        let floor_start = self.floor_from.iter().copied().min().unwrap_or(h);
         for (y, row) in out.chunks_exact_mut(w * 3).enumerate() {
             if y < split {
                 row.copy_from_slice(&self.sky_row);
+                continue;
+            }
+            if y < floor_start {
                 continue;
             }
             let depth = self.floor_depth[y];
@@ -222,24 +276,29 @@ impl Camera {
                 *idx = lut_index(d2 * lut_scale + 0.5);
             }
             let lut = &*self.floor_lut;
-            let visible = self.floor_from.iter().map(|&f| y >= f);
-            for ((px, &i), visible) in row.chunks_exact_mut(3).zip(&self.row_index).zip(visible) {
-                if visible {
-                    px.copy_from_slice(&lut[i as usize & (FLOOR_LUT - 1)]);
-                }
+            // Four bytes per pixel, each store's fourth byte overwritten by the next pixel's.
+            let (&last, indices) = self.row_index.split_last().expect("w > 0");
+            for (c, &i) in indices.iter().enumerate() {
+                row[3 * c..3 * c + 4].copy_from_slice(&lut[i as usize & (FLOOR_LUT - 1)]);
             }
+            row[3 * (w - 1)..].copy_from_slice(&lut[last as usize & (FLOOR_LUT - 1)][..3]);
         }
         // Solids over their rows, far to near.
         let stride = w * 3;
         for c in 0..w {
-            for span in &self.spans[c] {
-                for y in span.rows.0..span.rows.1 {
-                    let i = y * stride + 3 * c;
-                    out[i..i + 3].copy_from_slice(&span.colour);
+            for span in self.column_spans(c, n) {
+                let (r0, r1) = (span.rows.0 as usize, span.rows.1 as usize);
+                for row in out[r0 * stride..r1 * stride].chunks_exact_mut(stride) {
+                    row[3 * c..3 * c + 3].copy_from_slice(&span.colour);
                 }
             }
         }
-        self.draw_light(world, pose, light, out);
+        self.draw_light(world, pose, light, n, out);
+    }
+
+    /// The visible spans of column `c`, far to near, for a scene of `n` solids.
+    fn column_spans(&self, c: usize, n: usize) -> &[Span] {
+        &self.spans[c * n..c * n + self.span_count[c]]
     }
 
     /// Builds the lit-floor table for `world` unless it is already built for it.
@@ -255,13 +314,22 @@ impl Camera {
         let il = world.light.illumination;
         for (i, entry) in self.floor_lut.iter_mut().enumerate() {
             let d2 = i as f32 * FLOOR_LUT_MAX_D2 / (FLOOR_LUT - 1) as f32;
-            *entry = scale(world.floor_colour, il.factor(d2));
+            let [r, g, b] = scale(world.floor_colour, il.factor(d2));
+            *entry = [r, g, b, 0];
         }
         self.sky_row = world.sky_colour.repeat(self.params.width);
         self.floor_key = Some(key);
     }
 
-    fn draw_light(&self, world: &WorldSpec, pose: &Pose, light: [f32; 2], out: &mut [u8]) {
+    /// Draws the light's disc and glow, depth-tested against the solids nearer than it.
+    fn draw_light(
+        &self,
+        world: &WorldSpec,
+        pose: &Pose,
+        light: [f32; 2],
+        n: usize,
+        out: &mut [u8],
+    ) {
         let (w, h) = (self.params.width, self.params.height);
         let (dx, dy) = (light[0] - pose.x, light[1] - pose.y);
         let (s, c) = pose.theta.sin_cos();
@@ -285,22 +353,36 @@ impl Camera {
         );
         let lc = world.light.colour;
         let (r2, glow2) = (r * r, glow * glow);
+        let d2_at = |px: f32, y: usize| {
+            let py = y as f32 + 0.5 - cy;
+            px * px + py * py
+        };
         for x in x0..x1 {
-            let spans = &self.spans[x];
+            // A row is hidden where a solid nearer than the light spans it (a row's centre lies
+            // within the edges exactly when the row lies within the span's rows).
+            let near = self.column_spans(x, n).iter().filter(|s| s.z < forward);
             let px = x as f32 + 0.5 - cx;
-            for y in y0..y1 {
-                let py = y as f32 + 0.5 - cy;
-                let d2 = px * px + py * py;
-                if d2 >= glow2 {
-                    continue;
-                }
-                let yc = y as f32 + 0.5;
-                if spans
-                    .iter()
-                    .any(|s| s.z < forward && yc >= s.top && yc < s.bottom)
+            // The glow's rows in this column: d2 grows with the distance from `cy`, so they
+            // are one run, found from the nearest row outwards.
+            let mid = (cy.max(0.0) as usize).clamp(y0, y1.saturating_sub(1));
+            if y0 >= y1 || d2_at(px, mid) >= glow2 {
+                continue;
+            }
+            let (mut lo, mut hi) = (mid, mid + 1);
+            while lo > y0 && d2_at(px, lo - 1) < glow2 {
+                lo -= 1;
+            }
+            while hi < y1 && d2_at(px, hi) < glow2 {
+                hi += 1;
+            }
+            for y in lo..hi {
+                if near
+                    .clone()
+                    .any(|s| s.rows.0 <= y as u32 && (y as u32) < s.rows.1)
                 {
                     continue; // a nearer solid hides the light here
                 }
+                let d2 = d2_at(px, y);
                 let i = (y * w + x) * 3;
                 if d2 <= r2 {
                     out[i..i + 3].copy_from_slice(&lc);
@@ -331,17 +413,33 @@ fn lut_index(x: f32) -> u32 {
     shifted.to_bits().wrapping_sub(rounded_up) & (FLOOR_LUT as u32 - 1)
 }
 
+/// The solids one column's ray enters (per frame scratch): depth, distance along the ray, rows,
+/// solid index, and the painter's order over them.
+#[derive(Clone, Debug, Default)]
+struct ColumnHits {
+    z: Vec<f32>,
+    d: Vec<f32>,
+    rows: Vec<[u32; 2]>,
+    solid: Vec<u32>,
+    order: Vec<u32>,
+}
+
+impl ColumnHits {
+    fn clear(&mut self) {
+        self.z.clear();
+        self.d.clear();
+        self.rows.clear();
+        self.solid.clear();
+    }
+}
+
 /// One solid in one image column.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 struct Span {
     /// Perpendicular depth (m).
     z: f32,
-    /// Top edge (image rows, fractional).
-    top: f32,
-    /// Bottom edge (image rows, fractional).
-    bottom: f32,
-    /// The rows whose centres lie in `[top, bottom)`, as a half-open range.
-    rows: (usize, usize),
+    /// The rows whose centres lie between its top and bottom edges, as a half-open range.
+    rows: (u32, u32),
     /// Shaded and lit colour.
     colour: Rgb,
 }

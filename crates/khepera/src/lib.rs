@@ -9,6 +9,7 @@
 //! |---|---|
 //! | world files (arena, obstacles, light and start regions) | [`world`] |
 //! | parry2d geometry: ray casts, swept collisions (sampled and bisected) | [`scene`] |
+//! | analytic ray kernels for boxes and discs, bit-identical to parry2d's casts | [`ray`] |
 //! | body and differential-drive kinematics | [`robot`] |
 //! | eight IR sensors, Webots response | [`ir`] |
 //! | colour camera (ray caster with occlusion, light blob) | [`camera`] |
@@ -30,6 +31,7 @@
 
 pub mod camera;
 pub mod ir;
+pub mod ray;
 #[cfg(feature = "render")]
 pub mod render;
 pub mod robot;

@@ -3,9 +3,10 @@
 
 use nalgebra::{Isometry2, Point2, Vector2};
 use parry2d::bounding_volume::Aabb;
-use parry2d::query::{self, Ray};
+use parry2d::query;
 use parry2d::shape::{Ball, SharedShape};
 
+use crate::ray::Primitive;
 use crate::world::{Obstacle, Rgb, WorldSpec};
 
 /// Wall thickness (m); walls lie outside the arena, so the arena is exactly `size`.
@@ -31,38 +32,16 @@ pub struct Solid {
 #[derive(Clone)]
 pub struct Scene {
     /// Walls (south, east, north, west) first, then obstacles.
-    pub solids: Vec<Solid>,
+    solids: Vec<Solid>,
     /// Arena size (m).
     pub size: [f32; 2],
     /// The smallest extent of any solid (m): the sweep's samples are spaced finer than this.
     pub thinnest: f32,
     /// Per solid, its axis-aligned bounding box.
     aabbs: Vec<Aabb>,
+    /// Per solid, its shape as the analytic ray kernels read it.
+    prims: Vec<Primitive>,
 }
-
-/// The directions in which a ray from one origin can hit one solid, from
-/// [`Scene::wedges_from`]: every direction when the origin is in or next to the solid's
-/// bounding box, else the wedge the box subtends, widened by [`WEDGE_MARGIN`].
-#[derive(Clone, Copy, Debug)]
-pub struct Wedge {
-    solid: usize,
-    /// Unit vectors along the clockwise and the counter-clockwise edge, or None for all.
-    edges: Option<(Vector2<f32>, Vector2<f32>)>,
-}
-
-impl Wedge {
-    /// Whether a ray along `dir` can hit the solid.
-    #[inline]
-    fn admits(&self, dir: &Vector2<f32>) -> bool {
-        self.edges
-            .is_none_or(|(cw, ccw)| cw.perp(dir) >= 0.0 && dir.perp(&ccw) >= 0.0)
-    }
-}
-
-/// Angle (rad) by which each wedge is widened on both sides, and distance (m) within which an
-/// origin counts as next to a box: far above the rounding of the wedge's own arithmetic, so
-/// that culling never drops a hit.
-pub const WEDGE_MARGIN: f32 = 1e-3;
 
 impl Scene {
     /// Builds the geometry of a world description.
@@ -123,16 +102,21 @@ impl Scene {
             .iter()
             .map(|s| s.shape.compute_aabb(&s.iso))
             .collect();
+        let prims = solids
+            .iter()
+            .map(|s| Primitive::of(&s.shape, &s.iso).expect("boxes and discs only"))
+            .collect();
         Self {
             solids,
             size: spec.size,
             thinnest,
             aabbs,
+            prims,
         }
     }
 
     /// The nearest hit of the ray from `origin` along the unit vector `dir` within `max`, as
-    /// (distance, solid index).
+    /// (distance, solid index); of solids hit at the same distance, the last.
     #[inline]
     pub fn cast_ray(
         &self,
@@ -140,11 +124,10 @@ impl Scene {
         dir: Vector2<f32>,
         max: f32,
     ) -> Option<(f32, usize)> {
-        let ray = Ray::new(origin, dir);
         let mut best: Option<(f32, usize)> = None;
         let mut limit = max;
-        for (i, s) in self.solids.iter().enumerate() {
-            if let Some(toi) = s.shape.cast_ray(&s.iso, &ray, limit, true) {
+        for (i, p) in self.prims.iter().enumerate() {
+            if let Some(toi) = p.cast(origin, dir, limit) {
                 best = Some((toi, i));
                 limit = toi;
             }
@@ -152,9 +135,8 @@ impl Scene {
         best
     }
 
-    /// Every solid the ray enters within `max`, as (distance, solid index), unsorted; for the
-    /// camera's occlusion of short obstacles in front of taller walls.
-    #[inline]
+    /// Every solid the ray enters within `max`, as (distance, solid index) in solid order; for
+    /// the camera's occlusion of short obstacles in front of taller walls.
     pub fn cast_ray_all(
         &self,
         origin: Point2<f32>,
@@ -162,82 +144,42 @@ impl Scene {
         max: f32,
         out: &mut Vec<(f32, usize)>,
     ) {
-        self.cast_ray_through(0..self.solids.len(), origin, dir, max, out);
-    }
-
-    /// The hits of the ray on the given solids, in their order.
-    #[inline]
-    fn cast_ray_through(
-        &self,
-        solids: impl Iterator<Item = usize>,
-        origin: Point2<f32>,
-        dir: Vector2<f32>,
-        max: f32,
-        out: &mut Vec<(f32, usize)>,
-    ) {
         out.clear();
-        let ray = Ray::new(origin, dir);
-        for i in solids {
-            let s = &self.solids[i];
-            if let Some(toi) = s.shape.cast_ray(&s.iso, &ray, max, true) {
+        for (i, p) in self.prims.iter().enumerate() {
+            if let Some(toi) = p.cast(origin, dir, max) {
                 out.push((toi, i));
             }
         }
     }
 
-    /// The wedge of directions in which each solid can be hit from `origin`, for casting many
-    /// rays from one point with [`Scene::cast_ray_all_in`] (the camera's columns).
-    pub fn wedges_from(&self, origin: Point2<f32>, out: &mut Vec<Wedge>) {
-        out.clear();
-        for (solid, aabb) in self.aabbs.iter().enumerate() {
-            let near = (0..2).all(|k| {
-                origin[k] > aabb.mins[k] - WEDGE_MARGIN && origin[k] < aabb.maxs[k] + WEDGE_MARGIN
-            });
-            let edges = (!near).then(|| {
-                // The box's corners by angle from the direction to its centre, which lies
-                // inside the wedge: the extreme two bound it.
-                let m = aabb.center() - origin;
-                let (mut lo, mut hi) = ((f32::INFINITY, m), (f32::NEG_INFINITY, m));
-                for corner in aabb.vertices() {
-                    let v = corner - origin;
-                    let a = m.perp(&v).atan2(m.dot(&v));
-                    if a < lo.0 {
-                        lo = (a, v);
-                    }
-                    if a > hi.0 {
-                        hi = (a, v);
-                    }
-                }
-                (hi.0 - lo.0 < 3.0).then(|| {
-                    // Each edge as a unit vector turned outwards by the margin.
-                    let (sin, cos) = WEDGE_MARGIN.sin_cos();
-                    let turn = |v: Vector2<f32>, sin: f32| {
-                        let u = v.normalize();
-                        Vector2::new(cos * u.x - sin * u.y, sin * u.x + cos * u.y)
-                    };
-                    (turn(lo.1, -sin), turn(hi.1, sin))
-                })
-            });
-            out.push(Wedge {
-                solid,
-                edges: edges.flatten(),
-            });
+    /// A fan of rays from one `origin`, the ray `k` along `(dx[k], dy[k])`: the time of impact
+    /// on solid `i` of ray `k` into `out[i * n + k]` (+inf beyond `max` or for no hit), with
+    /// `n = dx.len()`. The same hits as [`Scene::cast_ray_all`] ray by ray, computed solid by
+    /// solid over all rays at once (the camera's columns).
+    pub fn cast_fan(
+        &self,
+        origin: Point2<f32>,
+        dx: &[f32],
+        dy: &[f32],
+        max: f32,
+        out: &mut Vec<f32>,
+    ) {
+        let n = dx.len();
+        assert_eq!(dy.len(), n, "one y per x");
+        out.resize(n * self.prims.len(), f32::INFINITY);
+        for (p, out) in self.prims.iter().zip(out.chunks_exact_mut(n.max(1))) {
+            p.cast_fan(origin, dx, dy, max, out);
         }
     }
 
-    /// As [`Scene::cast_ray_all`] from the origin the `wedges` were computed for, skipping the
-    /// solids the ray cannot hit: the same hits in the same order.
-    #[inline]
-    pub fn cast_ray_all_in(
-        &self,
-        wedges: &[Wedge],
-        origin: Point2<f32>,
-        dir: Vector2<f32>,
-        max: f32,
-        out: &mut Vec<(f32, usize)>,
-    ) {
-        let solids = wedges.iter().filter(|w| w.admits(&dir)).map(|w| w.solid);
-        self.cast_ray_through(solids, origin, dir, max, out);
+    /// The solids: walls (south, east, north, west) first, then obstacles.
+    pub fn solids(&self) -> &[Solid] {
+        &self.solids
+    }
+
+    /// The solids' shapes as the ray kernels see them, in solid order.
+    pub fn primitives(&self) -> &[Primitive] {
+        &self.prims
     }
 
     /// Signed distance from a disc of `radius` at `p` to the nearest solid: negative by the
@@ -294,6 +236,17 @@ impl Scene {
         delta: Vector2<f32>,
         radius: f32,
     ) -> (Point2<f32>, bool) {
+        // Far from every solid's bounding box, no sample of the sweep can be blocked, and the
+        // sweep would move the whole way: do so without it (the same sum, the same result).
+        let length2 = delta.norm_squared();
+        if length2 >= 1e-18 && self.box_clearance(from, radius) > length2.sqrt() + SKIN {
+            return (from + delta, false);
+        }
+        self.sweep(from, delta, radius)
+    }
+
+    /// [`Scene::move_disc`]'s sampled and bisected sweep.
+    fn sweep(&self, from: Point2<f32>, delta: Vector2<f32>, radius: f32) -> (Point2<f32>, bool) {
         let mut pos = from;
         let mut rem = delta;
         let mut touched = false;
@@ -324,6 +277,21 @@ impl Scene {
             }
         }
         (pos, touched)
+    }
+
+    /// A lower bound of the distance from a disc at `p` to every solid: to their bounding
+    /// boxes.
+    fn box_clearance(&self, p: Point2<f32>, radius: f32) -> f32 {
+        let d2 = self
+            .aabbs
+            .iter()
+            .map(|b| {
+                let gx = (b.mins.x - p.x).max(p.x - b.maxs.x).max(0.0);
+                let gy = (b.mins.y - p.y).max(p.y - b.maxs.y).max(0.0);
+                gx * gx + gy * gy
+            })
+            .fold(f32::INFINITY, f32::min);
+        d2.sqrt() - radius
     }
 
     /// Whether a disc at `p` is closer than half a [`SKIN`] to any solid.
@@ -433,20 +401,36 @@ mod tests {
         assert!(s.clearance(p, r) >= 0.0);
     }
 
-    /// From the arena's centre each wall subtends a quarter turn (plus the wall thickness at
-    /// the corners), so the wedges admit well under half of the (ray, wall) pairs.
+    /// Where the free-motion shortcut applies, the sweep gives the very same result.
     #[test]
-    fn wedges_cull_from_the_centre() {
-        let scene = Scene::new(&WorldSpec::fig4());
-        let mut wedges = Vec::new();
-        scene.wedges_from(Point2::new(0.5, 0.5), &mut wedges);
-        let admitted: usize = (0..360)
-            .map(|k| {
-                let a = (k as f32).to_radians();
-                let dir = Vector2::new(a.cos(), a.sin());
-                wedges.iter().filter(|w| w.admits(&dir)).count()
-            })
-            .sum();
-        assert!((360..4 * 360 / 2).contains(&admitted), "{admitted}");
+    fn the_shortcut_moves_as_the_sweep() {
+        let r = 0.0285;
+        let mut taken = 0;
+        for world in [
+            WorldSpec::fig4(),
+            WorldSpec::from_toml(crate::world::OBSTACLES).unwrap(),
+        ] {
+            let s = Scene::new(&world);
+            let mut z = 0x2545_f491_u32;
+            let mut rnd = || {
+                z ^= z << 13;
+                z ^= z >> 17;
+                z ^= z << 5;
+                z as f32 / u32::MAX as f32
+            };
+            for _ in 0..20_000 {
+                let from = Point2::new(rnd(), rnd());
+                if s.clearance(from, r) < 0.0 {
+                    continue;
+                }
+                let delta = Vector2::new(rnd() - 0.5, rnd() - 0.5) * 0.08;
+                let fast = s.move_disc(from, delta, r);
+                if s.box_clearance(from, r) > delta.norm() + SKIN {
+                    taken += 1;
+                    assert_eq!(fast, s.sweep(from, delta, r), "{from} {delta}");
+                }
+            }
+        }
+        assert!(taken > 10_000, "{taken}");
     }
 }

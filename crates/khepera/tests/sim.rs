@@ -356,26 +356,33 @@ proptest! {
         }
     }
 
-    /// Culling by wedges never changes a fan of rays' hits, from anywhere (inside solids,
-    /// against their faces, outside the arena).
+    /// The camera's fan of rays hits what parry2d's own ray casts hit, to the bit, from
+    /// anywhere (inside solids, against their faces, outside the arena).
     #[test]
-    fn wedge_culling_keeps_every_hit(
+    fn the_fan_hits_what_parry_hits(
         obstacles in any::<bool>(),
         x in -0.2f32..1.2,
         y in -0.2f32..1.2,
         theta in -4.0f32..4.0,
     ) {
+        use parry2d::query::Ray;
         let world = if obstacles { WorldSpec::from_toml(OBSTACLES).unwrap() } else { WorldSpec::fig4() };
         let scene = Sim::new(world, quiet()).scene().clone();
         let o = Point2::new(x, y);
-        let (mut wedges, mut all, mut culled) = (Vec::new(), Vec::new(), Vec::new());
-        scene.wedges_from(o, &mut wedges);
-        for k in 0..720 {
-            let a = theta + k as f32 * std::f32::consts::TAU / 720.0;
-            let dir = nalgebra::Vector2::new(a.cos(), a.sin());
-            scene.cast_ray_all(o, dir, 4.0, &mut all);
-            scene.cast_ray_all_in(&wedges, o, dir, 4.0, &mut culled);
-            prop_assert_eq!(&all, &culled, "ray {} from {:?}", a, o);
+        let n = 720;
+        let (dx, dy): (Vec<f32>, Vec<f32>) = (0..n)
+            .map(|k| (theta + k as f32 * std::f32::consts::TAU / n as f32).sin_cos())
+            .map(|(s, c)| (c, s))
+            .unzip();
+        let mut fan = Vec::new();
+        scene.cast_fan(o, &dx, &dy, 4.0, &mut fan);
+        for (i, solid) in scene.solids().iter().enumerate() {
+            for k in 0..n {
+                let ray = Ray::new(o, nalgebra::Vector2::new(dx[k], dy[k]));
+                let want = solid.shape.cast_ray(&solid.iso, &ray, 4.0, true);
+                let got = fan[i * n + k];
+                prop_assert_eq!((got <= 4.0).then_some(got.to_bits()), want.map(f32::to_bits), "solid {} ray {}", i, k);
+            }
         }
     }
 }

@@ -1,0 +1,297 @@
+//! Analytic ray casts against the few primitives an arena is made of (boxes and discs), for the
+//! IR sensors and the camera's fan of column rays.
+//!
+//! parry2d stays the geometry of record (shapes, collisions, distances); these kernels answer
+//! the one question the sensors ask, the first time of impact of a solid ray, without its
+//! dynamic dispatch, and for a fan of rays from one origin with the per-origin work done once
+//! and the per-ray work in loops the compiler vectorises. Each kernel repeats parry2d 0.25's
+//! arithmetic operation for operation (the ray taken into the shape's frame by the isometry's
+//! inverse, the slab test of `Aabb::cast_local_ray`, `ray_toi_with_ball`), so the times of
+//! impact are bit-identical to parry2d's; `tests::kernels_match_parry_bit_for_bit` checks it.
+
+use nalgebra::{Isometry2, Point2, Vector2};
+use parry2d::shape::SharedShape;
+
+/// A solid's shape in the form the kernels read.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Primitive {
+    /// A box aligned with the axes (an identity rotation): its placement and half extents.
+    Aabb {
+        /// Centre.
+        centre: Vector2<f32>,
+        /// Half extents.
+        half: Vector2<f32>,
+    },
+    /// A rotated box: placement, rotation as the unit complex (re, im), half extents.
+    Obb {
+        /// Centre.
+        centre: Vector2<f32>,
+        /// Rotation as a unit complex number.
+        rot: (f32, f32),
+        /// Half extents.
+        half: Vector2<f32>,
+    },
+    /// A disc (parry2d's ball); its rotation does not matter.
+    Disc {
+        /// Centre.
+        centre: Vector2<f32>,
+        /// Rotation as a unit complex number (kept: the local origin goes through it).
+        rot: (f32, f32),
+        /// Radius.
+        radius: f32,
+    },
+}
+
+impl Primitive {
+    /// The primitive of a parry2d shape at `iso`, or None for shapes the kernels do not know.
+    pub fn of(shape: &SharedShape, iso: &Isometry2<f32>) -> Option<Self> {
+        let centre = iso.translation.vector;
+        let rot = (iso.rotation.re, iso.rotation.im);
+        if let Some(c) = shape.as_cuboid() {
+            let half = c.half_extents;
+            Some(if rot == (1.0, 0.0) {
+                Primitive::Aabb { centre, half }
+            } else {
+                Primitive::Obb { centre, rot, half }
+            })
+        } else {
+            shape.as_ball().map(|b| Primitive::Disc {
+                centre,
+                rot,
+                radius: b.radius,
+            })
+        }
+    }
+
+    /// The time of impact of the solid ray from `origin` along `dir` within `max`, as parry2d's
+    /// `cast_ray(iso, ray, max, true)` gives it (0 from inside).
+    #[inline]
+    pub fn cast(&self, origin: Point2<f32>, dir: Vector2<f32>, max: f32) -> Option<f32> {
+        let t = match *self {
+            Primitive::Aabb { centre, half } => {
+                let o = local(origin.coords - centre, IDENTITY);
+                slab(o, half, dir, max)
+            }
+            Primitive::Obb { centre, rot, half } => {
+                let o = local(origin.coords - centre, rot);
+                slab(o, half, local(dir, rot), max)
+            }
+            Primitive::Disc {
+                centre,
+                rot,
+                radius,
+            } => {
+                let o = local(origin.coords - centre, rot);
+                let c = o.x * o.x + o.y * o.y - radius * radius;
+                disc(o, c, local(dir, rot), max)
+            }
+        };
+        (t <= max).then_some(t)
+    }
+
+    /// The times of impact of a fan of rays from one `origin`, the ray `k` along
+    /// `(dx[k], dy[k])`, within `max`, into `out[k]` (+inf for no hit).
+    pub fn cast_fan(&self, origin: Point2<f32>, dx: &[f32], dy: &[f32], max: f32, out: &mut [f32]) {
+        let n = out.len();
+        let (dx, dy) = (&dx[..n], &dy[..n]);
+        match *self {
+            Primitive::Aabb { centre, half } => {
+                let o = local(origin.coords - centre, IDENTITY);
+                for k in 0..n {
+                    out[k] = slab(o, half, Vector2::new(dx[k], dy[k]), max);
+                }
+            }
+            Primitive::Obb { centre, rot, half } => {
+                let o = local(origin.coords - centre, rot);
+                for k in 0..n {
+                    out[k] = slab(o, half, local(Vector2::new(dx[k], dy[k]), rot), max);
+                }
+            }
+            Primitive::Disc {
+                centre,
+                rot,
+                radius,
+            } => {
+                let o = local(origin.coords - centre, rot);
+                let c = o.x * o.x + o.y * o.y - radius * radius;
+                for k in 0..n {
+                    out[k] = disc(o, c, local(Vector2::new(dx[k], dy[k]), rot), max);
+                }
+            }
+        }
+    }
+}
+
+const IDENTITY: (f32, f32) = (1.0, 0.0);
+
+/// A vector rotated by the inverse of the unit complex `(re, im)`, as nalgebra computes it
+/// (the conjugate times the vector).
+#[inline(always)]
+fn local(v: Vector2<f32>, (re, im): (f32, f32)) -> Vector2<f32> {
+    let i = -im;
+    Vector2::new(re * v.x - i * v.y, i * v.x + re * v.y)
+}
+
+/// parry2d's `Aabb::cast_local_ray` (solid) for the box `[-half, half]` and the local ray
+/// `o + t d`, in branch-free form: +inf for no hit, else the time of impact, which exceeds
+/// `max` only when it is +inf.
+#[inline(always)]
+fn slab(o: Vector2<f32>, half: Vector2<f32>, d: Vector2<f32>, max: f32) -> f32 {
+    let mut tmin: f32 = 0.0;
+    let mut tmax: f32 = max;
+    let mut miss = false;
+    for i in 0..2 {
+        let (lo, hi) = (-half[i], half[i]);
+        // parry2d skips an axis the ray is parallel to (after checking the origin lies within
+        // its slab); the infinite bounds below leave tmin and tmax as they are, in selects
+        // rather than branches so that a fan's loop vectorises.
+        let parallel = d[i] == 0.0;
+        let denom = 1.0 / d[i];
+        let near = (lo - o[i]) * denom;
+        let far = (hi - o[i]) * denom;
+        let (near, far) = if near > far { (far, near) } else { (near, far) };
+        let near = if parallel { f32::NEG_INFINITY } else { near };
+        let far = if parallel { f32::INFINITY } else { far };
+        miss |= parallel & ((o[i] < lo) | (o[i] > hi));
+        // As `f32::max` and `f32::min` here: neither bound is ever NaN, and a NaN candidate
+        // (a zero numerator over a subnormal direction) leaves the bound as it is.
+        tmin = if near > tmin { near } else { tmin };
+        tmax = if far < tmax { far } else { tmax };
+    }
+    if miss | (tmin > tmax) {
+        f32::INFINITY
+    } else {
+        tmin
+    }
+}
+
+/// parry2d's `ray_toi_with_ball` (solid) for the ball at the origin, the local ray `o + t d`
+/// and `c = |o|^2 - r^2`: +inf for no hit or a hit beyond `max`.
+#[inline(always)]
+fn disc(o: Vector2<f32>, c: f32, d: Vector2<f32>, max: f32) -> f32 {
+    let a = d.x * d.x + d.y * d.y;
+    let b = o.x * d.x + o.y * d.y;
+    let t = if a == 0.0 {
+        if c > 0.0 {
+            f32::INFINITY
+        } else {
+            0.0
+        }
+    } else if c > 0.0 && b > 0.0 {
+        f32::INFINITY
+    } else {
+        let delta = b * b - a * c;
+        if delta < 0.0 {
+            f32::INFINITY
+        } else {
+            let t = (-b - delta.sqrt()) / a;
+            if t <= 0.0 {
+                0.0
+            } else {
+                t
+            }
+        }
+    };
+    if t <= max {
+        t
+    } else {
+        f32::INFINITY
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parry2d::query::Ray;
+
+    /// Every kernel gives parry2d's time of impact to the bit, for single rays and fans, from
+    /// inside, outside, on the edges and along the axes.
+    #[test]
+    fn kernels_match_parry_bit_for_bit() {
+        let shapes = [
+            (
+                SharedShape::cuboid(0.55, 0.025),
+                Isometry2::translation(0.5, -0.025),
+            ),
+            (
+                SharedShape::cuboid(0.025, 0.55),
+                Isometry2::translation(1.025, 0.5),
+            ),
+            (
+                SharedShape::cuboid(0.1, 0.04),
+                Isometry2::new(Vector2::new(0.3, 0.6), 0.7),
+            ),
+            (
+                SharedShape::cuboid(0.1, 0.04),
+                Isometry2::new(Vector2::new(0.3, 0.6), -2.0),
+            ),
+            (SharedShape::ball(0.06), Isometry2::translation(0.7, 0.4)),
+            (
+                SharedShape::ball(0.06),
+                Isometry2::new(Vector2::new(0.2, 0.3), 1.0),
+            ),
+        ];
+        let mut z = 0x9e37_79b9_u32;
+        let mut rnd = || {
+            z ^= z << 13;
+            z ^= z >> 17;
+            z ^= z << 5;
+            z as f32 / u32::MAX as f32
+        };
+        let mut checked = 0;
+        for (shape, iso) in &shapes {
+            let p = Primitive::of(shape, iso).unwrap();
+            let t = iso.translation.vector;
+            for j in 0..4200 {
+                let mut origin = Point2::new(1.2 * rnd() - 0.1, 1.2 * rnd() - 0.1);
+                if let (true, Some(c)) = (j >= 4000, shape.as_cuboid()) {
+                    // On a face or a corner of the box, exactly.
+                    let h = c.half_extents;
+                    let side = |v: f32| {
+                        if v < 0.4 {
+                            -1.0
+                        } else if v < 0.8 {
+                            1.0
+                        } else {
+                            0.0
+                        }
+                    };
+                    origin = Point2::new(t.x + side(rnd()) * h.x, t.y + side(rnd()) * h.y);
+                }
+                let n = 64;
+                let mut dx = Vec::with_capacity(n);
+                let mut dy = Vec::with_capacity(n);
+                for k in 0..n {
+                    let a = rnd() * std::f32::consts::TAU;
+                    let (s, c) = match k {
+                        0 => (0.0, 1.0),
+                        1 => (1.0, 0.0),
+                        2 => (0.0, -1.0),
+                        3 => (-1.0, -0.0),
+                        _ => a.sin_cos(),
+                    };
+                    dx.push(c);
+                    dy.push(s);
+                }
+                for max in [0.05f32, 4.0] {
+                    let mut fan = vec![0.0; n];
+                    p.cast_fan(origin, &dx, &dy, max, &mut fan);
+                    for k in 0..n {
+                        let dir = Vector2::new(dx[k], dy[k]);
+                        let want = shape.cast_ray(iso, &Ray::new(origin, dir), max, true);
+                        let one = p.cast(origin, dir, max);
+                        assert_eq!(
+                            one.map(f32::to_bits),
+                            want.map(f32::to_bits),
+                            "{p:?} {origin} {dir} {max}"
+                        );
+                        let fan_hit = (fan[k] <= max).then_some(fan[k]);
+                        assert_eq!(fan_hit.map(f32::to_bits), want.map(f32::to_bits));
+                        checked += usize::from(want.is_some());
+                    }
+                }
+            }
+        }
+        assert!(checked > 100_000, "too few hits checked: {checked}");
+    }
+}
