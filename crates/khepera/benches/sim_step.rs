@@ -1,4 +1,5 @@
-//! One full simulator step (kinematics + collisions + 8 IR + camera), the camera and the IR
+//! One full simulator step (kinematics + collisions + 8 IR + camera) under a wall-following
+//! and a light-seeking controller, the camera and the IR
 //! alone, Enki's sensor load (8 IR + a 50 x 1 camera), and the ray-cast rate against the same
 //! scene through parry2d and through our kernels, all in one run so that ratios are meaningful. Throughput in
 //! steps/s (rays/s for the bare rays).
@@ -21,6 +22,26 @@ fn full_step(sim: &mut Sim, img: &mut [u8], k: &mut u64) {
     }
 }
 
+/// A step of a robot seeking the light as a trained learner does (steering towards the
+/// light's bearing, with a wobble), so that the camera sees what it sees in training: walls up
+/// close at the start, the light growing to a large glow at the end.
+fn seek_step(sim: &mut Sim, img: &mut [u8], k: &mut u64) {
+    let ir = sim.read_ir();
+    sim.render(img);
+    let wobble = 0.4 * ((sim.steps() as f32) * 0.7).sin();
+    let b = (sim.bearing_to_light() + wobble).clamp(-1.0, 1.0);
+    let blocked = ir[2].raw.max(ir[3].raw) > 500.0;
+    let (l, r) = if blocked {
+        (-0.5, 0.5)
+    } else {
+        (1.0 - b, 1.0 + b)
+    };
+    if sim.step(l.min(1.0), r.min(1.0)).outcome != Outcome::Running {
+        *k += 1;
+        sim.reset(*k);
+    }
+}
+
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("sim");
     g.throughput(Throughput::Elements(1));
@@ -37,6 +58,10 @@ fn bench(c: &mut Criterion) {
         let mut k = 0;
         g.bench_function(format!("full_step_60x80/{name}"), |b| {
             b.iter(|| full_step(&mut sim, &mut img, &mut k))
+        });
+        let mut seek = sim.clone();
+        g.bench_function(format!("full_step_60x80_seek/{name}"), |b| {
+            b.iter(|| seek_step(&mut seek, &mut img, &mut k))
         });
         // The camera alone at a fixed pose: 0.55 m from the light, facing it.
         let mut cam_sim = sim.clone();

@@ -81,6 +81,8 @@ pub struct Camera {
     span_count: Vec<usize>,
     /// Scratch: one column's hits.
     hits: ColumnHits,
+    /// Scratch: the light's glow over one column's rows.
+    glow_alpha: Vec<i32>,
     /// Per column, the first image row of floor not hidden by a solid standing across the
     /// horizon.
     floor_from: Vec<usize>,
@@ -128,6 +130,7 @@ impl Camera {
             spans: Vec::new(),
             span_count: vec![0; params.width],
             hits: ColumnHits::default(),
+            glow_alpha: Vec::new(),
             floor_from: vec![0; params.width],
             params,
         }
@@ -184,6 +187,7 @@ impl Camera {
         let n = solids.len();
         self.spans.resize(w * n, Span::default());
         let hits = &mut self.hits;
+        hits.reserve(n);
         for c in 0..w {
             let cos_a = self.columns[c].1;
             let (dxr, dyr) = (self.dir_x[c], self.dir_y[c]);
@@ -191,7 +195,7 @@ impl Camera {
             // The solids the ray enters, with their depths and rows. Kept as separate arrays
             // and ordered through indices: each value is read back as it was written (a whole
             // span copied right after its fields were stored stalls the store buffer).
-            hits.clear();
+            let mut k = 0;
             for (i, solid) in solids.iter().enumerate() {
                 let d = self.toi[i * w + c];
                 if d > max {
@@ -200,20 +204,22 @@ impl Camera {
                 let z = (d * cos_a).max(1e-4);
                 let top = horizon - self.focal * (solid.height - cam_h) / z;
                 let bottom = horizon + self.focal * cam_h / z;
-                hits.z.push(z);
-                hits.d.push(d);
-                hits.rows.push([row_of(top) as u32, row_of(bottom) as u32]);
-                hits.solid.push(i as u32);
+                hits.z[k] = z;
+                hits.d[k] = d;
+                hits.rows[k] = [row_of(top) as u32, row_of(bottom) as u32];
+                hits.solid[k] = i as u32;
+                k += 1;
             }
             // Painter's order: far to near, so nearer solids cover farther ones; a stable
             // insertion sort (a column enters one to three solids).
-            let k = hits.z.len();
-            hits.order.clear();
-            hits.order.extend(0..k as u32);
+            let order = &mut hits.order[..k];
+            for (i, o) in order.iter_mut().enumerate() {
+                *o = i as u32;
+            }
             for i in 1..k {
                 let mut j = i;
-                while j > 0 && hits.z[hits.order[j - 1] as usize] < hits.z[hits.order[j] as usize] {
-                    hits.order.swap(j - 1, j);
+                while j > 0 && hits.z[order[j - 1] as usize] < hits.z[order[j] as usize] {
+                    order.swap(j - 1, j);
                     j -= 1;
                 }
             }
@@ -222,10 +228,10 @@ impl Camera {
             let spans = &mut self.spans[c * n..(c + 1) * n];
             let mut kept = 0;
             let mut floor_from = split;
-            for (at, &o) in hits.order.iter().enumerate() {
+            for (at, &o) in order.iter().enumerate() {
                 let [r0, r1] = hits.rows[o as usize];
                 let mut hidden = false;
-                for &near in &hits.order[at + 1..] {
+                for &near in &order[at + 1..] {
                     let [n0, n1] = hits.rows[near as usize];
                     hidden |= n0 <= r0 && r1 <= n1;
                 }
@@ -288,12 +294,18 @@ impl Camera {
         for c in 0..w {
             for span in self.column_spans(c, n) {
                 let (r0, r1) = (span.rows.0 as usize, span.rows.1 as usize);
-                for row in out[r0 * stride..r1 * stride].chunks_exact_mut(stride) {
-                    row[3 * c..3 * c + 3].copy_from_slice(&span.colour);
+                // Index steps, not `chunks_exact_mut(stride)`, whose remainder costs a division
+                // per span.
+                let mut i = r0 * stride + 3 * c;
+                for _ in r0..r1 {
+                    out[i..i + 3].copy_from_slice(&span.colour);
+                    i += stride;
                 }
             }
         }
-        self.draw_light(world, pose, light, n, out);
+        let mut alpha = std::mem::take(&mut self.glow_alpha);
+        self.draw_light(world, pose, light, n, &mut alpha, out);
+        self.glow_alpha = alpha;
     }
 
     /// The visible spans of column `c`, far to near, for a scene of `n` solids.
@@ -328,6 +340,7 @@ impl Camera {
         pose: &Pose,
         light: [f32; 2],
         n: usize,
+        alpha: &mut Vec<i32>,
         out: &mut [u8],
     ) {
         let (w, h) = (self.params.width, self.params.height);
@@ -353,46 +366,69 @@ impl Camera {
         );
         let lc = world.light.colour;
         let (r2, glow2) = (r * r, glow * glow);
-        let d2_at = |px: f32, y: usize| {
-            let py = y as f32 + 0.5 - cy;
+        let d2_at = |x: usize, py: f32| {
+            let px = x as f32 + 0.5 - cx;
             px * px + py * py
         };
-        for x in x0..x1 {
-            // A row is hidden where a solid nearer than the light spans it (a row's centre lies
-            // within the edges exactly when the row lies within the span's rows).
-            let near = self.column_spans(x, n).iter().filter(|s| s.z < forward);
-            let px = x as f32 + 0.5 - cx;
-            // The glow's rows in this column: d2 grows with the distance from `cy`, so they
-            // are one run, found from the nearest row outwards.
-            let mid = (cy.max(0.0) as usize).clamp(y0, y1.saturating_sub(1));
-            if y0 >= y1 || d2_at(px, mid) >= glow2 {
+        if x0 >= x1 || y0 >= y1 {
+            return;
+        }
+        // Per column of the glow's box, whether a solid nearer than the light stands in it.
+        let nearer = |x: usize| self.column_spans(x, n).iter().any(|s| s.z < forward);
+        let any_nearer = (x0..x1).any(nearer);
+        let mid = (cx.max(0.0) as usize).clamp(x0, x1 - 1);
+        for y in y0..y1 {
+            let py = y as f32 + 0.5 - cy;
+            // The glow's pixels in this row: d2 grows with the distance from `cx`, so they are
+            // one run, found from the nearest column outwards.
+            if d2_at(mid, py) >= glow2 {
                 continue;
             }
-            let (mut lo, mut hi) = (mid, mid + 1);
-            while lo > y0 && d2_at(px, lo - 1) < glow2 {
+            // Start from the run's analytic ends and settle them with the exact test.
+            let half = (glow2 - py * py).max(0.0).sqrt();
+            let mut lo = ((cx - half - 0.5).max(0.0).ceil() as usize).clamp(x0, mid);
+            while lo > x0 && d2_at(lo - 1, py) < glow2 {
                 lo -= 1;
             }
-            while hi < y1 && d2_at(px, hi) < glow2 {
+            while d2_at(lo, py) >= glow2 {
+                lo += 1; // stops at `mid` at the latest
+            }
+            let mut hi = ((cx + half - 0.5).max(0.0) as usize + 1).clamp(mid + 1, x1);
+            while hi < x1 && d2_at(hi, py) < glow2 {
                 hi += 1;
             }
-            for y in lo..hi {
-                if near
-                    .clone()
-                    .any(|s| s.rows.0 <= y as u32 && (y as u32) < s.rows.1)
-                {
-                    continue; // a nearer solid hides the light here
-                }
-                let d2 = d2_at(px, y);
-                let i = (y * w + x) * 3;
-                if d2 <= r2 {
-                    out[i..i + 3].copy_from_slice(&lc);
-                    continue;
-                }
+            while d2_at(hi - 1, py) >= glow2 {
+                hi -= 1; // stops at `mid + 1` at the latest
+            }
+            // Alpha in 1/256 over the run, in a loop the compiler vectorises (the square root
+            // and the division dominate): 256 inside the disc (the blend below then gives
+            // the light's own colour exactly), 0 where a nearer solid hides the light (the
+            // pixel stays exactly as it is; a row hides there exactly when it lies within the
+            // solid's rows).
+            alpha.resize(w, 0);
+            let alpha = &mut alpha[..hi - lo];
+            for (j, a) in alpha.iter_mut().enumerate() {
+                let d2 = d2_at(lo + j, py);
                 let t = 1.0 - (d2.sqrt() - r) / (glow - r);
-                let a = (0.8 * 256.0 * t * t) as i32; // alpha in 1/256
-                for k in 0..3 {
-                    let old = out[i + k] as i32;
-                    out[i + k] = (old + (((lc[k] as i32 - old) * a + 128) >> 8)) as u8;
+                let blend = (0.8 * 256.0 * t * t) as i32;
+                *a = if d2 <= r2 { 256 } else { blend };
+            }
+            if any_nearer {
+                for (x, a) in (lo..hi).zip(alpha.iter_mut()) {
+                    let hidden = self
+                        .column_spans(x, n)
+                        .iter()
+                        .any(|s| s.z < forward && s.rows.0 <= y as u32 && (y as u32) < s.rows.1);
+                    if hidden {
+                        *a = 0;
+                    }
+                }
+            }
+            let row = &mut out[(y * w + lo) * 3..(y * w + hi) * 3];
+            for (px, &a) in row.chunks_exact_mut(3).zip(alpha.iter()) {
+                for (v, &l) in px.iter_mut().zip(&lc) {
+                    let old = *v as i32;
+                    *v = (old + (((l as i32 - old) * a + 128) >> 8)) as u8;
                 }
             }
         }
@@ -425,11 +461,13 @@ struct ColumnHits {
 }
 
 impl ColumnHits {
-    fn clear(&mut self) {
-        self.z.clear();
-        self.d.clear();
-        self.rows.clear();
-        self.solid.clear();
+    /// Room for `n` hits.
+    fn reserve(&mut self, n: usize) {
+        self.z.resize(n, 0.0);
+        self.d.resize(n, 0.0);
+        self.rows.resize(n, [0; 2]);
+        self.solid.resize(n, 0);
+        self.order.resize(n, 0);
     }
 }
 
