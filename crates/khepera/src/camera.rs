@@ -81,8 +81,9 @@ pub struct Camera {
     span_count: Vec<usize>,
     /// Scratch: one column's hits.
     hits: ColumnHits,
-    /// Scratch: the light's glow over one column's rows.
-    glow_alpha: Vec<i32>,
+    /// Scratch: the light's glow over one row's run, per pixel and per byte, and the light's
+    /// colour repeated over a row's bytes.
+    glow: GlowScratch,
     /// Per column, the first image row of floor not hidden by a solid standing across the
     /// horizon.
     floor_from: Vec<usize>,
@@ -130,7 +131,7 @@ impl Camera {
             spans: Vec::new(),
             span_count: vec![0; params.width],
             hits: ColumnHits::default(),
-            glow_alpha: Vec::new(),
+            glow: GlowScratch::default(),
             floor_from: vec![0; params.width],
             params,
         }
@@ -303,9 +304,9 @@ impl Camera {
                 }
             }
         }
-        let mut alpha = std::mem::take(&mut self.glow_alpha);
-        self.draw_light(world, pose, light, n, &mut alpha, out);
-        self.glow_alpha = alpha;
+        let mut glow = std::mem::take(&mut self.glow);
+        self.draw_light(world, pose, light, n, &mut glow, out);
+        self.glow = glow;
     }
 
     /// The visible spans of column `c`, far to near, for a scene of `n` solids.
@@ -340,7 +341,7 @@ impl Camera {
         pose: &Pose,
         light: [f32; 2],
         n: usize,
-        alpha: &mut Vec<i32>,
+        scratch: &mut GlowScratch,
         out: &mut [u8],
     ) {
         let (w, h) = (self.params.width, self.params.height);
@@ -377,6 +378,7 @@ impl Camera {
         let nearer = |x: usize| self.column_spans(x, n).iter().any(|s| s.z < forward);
         let any_nearer = (x0..x1).any(nearer);
         let mid = (cx.max(0.0) as usize).clamp(x0, x1 - 1);
+        scratch.prepare(w, lc);
         for y in y0..y1 {
             let py = y as f32 + 0.5 - cy;
             // The glow's pixels in this row: d2 grows with the distance from `cx`, so they are
@@ -386,7 +388,7 @@ impl Camera {
             }
             // Start from the run's analytic ends and settle them with the exact test.
             let half = (glow2 - py * py).max(0.0).sqrt();
-            let mut lo = ((cx - half - 0.5).max(0.0).ceil() as usize).clamp(x0, mid);
+            let mut lo = (ceil((cx - half - 0.5).max(0.0)) as usize).clamp(x0, mid);
             while lo > x0 && d2_at(lo - 1, py) < glow2 {
                 lo -= 1;
             }
@@ -405,12 +407,12 @@ impl Camera {
             // the light's own colour exactly), 0 where a nearer solid hides the light (the
             // pixel stays exactly as it is; a row hides there exactly when it lies within the
             // solid's rows).
-            alpha.resize(w, 0);
-            let alpha = &mut alpha[..hi - lo];
+            let alpha = &mut scratch.alpha[..hi - lo];
             for (j, a) in alpha.iter_mut().enumerate() {
                 let d2 = d2_at(lo + j, py);
                 let t = 1.0 - (d2.sqrt() - r) / (glow - r);
-                let blend = (0.8 * 256.0 * t * t) as i32;
+                // In [0, 204]: t is in [0, 1] outside the disc.
+                let blend = (0.8 * 256.0 * t * t) as i32 as u16;
                 *a = if d2 <= r2 { 256 } else { blend };
             }
             if any_nearer {
@@ -424,12 +426,20 @@ impl Camera {
                     }
                 }
             }
+            // The blend `old + (((l - old) a + 128) >> 8)`, written as
+            // `(old (256 - a) + l a + 128) >> 8`, the same integer (256 old is a multiple of
+            // 256) and never above 65408: byte by byte in 16-bit lanes, which vectorises.
+            let bytes = 3 * alpha.len();
+            for (s, &a) in scratch.spread[..bytes]
+                .chunks_exact_mut(3)
+                .zip(alpha.iter())
+            {
+                s.fill(a);
+            }
             let row = &mut out[(y * w + lo) * 3..(y * w + hi) * 3];
-            for (px, &a) in row.chunks_exact_mut(3).zip(alpha.iter()) {
-                for (v, &l) in px.iter_mut().zip(&lc) {
-                    let old = *v as i32;
-                    *v = (old + (((l as i32 - old) * a + 128) >> 8)) as u8;
-                }
+            let spread = &scratch.spread[..bytes];
+            for ((v, &a), &l) in row.iter_mut().zip(spread).zip(&scratch.light[..bytes]) {
+                *v = ((*v as u16 * (256 - a) + l * a + 128) >> 8) as u8;
             }
         }
     }
@@ -468,6 +478,28 @@ impl ColumnHits {
         self.rows.resize(n, [0; 2]);
         self.solid.resize(n, 0);
         self.order.resize(n, 0);
+    }
+}
+
+/// Scratch for the light's glow: alpha (in 1/256) per pixel and per byte of one row's run, and
+/// the light's colour repeated over a row's bytes.
+#[derive(Clone, Debug, Default)]
+struct GlowScratch {
+    alpha: Vec<u16>,
+    spread: Vec<u16>,
+    light: Vec<u16>,
+    light_colour: Option<Rgb>,
+}
+
+impl GlowScratch {
+    /// Room for a row of `w` pixels of a light of colour `lc`.
+    fn prepare(&mut self, w: usize, lc: Rgb) {
+        if self.light.len() != 3 * w || self.light_colour != Some(lc) {
+            self.alpha = vec![0; w];
+            self.spread = vec![0; 3 * w];
+            self.light = (0..3 * w).map(|i| lc[i % 3] as u16).collect();
+            self.light_colour = Some(lc);
+        }
     }
 }
 
