@@ -8,6 +8,9 @@
 //! every score is 0, no rule matches and [`best_match`](Matcher::best_match) returns `None`;
 //! the learner then applies its [`NoMatchPolicy`](crate::config::NoMatchPolicy).
 
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
 use serde::{Deserialize, Serialize};
 
 use crate::config::{CfcsConfig, Selection, TNorm};
@@ -45,7 +48,7 @@ pub struct Matcher {
     selection: Selection,
     scratch: PyramidScratch,
     /// Scan order: (bound on the bid or strength, IR degree, index).
-    by_bound: Vec<(f64, f32, usize)>,
+    by_bound: Vec<Candidate>,
 }
 
 impl Matcher {
@@ -166,15 +169,24 @@ impl Matcher {
         for (i, rule) in rules.rules().iter().enumerate() {
             let ir = self.ir_degree(rule, p);
             if ir > 0.0 && Some(i) != hint {
-                by_bound.push((ir as f64 * weight(rule), ir, i));
+                by_bound.push(Candidate {
+                    key: ir as f64 * weight(rule),
+                    ir,
+                    index: i,
+                });
             }
         }
-        by_bound.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.2.cmp(&b.2)));
-        let hinted = hint.map(|h| {
+        // A heap rather than a sort: the scan usually ends after a few rules.
+        let mut by_bound = BinaryHeap::from(by_bound);
+        let mut hinted = hint.map(|h| {
             let ir = self.ir_degree(&rules[h], p);
-            (ir as f64 * weight(&rules[h]), ir, h)
+            Candidate {
+                key: ir as f64 * weight(&rules[h]),
+                ir,
+                index: h,
+            }
         });
-        for &(key, ir, i) in hinted.iter().chain(by_bound.iter()) {
+        while let Some(Candidate { key, ir, index: i }) = hinted.take().or_else(|| by_bound.pop()) {
             let rule = &rules[i];
             let best_bid = best.map_or(0.0, |(_, _, b)| b);
             if ir <= 0.0 {
@@ -209,7 +221,7 @@ impl Matcher {
                 best = Some((i, MatchDegree { ir, camera, total }, bid));
             }
         }
-        self.by_bound = by_bound;
+        self.by_bound = by_bound.into_vec();
         best.map(|(i, d, _)| (i, d))
     }
 
@@ -237,12 +249,21 @@ impl Matcher {
         for (i, rule) in rules.rules().iter().enumerate() {
             let ir = self.ir_degree(rule, p);
             if ir >= threshold {
-                order.push((rule.strength, ir, i));
+                order.push(Candidate {
+                    key: rule.strength,
+                    ir,
+                    index: i,
+                });
             }
         }
-        order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.2.cmp(&b.2)));
+        let mut order = BinaryHeap::from(order);
         let mut best: Option<(usize, MatchDegree)> = None;
-        for &(strength, ir, i) in &order {
+        while let Some(Candidate {
+            key: strength,
+            ir,
+            index: i,
+        }) = order.pop()
+        {
             if best.is_some_and(|(j, _)| rules[j].strength > strength) {
                 break;
             }
@@ -259,10 +280,44 @@ impl Matcher {
                 best = Some((i, MatchDegree { ir, camera, total }));
             }
         }
-        self.by_bound = order;
+        self.by_bound = order.into_vec();
         best
     }
 }
+
+/// A rule waiting to be scored, ordered for the scan: a higher key first, then the lower index.
+/// A total order, so the heap yields the rules in the sorted order whatever its layout.
+#[derive(Clone, Copy, Debug)]
+struct Candidate {
+    /// The bound (or strength) the scan goes down by.
+    key: f64,
+    /// The rule's IR degree.
+    ir: f32,
+    /// The rule's index.
+    index: usize,
+}
+
+impl Ord for Candidate {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.key
+            .total_cmp(&other.key)
+            .then(other.index.cmp(&self.index))
+    }
+}
+
+impl PartialOrd for Candidate {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl PartialEq for Candidate {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+
+impl Eq for Candidate {}
 
 /// The tie rule as a total order: a higher bid wins, then a higher strength, then the lower
 /// index.
