@@ -103,8 +103,12 @@ pub fn reading_of_range(range: f32, max_range: f32) -> Option<f32> {
 
 /// World position and unit direction of sensor `i` of a robot at `pose`.
 pub fn sensor_ray(pose: &Pose, i: usize) -> (Point2<f32>, Vector2<f32>) {
+    sensor_ray_turned(pose, pose.theta.sin_cos(), i)
+}
+
+/// [`sensor_ray`] given `pose.theta.sin_cos()`, which all eight sensors share.
+fn sensor_ray_turned(pose: &Pose, (s, c): (f32, f32), i: usize) -> (Point2<f32>, Vector2<f32>) {
     let (sx, sy, deg) = IR_POSES[i];
-    let (s, c) = pose.theta.sin_cos();
     let origin = Point2::new(pose.x + c * sx - s * sy, pose.y + s * sx + c * sy);
     let a = pose.theta + deg.to_radians();
     (origin, Vector2::new(a.cos(), a.sin()))
@@ -119,8 +123,9 @@ pub fn read<R: Rng + ?Sized>(
 ) -> [IrReading; IR_COUNT] {
     let normal =
         (p.noise > 0.0).then(|| Normal::new(0.0f32, p.noise * p.max_value).expect("finite sd"));
+    let turn = pose.theta.sin_cos();
     std::array::from_fn(|i| {
-        let (o, d) = sensor_ray(pose, i);
+        let (o, d) = sensor_ray_turned(pose, turn, i);
         let distance = scene.cast_ray(o, d, p.range).map(|(t, _)| t);
         let mut raw = p.response(distance);
         if let Some(n) = &normal {
