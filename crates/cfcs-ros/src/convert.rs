@@ -260,6 +260,13 @@ pub fn decode_image(img: &msg::Image, out: &mut cfcs::Image) -> Result<(), Rejec
 pub fn decode_checked(img: &msg::Image, l: Layout, out: &mut cfcs::Image) {
     let (ow, oh) = (out.width(), out.height());
     let buf = out.rgb_mut();
+    if (l.width, l.height, l.bpp, l.map) == (ow, oh, 3, [0, 1, 2]) {
+        // rgb8 at the learner's size (our simulator's images): the same bytes, row by row.
+        for (y, dst) in buf.chunks_exact_mut(ow * 3).enumerate() {
+            dst.copy_from_slice(&img.data[y * l.step..y * l.step + ow * 3]);
+        }
+        return;
+    }
     for y in 0..oh {
         let sy = y * l.height / oh;
         let row = &img.data[sy * l.step..];
@@ -427,6 +434,28 @@ mod tests {
             decode_image(&m, &mut out),
             Err(Rejected::Encoding(_))
         ));
+    }
+
+    /// rgb8 at the learner's size is copied row by row, padding past each row's pixels left
+    /// out, exactly as the general path reads it.
+    #[test]
+    fn rgb8_at_the_learners_size_is_copied_row_by_row() {
+        let (w, h, step) = (5, 3, 17);
+        let data: Vec<u8> = (0..step * h).map(|i| (i * 13 % 256) as u8).collect();
+        let m = msg::Image {
+            height: h as u32,
+            width: w as u32,
+            encoding: "rgb8".into(),
+            step: step as u32,
+            data: data.clone(),
+            ..Default::default()
+        };
+        let mut out = cfcs::Image::black(w, h);
+        decode_image(&m, &mut out).unwrap();
+        let want: Vec<u8> = (0..h)
+            .flat_map(|y| data[y * step..y * step + 3 * w].to_vec())
+            .collect();
+        assert_eq!(out.rgb(), &want[..]);
     }
 
     #[test]

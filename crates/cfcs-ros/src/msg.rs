@@ -152,7 +152,9 @@ pub struct Image {
     pub is_bigendian: u8,
     /// Bytes per row.
     pub step: u32,
-    /// `step * height` bytes.
+    /// `step * height` bytes. Encoded as one run of bytes (the same CDR as a sequence of
+    /// `uint8`, without a serde call per byte: a 60x80 image is 14,400 of them).
+    #[serde(with = "serde_bytes")]
     pub data: Vec<u8>,
 }
 ros_type!(Image, "sensor_msgs", "Image");
@@ -579,3 +581,66 @@ ros_service!(
     StateFileResponse,
     "cfcs_msgs"
 );
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ros2_client::dds::rustdds::no_key::{DeserializerAdapter, SerializerAdapter};
+    use ros2_client::dds::rustdds::{
+        CDRDeserializerAdapter, CDRSerializerAdapter, RepresentationIdentifier,
+    };
+
+    /// `Image` as serde derives it without `serde_bytes`: one call per byte.
+    #[derive(Serialize)]
+    struct PlainImage {
+        header: Header,
+        height: u32,
+        width: u32,
+        encoding: String,
+        is_bigendian: u8,
+        step: u32,
+        data: Vec<u8>,
+    }
+
+    /// The image's bytes go on the wire exactly as a CDR sequence of `uint8` (alignment of the
+    /// length included), and come back as they went.
+    #[test]
+    fn image_data_is_the_cdr_of_a_byte_sequence() {
+        for (encoding, len) in [("rgb8", 14_400), ("mono8", 7), ("bgr", 0), ("x", 1)] {
+            let data: Vec<u8> = (0..len).map(|i| (i * 7 % 251) as u8).collect();
+            let header = Header {
+                frame_id: "camera".into(),
+                ..Header::default()
+            };
+            let image = Image {
+                header: header.clone(),
+                height: 1,
+                width: len as u32,
+                encoding: encoding.into(),
+                is_bigendian: 1,
+                step: len as u32,
+                data: data.clone(),
+            };
+            let plain = PlainImage {
+                header,
+                height: 1,
+                width: len as u32,
+                encoding: encoding.into(),
+                is_bigendian: 1,
+                step: len as u32,
+                data,
+            };
+            let bytes = CDRSerializerAdapter::<Image>::to_bytes(&image).unwrap();
+            assert_eq!(
+                bytes,
+                CDRSerializerAdapter::<PlainImage>::to_bytes(&plain).unwrap()
+            );
+            let back: Image = CDRDeserializerAdapter::<Image>::from_bytes(
+                &bytes,
+                RepresentationIdentifier::CDR_LE,
+            )
+            .unwrap();
+            assert_eq!(back, image);
+        }
+    }
+}
