@@ -67,9 +67,18 @@ fi
 
 log "building the project's image (docker/Dockerfile)"
 tb=$(date +%s)
+dangling() { "${PODMAN[@]}" images -q --no-trunc --filter dangling=true | sort -u; }
+before="$(dangling)"
 "${BUILD[@]}" "${CA_ARGS[@]}" -t localhost/cfcs:test -f docker/Dockerfile . >"$WORK/build.log" 2>&1 \
   || { tail -40 "$WORK/build.log" >&2; log "image build failed"; exit 1; }
 log "image built in $(( $(date +%s) - tb )) s"
+# The images this build left untagged (the builder stage, a previous cfcs:test), some 4.5 GB a
+# run: removed, and only those, so that repeated runs do not fill the disk.
+mapfile -t leftovers < <(comm -13 <(printf '%s\n' "$before") <(dangling) | grep .)
+if [ "${#leftovers[@]}" -gt 0 ]; then
+  "${PODMAN[@]}" rmi -f "${leftovers[@]}" >/dev/null 2>&1 || true
+  log "removed ${#leftovers[@]} untagged image(s) the build left"
+fi
 
 # A small learning run (seed 3: successes and rule GA runs), as the ROS equivalence test uses.
 OUT="$WORK/results"
