@@ -555,12 +555,9 @@ mod tests {
             let x = i as f32 / 2.0;
             xs.extend([x, x.next_down(), x.next_up()]);
         }
-        let mut z = 0x1234_5678_u32;
+        let mut rnd = crate::testing::uniform(0x1234_5678);
         for _ in 0..100_000 {
-            z ^= z << 13;
-            z ^= z >> 17;
-            z ^= z << 5;
-            xs.push(z as f32 / u32::MAX as f32 * 2100.0 - 20.0);
+            xs.push(rnd() * 2100.0 - 20.0);
         }
         for x in xs {
             assert_eq!(lut_index(x), reference(x), "x = {x}");

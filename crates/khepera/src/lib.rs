@@ -43,3 +43,19 @@ pub use ir::{reading_of_range, IrParams, IrReading, IR_COUNT};
 pub use robot::Pose;
 pub use sim::{EpisodeParams, Outcome, Run, Sim, SimParams, StepResult};
 pub use world::WorldSpec;
+
+/// Helpers of the unit tests.
+#[cfg(test)]
+mod testing {
+    /// A xorshift32 stream of uniform numbers in [0, 1] from `seed` (non-zero): cheap,
+    /// reproducible test inputs.
+    pub fn uniform(seed: u32) -> impl FnMut() -> f32 {
+        let mut z = seed;
+        move || {
+            z ^= z << 13;
+            z ^= z >> 17;
+            z ^= z << 5;
+            z as f32 / u32::MAX as f32
+        }
+    }
+}

@@ -67,25 +67,7 @@ impl Primitive {
     /// `cast_ray(iso, ray, max, true)` gives it (0 from inside).
     #[inline]
     pub fn cast(&self, origin: Point2<f32>, dir: Vector2<f32>, max: f32) -> Option<f32> {
-        let t = match *self {
-            Primitive::Aabb { centre, half } => {
-                let o = local(origin.coords - centre, IDENTITY);
-                slab(o, half, dir, max)
-            }
-            Primitive::Obb { centre, rot, half } => {
-                let o = local(origin.coords - centre, rot);
-                slab(o, half, local(dir, rot), max)
-            }
-            Primitive::Disc {
-                centre,
-                rot,
-                radius,
-            } => {
-                let o = local(origin.coords - centre, rot);
-                let c = o.x * o.x + o.y * o.y - radius * radius;
-                disc(o, c, local(dir, rot), max)
-            }
-        };
+        let t = self.from(origin).toi(dir, max);
         (t <= max).then_some(t)
     }
 
@@ -94,30 +76,70 @@ impl Primitive {
     pub fn cast_fan(&self, origin: Point2<f32>, dx: &[f32], dy: &[f32], max: f32, out: &mut [f32]) {
         let n = out.len();
         let (dx, dy) = (&dx[..n], &dy[..n]);
+        let from = self.from(origin);
+        for k in 0..n {
+            out[k] = from.toi(Vector2::new(dx[k], dy[k]), max);
+        }
+    }
+
+    /// The primitive as seen from `origin`: what its kernel needs once per origin.
+    #[inline(always)]
+    fn from(&self, origin: Point2<f32>) -> FromOrigin {
         match *self {
-            Primitive::Aabb { centre, half } => {
-                let o = local(origin.coords - centre, IDENTITY);
-                for k in 0..n {
-                    out[k] = slab(o, half, Vector2::new(dx[k], dy[k]), max);
-                }
-            }
-            Primitive::Obb { centre, rot, half } => {
-                let o = local(origin.coords - centre, rot);
-                for k in 0..n {
-                    out[k] = slab(o, half, local(Vector2::new(dx[k], dy[k]), rot), max);
-                }
-            }
+            Primitive::Aabb { centre, half } => FromOrigin::Aabb {
+                o: local(origin.coords - centre, IDENTITY),
+                half,
+            },
+            Primitive::Obb { centre, rot, half } => FromOrigin::Obb {
+                o: local(origin.coords - centre, rot),
+                rot,
+                half,
+            },
             Primitive::Disc {
                 centre,
                 rot,
                 radius,
             } => {
                 let o = local(origin.coords - centre, rot);
-                let c = o.x * o.x + o.y * o.y - radius * radius;
-                for k in 0..n {
-                    out[k] = disc(o, c, local(Vector2::new(dx[k], dy[k]), rot), max);
+                FromOrigin::Disc {
+                    o,
+                    rot,
+                    c: o.x * o.x + o.y * o.y - radius * radius,
                 }
             }
+        }
+    }
+}
+
+/// A primitive seen from one origin: the origin in its frame (and, for a disc,
+/// `|o|^2 - r^2`).
+#[derive(Clone, Copy)]
+enum FromOrigin {
+    Aabb {
+        o: Vector2<f32>,
+        half: Vector2<f32>,
+    },
+    Obb {
+        o: Vector2<f32>,
+        rot: (f32, f32),
+        half: Vector2<f32>,
+    },
+    Disc {
+        o: Vector2<f32>,
+        rot: (f32, f32),
+        c: f32,
+    },
+}
+
+impl FromOrigin {
+    /// The time of impact of the ray along the world direction `d` (+inf for no hit or beyond
+    /// `max`).
+    #[inline(always)]
+    fn toi(&self, d: Vector2<f32>, max: f32) -> f32 {
+        match *self {
+            FromOrigin::Aabb { o, half } => slab(o, half, d, max),
+            FromOrigin::Obb { o, rot, half } => slab(o, half, local(d, rot), max),
+            FromOrigin::Disc { o, rot, c } => disc(o, c, local(d, rot), max),
         }
     }
 }
@@ -231,13 +253,7 @@ mod tests {
                 Isometry2::new(Vector2::new(0.2, 0.3), 1.0),
             ),
         ];
-        let mut z = 0x9e37_79b9_u32;
-        let mut rnd = || {
-            z ^= z << 13;
-            z ^= z >> 17;
-            z ^= z << 5;
-            z as f32 / u32::MAX as f32
-        };
+        let mut rnd = crate::testing::uniform(0x9e37_79b9);
         let mut checked = 0;
         for (shape, iso) in &shapes {
             let p = Primitive::of(shape, iso).unwrap();

@@ -135,27 +135,10 @@ impl Scene {
         best
     }
 
-    /// Every solid the ray enters within `max`, as (distance, solid index) in solid order; for
-    /// the camera's occlusion of short obstacles in front of taller walls.
-    pub fn cast_ray_all(
-        &self,
-        origin: Point2<f32>,
-        dir: Vector2<f32>,
-        max: f32,
-        out: &mut Vec<(f32, usize)>,
-    ) {
-        out.clear();
-        for (i, p) in self.prims.iter().enumerate() {
-            if let Some(toi) = p.cast(origin, dir, max) {
-                out.push((toi, i));
-            }
-        }
-    }
-
     /// A fan of rays from one `origin`, the ray `k` along `(dx[k], dy[k])`: the time of impact
     /// on solid `i` of ray `k` into `out[i * n + k]` (+inf beyond `max` or for no hit), with
-    /// `n = dx.len()`. The same hits as [`Scene::cast_ray_all`] ray by ray, computed solid by
-    /// solid over all rays at once (the camera's columns).
+    /// `n = dx.len()`: every solid each ray enters, computed solid by solid over all rays at
+    /// once (the camera's columns).
     pub fn cast_fan(
         &self,
         origin: Point2<f32>,
@@ -175,11 +158,6 @@ impl Scene {
     /// The solids: walls (south, east, north, west) first, then obstacles.
     pub fn solids(&self) -> &[Solid] {
         &self.solids
-    }
-
-    /// The solids' shapes as the ray kernels see them, in solid order.
-    pub fn primitives(&self) -> &[Primitive] {
-        &self.prims
     }
 
     /// Signed distance from a disc of `radius` at `p` to the nearest solid: negative by the
@@ -411,13 +389,7 @@ mod tests {
             WorldSpec::from_toml(crate::world::OBSTACLES).unwrap(),
         ] {
             let s = Scene::new(&world);
-            let mut z = 0x2545_f491_u32;
-            let mut rnd = || {
-                z ^= z << 13;
-                z ^= z >> 17;
-                z ^= z << 5;
-                z as f32 / u32::MAX as f32
-            };
+            let mut rnd = crate::testing::uniform(0x2545_f491);
             for _ in 0..20_000 {
                 let from = Point2::new(rnd(), rnd());
                 if s.clearance(from, r) < 0.0 {
