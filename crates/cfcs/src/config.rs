@@ -235,6 +235,21 @@ pub enum OffspringStrength {
     ParentsMean,
 }
 
+/// How the rule GA changes a gene it mutates (each gene with `rule_ga.mutation_prob`). An IR
+/// gene first becomes don't care with `rules.dont_care_prob` either way.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mutation {
+    /// A Gaussian step (`rule_ga.mutation_sd` on condition genes, twice that on the wheels),
+    /// clamped to the gene's range: a local search around the parents.
+    Gaussian,
+    /// The gene is drawn anew, uniformly over its range (Michalewicz's uniform mutation; the
+    /// real-coded counterpart of a binary GA's bit flip and of XCS's mutation to a random
+    /// action). Offspring of a rule base whose colours and actions have converged can still
+    /// reach any colour, position and action in one mutation.
+    Uniform,
+}
+
 /// How the rule GA chooses the rules its offspring replace (never a rule biased by the SLGA).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -280,6 +295,8 @@ pub struct RuleGaConfig {
     /// Standard deviation of a mutation's Gaussian step on a gene (genes live in [0, 1] or
     /// [-1, 1]).
     pub mutation_sd: f32,
+    /// How a mutated gene changes.
+    pub mutation: Mutation,
     /// Strength of a new offspring.
     pub offspring_strength: OffspringStrength,
     /// Which rules the offspring replace.
@@ -300,6 +317,7 @@ impl Default for RuleGaConfig {
             crossover_prob: 0.8,
             mutation_prob: 0.1,
             mutation_sd: 0.15,
+            mutation: Mutation::Uniform,
             offspring_strength: OffspringStrength::Initial,
             deletion: Deletion::Roulette,
             parents: Parents::Niche,
@@ -441,6 +459,7 @@ impl CfcsConfig {
         c.rule_ga.parents = Parents::Panmictic;
         c.rule_ga.deletion = Deletion::Weakest;
         c.rule_ga.idle_after = 0;
+        c.rule_ga.mutation = Mutation::Gaussian;
         c.slga.observe_matched_only = false;
         c.slga.collapse_repeats = false;
         c

@@ -6,7 +6,7 @@
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::config::{Deletion, OffspringStrength, RuleBaseConfig, RuleGaConfig};
+use crate::config::{Deletion, Mutation, OffspringStrength, RuleBaseConfig, RuleGaConfig};
 use crate::fuzzy::IrGene;
 use crate::rule::{Action, Condition, Rule};
 use crate::rule_base::RuleBase;
@@ -119,6 +119,14 @@ fn perturb<R: Rng + ?Sized>(x: f32, sd: f32, lo: f32, hi: f32, rng: &mut R) -> f
     (x + step).clamp(lo, hi)
 }
 
+/// A mutated value of gene `x` in `[lo, hi]`, as `kind` says.
+fn mutate<R: Rng + ?Sized>(kind: Mutation, x: f32, sd: f32, lo: f32, hi: f32, rng: &mut R) -> f32 {
+    match kind {
+        Mutation::Gaussian => perturb(x, sd, lo, hi, rng),
+        Mutation::Uniform => rng.random_range(lo..=hi),
+    }
+}
+
 fn pick<T, R: Rng + ?Sized>(a: T, b: T, rng: &mut R) -> T {
     if rng.random_bool(0.5) {
         a
@@ -149,14 +157,14 @@ fn offspring<R: Rng + ?Sized>(
         act.left = pick(a.action.left, b.action.left, rng);
         act.right = pick(a.action.right, b.action.right, rng);
     }
-    let (pm, sd) = (cfg.mutation_prob, cfg.mutation_sd);
+    let (pm, sd, kind) = (cfg.mutation_prob, cfg.mutation_sd, cfg.mutation);
     for g in cond.ir.iter_mut() {
         if rng.random_bool(pm) {
             *g = if rng.random_bool(rb.dont_care_prob) {
                 IrGene::DontCare
             } else {
                 match *g {
-                    IrGene::At(c) => IrGene::At(perturb(c, sd, 0.0, 1.0, rng)),
+                    IrGene::At(c) => IrGene::At(mutate(kind, c, sd, 0.0, 1.0, rng)),
                     IrGene::DontCare => IrGene::At(rng.random_range(0.0..=1.0)),
                 }
             };
@@ -165,17 +173,17 @@ fn offspring<R: Rng + ?Sized>(
     let cam = &mut cond.camera;
     for x in [&mut cam.u, &mut cam.v] {
         if rng.random_bool(pm) {
-            *x = perturb(*x, sd, 0.0, 1.0, rng);
+            *x = mutate(kind, *x, sd, 0.0, 1.0, rng);
         }
     }
     for x in cam.colour.iter_mut() {
         if rng.random_bool(pm) {
-            *x = perturb(*x, sd, 0.0, 1.0, rng);
+            *x = mutate(kind, *x, sd, 0.0, 1.0, rng);
         }
     }
     for x in [&mut act.left, &mut act.right] {
         if rng.random_bool(pm) {
-            *x = perturb(*x, 2.0 * sd, -1.0, 1.0, rng);
+            *x = mutate(kind, *x, 2.0 * sd, -1.0, 1.0, rng);
         }
     }
     (cond, act)
@@ -327,6 +335,45 @@ mod tests {
         // tournaments pick the weakest more often.
         assert!((300..600).contains(&weakest_hits[0]), "{weakest_hits:?}");
         assert!(weakest_hits[0] < weakest_hits[1] && weakest_hits[1] < weakest_hits[2]);
+    }
+
+    /// Offspring of one parent with itself, every gene mutated, as `kind` says; the spread of
+    /// their left wheels and colour reds.
+    fn mutated_spread(kind: Mutation) -> (f32, f32) {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let rb = RuleBaseConfig::default();
+        let mut parent = Rule::random(&mut rng, &rb, 0, 0);
+        parent.action.left = 0.9;
+        parent.condition.camera.colour[0] = 0.9;
+        let cfg = RuleGaConfig {
+            mutation_prob: 1.0,
+            mutation_sd: 0.01,
+            mutation: kind,
+            ..RuleGaConfig::default()
+        };
+        let (mut left, mut red) = ((f32::MAX, f32::MIN), (f32::MAX, f32::MIN));
+        for _ in 0..200 {
+            let (cond, act) = offspring(&parent, &parent, &cfg, &rb, &mut rng);
+            left = (left.0.min(act.left), left.1.max(act.left));
+            let r = cond.camera.colour[0];
+            red = (red.0.min(r), red.1.max(r));
+            assert!(Rule::new(cond, act, 0.0, 1, 0).is_valid());
+        }
+        (left.1 - left.0, red.1 - red.0)
+    }
+
+    #[test]
+    fn uniform_mutation_reaches_the_whole_range_and_gaussian_stays_near_the_parent() {
+        let (left, red) = mutated_spread(Mutation::Gaussian);
+        assert!(
+            left < 0.2 && red < 0.1,
+            "gaussian steps of sd 0.01: {left} {red}"
+        );
+        let (left, red) = mutated_spread(Mutation::Uniform);
+        assert!(
+            left > 1.8 && red > 0.9,
+            "uniform redraws over [-1, 1] and [0, 1]: {left} {red}"
+        );
     }
 
     #[test]
