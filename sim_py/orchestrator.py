@@ -94,6 +94,7 @@ class Orchestrator:
         if executor is None:
             self.executor.add_node(node)
         p = (ns.rstrip("/") + "/") if ns else ""
+        self.prefix = p
         self.reset = node.create_client(ResetEpisode, p + "reset_episode")
         self.end = node.create_client(EndEpisode, p + "cfcs/end_episode")
         self.save = node.create_client(StateFile, p + "cfcs/save_state")
@@ -157,10 +158,12 @@ class Orchestrator:
             raise RuntimeError(f"cfcs/save_state refused: {r.message}")
         return r.path
 
-    def episode(self, run_seed, episode, episode_timeout):
+    def episode(self, run_seed, episode, episode_timeout, max_reruns=5):
         """Runs one episode; returns (final EpisodeStatus, EndEpisode response). If the nodes
-        are restarted before it ends, it is run again from its start."""
-        while True:
+        are restarted before it ends, or the brain that ends it did not live it (it was resumed
+        from its checkpoint after the simulator ended the episode), it is run again from its
+        start, at most `max_reruns` times."""
+        for run in range(max_reruns + 1):
             self.restarted = False
             self.finals.pop(episode, None)
             # The simulator answers a retry from this client without restarting the episode.
@@ -175,14 +178,21 @@ class Orchestrator:
             if self.restarted:
                 self.node.get_logger().warn(f"nodes restarted during episode {episode}: running it again")
                 continue
-            break
-        st = self.finals.pop(episode)
-        # Numbered, so the brain answers a retry from cache instead of learning twice.
-        e = self.call(self.end, EndEpisode.Request(episode=episode, reward=st.reward),
-                      "cfcs/end_episode", retries=2)
-        if not e.success:
-            raise RuntimeError(f"cfcs/end_episode refused: {e.message}")
-        return st, e
+            st = self.finals.pop(episode)
+            # Numbered, so the brain answers a retry from cache instead of learning twice.
+            e = self.call(self.end, EndEpisode.Request(episode=episode, reward=st.reward),
+                          "cfcs/end_episode", retries=2)
+            if not e.success and e.message.startswith("not lived:"):
+                self.node.get_logger().warn(f"episode {episode}: {e.message}")
+                # The simulator takes a repeated reset from the same client for a retry of the
+                # episode under way; a new client's reset starts the episode again.
+                self.node.destroy_client(self.reset)
+                self.reset = self.node.create_client(ResetEpisode, self.prefix + "reset_episode")
+                continue
+            if not e.success:
+                raise RuntimeError(f"cfcs/end_episode refused: {e.message}")
+            return st, e
+        raise RuntimeError(f"episode {episode} was run {max_reruns + 1} times without ending")
 
 
 def write_csv(path, fields, rows):

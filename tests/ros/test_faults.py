@@ -169,6 +169,56 @@ class BrainRestartTest(unittest.TestCase):
             c.close()
 
 
+class EndRaceTest(unittest.TestCase):
+    def test_a_brain_killed_between_the_sims_end_and_its_own_is_run_again(self):
+        """The brain is SIGKILLed after the simulator ended episode 6 and before the orchestrator
+        asks the brain to end it (a hook on the orchestrator's call). The restarted brain,
+        resumed from the checkpoint of episode 5, did not live episode 6 and refuses to end it
+        ("not lived"); the orchestrator runs it again, so the run equals the in-process one.
+        Before the fix the new brain ended episode 6 without a decision."""
+        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-ros-test-")
+        cfg = write_config(tmp, "interval_episodes = 5\nmax_intervals = 2\nfrozen_episodes = 0\n"
+                                "[sim.episode]\nmax_steps = 40\n")
+        ckpt = os.path.join(tmp, "checkpoint.json")
+        bargs = ["--ros-args", "-p", f"config_file:={cfg}", "-p", "seed:=2", "-p", f"checkpoint_path:={ckpt}",
+                 "-p", "resume:=true"]
+        sim = Proc("khepera_sim", ["--ros-args", "-p", f"config_file:={cfg}"], d, tmp)
+        procs = {"brain": Proc("cfcs_brain", bargs, d, tmp)}
+        up(sim, procs["brain"])
+        c = Client(d)
+        killed = []
+        try:
+            orch = orchestrator.Orchestrator(c.node, executor=c.executor)
+            orch.wait_for_nodes(20)
+            call = orch.call
+
+            def hooked(client, req, what, **kw):
+                if what == "cfcs/end_episode" and req.episode == 6 and not killed:
+                    killed.append(procs["brain"].log_path)
+                    procs["brain"].stop(signal.SIGKILL)
+                    procs["brain"] = Proc("cfcs_brain", bargs, d, tmp)
+                    up(procs["brain"])
+                return call(client, req, what, **kw)
+            orch.call = hooked
+            out = os.path.join(tmp, "out")
+            s = orchestrator.train(orch, orchestrator.load_config(cfg), 2, "ccs", out, progress=False)
+            self.assertTrue(killed, "the brain was never killed")
+            self.assertEqual(s["run"]["episodes"], 10)
+            ref = in_process_files(cfg, 2, os.path.join(tmp, "inproc"))
+            self.assertEqual(read_run(out), ref, "the run differs from the in-process one")
+            with open(procs["brain"].log_path) as f:
+                log = f.read()
+            self.assertIn("resumed from checkpoint", log)
+            self.assertIn("the checkpoint holds episode 5 ended", log)
+            self.assertIn("not lived", log)
+            print("\n  end race: brain SIGKILLed between the simulator's end of episode 6 and its own; "
+                  "the new brain refused it, the orchestrator ran it again, the run equals the in-process one")
+        finally:
+            sim.stop()
+            procs["brain"].stop()
+            c.close()
+
+
 class OrchestratorRetryTest(unittest.TestCase):
     def test_a_lost_reply_is_retried_and_answered_once(self):
         """The orchestrator's retry loop against a server whose first reply is lost: the server

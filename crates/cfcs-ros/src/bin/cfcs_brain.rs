@@ -11,7 +11,9 @@ use std::time::Instant;
 use anyhow::Result;
 use cfcs_ros::args::RosArgs;
 use cfcs_ros::brain::params::BrainParams;
-use cfcs_ros::brain::{make_learner, BrainEvent, BrainNode, BrainPublish, BrainReply};
+use cfcs_ros::brain::{
+    make_learner, resumes_checkpoint, BrainEvent, BrainNode, BrainPublish, BrainReply,
+};
 use cfcs_ros::dds::{domain_id, reliable};
 use cfcs_ros::msg::{DiagnosticArray, EndEpisode, Float64, Image, Range, RuleBase, StateFile};
 use cfcs_ros::params::{NodeParams, ParamTable};
@@ -38,10 +40,12 @@ fn undecodable(topic: &'static str, e: impl std::fmt::Debug) -> BrainEvent {
 async fn run(args: RosArgs) -> Result<()> {
     let table = ParamTable::new(BrainParams::specs(), &args.params)?;
     let p = BrainParams::read(&table)?;
+    let resumed = resumes_checkpoint(&p);
     let (learner, origin) = make_learner(&p)?;
     let (_ctx, mut sh, mut changes) = Shell::new(args, &table)?;
     let fq = sh.args.fully_qualified_node();
     let mut brain = BrainNode::new(p.clone(), learner, &fq);
+    let resume_note = resumed.then(|| brain.resumed());
     let qos = p.profile.sensor_qos();
     let ranges = (0..8)
         .map(|i| sh.subscription::<Range>(&p.profile.ir_topics[i], qos.clone()))
@@ -57,6 +61,9 @@ async fn run(args: RosArgs) -> Result<()> {
     sh.spin()?;
     if let Some(o) = &origin {
         sh.log(Info, o);
+    }
+    if let Some(n) = &resume_note {
+        sh.log(Info, n);
     }
     sh.log(Info, &brain.up_line(domain_id()?));
     let mut range_stream = indexed(&ranges);

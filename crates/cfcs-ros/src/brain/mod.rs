@@ -113,6 +113,9 @@ pub struct BrainNode {
     last_matched: u32,
     tally: EpisodeTally,
     last_end: Option<(u64, EndEpisodeResponse)>,
+    /// The learner's decision count when it was resumed from the checkpoint: until it decides
+    /// again, a numbered episode it is asked to end was lived by the brain that died.
+    resumed_at: Option<u64>,
     /// Inputs refused, per reason.
     pub rejected: BTreeMap<&'static str, u64>,
     latency: Latency,
@@ -167,11 +170,52 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StateFileError> {
     Ok(())
 }
 
+/// Whether [`make_learner`] resumes from the checkpoint: `resume` is set and the checkpoint
+/// exists. Such a brain is then told so with [`BrainNode::resumed`].
+pub fn resumes_checkpoint(p: &BrainParams) -> bool {
+    p.resume && !p.checkpoint_path.is_empty() && Path::new(&p.checkpoint_path).exists()
+}
+
+/// The file next to checkpoint `path` that names the episode the checkpoint ended last and
+/// the response that end gave (`<path>.end.json`).
+pub fn end_record_path(path: &Path) -> PathBuf {
+    let mut name = path.as_os_str().to_owned();
+    name.push(".end.json");
+    PathBuf::from(name)
+}
+
+/// What [`end_record_path`] holds.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct EndRecord {
+    /// The numbered episode ended.
+    episode: u64,
+    /// The learner's episode count after it: the record describes a checkpoint only if the
+    /// checkpoint holds this many episodes.
+    episodes: u64,
+    response: EndEpisodeResponse,
+}
+
+/// The response to an end of an episode this brain did not live: it was resumed from its
+/// checkpoint and has not decided since, so the episode's decisions died with the brain before
+/// it (the caller runs the episode again). The message starts with `not lived:`.
+fn not_lived(episode: u64, episodes: u64) -> EndEpisodeResponse {
+    EndEpisodeResponse {
+        success: false,
+        message: format!(
+            "not lived: episode {episode} was lived by a brain that stopped before ending it; \
+             this one resumed from its checkpoint at {episodes} episodes and has not decided \
+             since, so the episode must be run again"
+        ),
+        episodes,
+        ..EndEpisodeResponse::default()
+    }
+}
+
 /// The learner the parameters ask for: from the checkpoint when resuming and it exists, else
 /// from `state_file`, else a new one from the configuration; and the line that says which.
 pub fn make_learner(p: &BrainParams) -> Result<(Learner, Option<String>), NodeError> {
     let checkpoint = &p.checkpoint_path;
-    if p.resume && !checkpoint.is_empty() && Path::new(checkpoint).exists() {
+    if resumes_checkpoint(p) {
         let mut l = read_state(Path::new(checkpoint))?;
         l.set_learning(p.learning);
         let why = format!(
@@ -218,6 +262,7 @@ impl BrainNode {
             last_matched: 0,
             tally: EpisodeTally::default(),
             last_end: None,
+            resumed_at: None,
             rejected: BTreeMap::new(),
             latency: Latency::default(),
             last_perception: None,
@@ -232,6 +277,33 @@ impl BrainNode {
     /// The learner.
     pub fn learner(&self) -> &Learner {
         &self.learner
+    }
+
+    /// Tells the brain that its learner was resumed from `checkpoint_path`
+    /// ([`resumes_checkpoint`]). It takes over the checkpoint's end record when the record
+    /// describes that checkpoint, so a retried end of the episode the checkpoint holds is
+    /// answered as before; and until it decides, it refuses to end any other numbered episode
+    /// ([`not_lived`]): a brain that died mid-episode, or after the simulator ended the
+    /// episode but before this end, lived it, not this one. Returns what it found, to log.
+    pub fn resumed(&mut self) -> String {
+        let episodes = self.learner.counters().episodes;
+        self.resumed_at = Some(self.learner.counters().steps);
+        let path = end_record_path(Path::new(&self.params.checkpoint_path));
+        let record = std::fs::read_to_string(&path)
+            .ok()
+            .and_then(|t| serde_json::from_str::<EndRecord>(&t).ok());
+        match record {
+            Some(r) if r.episodes == episodes => {
+                self.last_end = Some((r.episode, r.response));
+                format!("the checkpoint holds episode {} ended", r.episode)
+            }
+            Some(r) => format!(
+                "end record {} is for {} episodes, the checkpoint holds {episodes}: ignored",
+                path.display(),
+                r.episodes
+            ),
+            None => format!("no end record at {}", path.display()),
+        }
     }
 
     /// The parameters (with the current value of the dynamic ones).
@@ -299,7 +371,9 @@ impl BrainNode {
                 }
             }
             BrainEvent::EndEpisode(req) => {
+                let before = self.learner.counters().episodes;
                 let resp = self.end_episode(req.episode, req.reward);
+                let ended = self.learner.counters().episodes != before;
                 if !resp.success && self.throttle.hit("end_reward", now) {
                     out.log(LogLevel::Warn, resp.message.clone());
                 }
@@ -310,9 +384,9 @@ impl BrainNode {
                     frame_id: String::new(),
                 })));
                 let every = self.params.checkpoint_every;
-                if every > 0 && resp.episodes % every == 0 {
+                if ended && every > 0 && resp.episodes % every == 0 {
                     if let Some(p) = self.state_path("") {
-                        if let Err(e) = self.save(&p) {
+                        if let Err(e) = self.checkpoint(&p) {
                             out.log(
                                 LogLevel::Error,
                                 format!("checkpoint {} failed: {e}", p.display()),
@@ -488,6 +562,10 @@ impl BrainNode {
                 return r.clone();
             }
         }
+        let c = self.learner.counters();
+        if episode != 0 && self.resumed_at == Some(c.steps) {
+            return not_lived(episode, c.episodes);
+        }
         let ok = self.reward(reward).is_ok();
         let report = self.learner.end_episode();
         let t = std::mem::take(&mut self.tally);
@@ -529,6 +607,23 @@ impl BrainNode {
         (!p.is_empty()).then(|| PathBuf::from(p))
     }
 
+    /// A checkpoint: the end record of the last numbered episode ended (when there is one),
+    /// then the learner's state, each written atomically. A brain that dies between the two
+    /// leaves a record for one episode more than the state holds, which [`BrainNode::resumed`]
+    /// ignores.
+    fn checkpoint(&self, path: &Path) -> Result<(), StateFileError> {
+        if let Some((episode, response)) = &self.last_end {
+            let record = EndRecord {
+                episode: *episode,
+                episodes: self.learner.counters().episodes,
+                response: response.clone(),
+            };
+            let text = serde_json::to_string(&record).expect("an end record serialises");
+            write_atomic(&end_record_path(path), text.as_bytes())?;
+        }
+        self.save(path)
+    }
+
     /// Saves the learner's exact state atomically.
     pub fn save(&self, path: &Path) -> Result<(), StateFileError> {
         write_atomic(path, self.learner.save_json().as_bytes())
@@ -541,6 +636,7 @@ impl BrainNode {
         self.learner.set_learning(self.params.learning);
         self.last = None;
         self.last_end = None;
+        self.resumed_at = None;
         self.tally = EpisodeTally::default();
         Ok(())
     }

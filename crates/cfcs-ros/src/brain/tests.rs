@@ -587,3 +587,127 @@ fn a_range_with_a_foreign_stamp_does_not_delay_the_step() {
         "stray ranges never move the time base"
     );
 }
+
+/// The brain's reply to `cfcs/end_episode`.
+fn end_reply(b: &mut BrainNode, episode: u64, reward: f64) -> EndEpisodeResponse {
+    let out = b.handle(
+        BrainEvent::EndEpisode(EndEpisodeRequest { episode, reward }),
+        Instant::now(),
+        T0,
+    );
+    match out.reply {
+        Some(BrainReply::EndEpisode(r)) => r,
+        r => panic!("{r:?}"),
+    }
+}
+
+/// A brain checkpointing every episode to `path`, resumed from it when `resume`.
+fn checkpointing(path: &Path, resume: bool) -> BrainNode {
+    let mut p = BrainParams::defaults();
+    p.checkpoint_path = path.display().to_string();
+    p.checkpoint_every = 1;
+    p.resume = resume;
+    if resume {
+        assert!(resumes_checkpoint(&p));
+        let (learner, _) = make_learner(&p).unwrap();
+        let mut b = BrainNode::new(p, learner, "/cfcs_brain");
+        b.resumed();
+        b
+    } else {
+        brain_with(p)
+    }
+}
+
+/// A lock-step world the brains of a test decide in, one perception after another.
+struct World {
+    sim: SimNode,
+    sensors: Sensors,
+}
+
+impl World {
+    fn new() -> Self {
+        let mut sim = lock_step_sim();
+        let (_, sensors) = sim.reset(1, 1);
+        Self { sim, sensors }
+    }
+
+    /// `b` decides on the current perception, and the world steps.
+    fn decide(&mut self, b: &mut BrainNode) {
+        let twist = feed(b, &self.sensors, true).expect("a decision");
+        let CommandEffect::Stepped(s) = self.sim.command(&twist, Instant::now()).0 else {
+            panic!("the world steps")
+        };
+        self.sensors = *s;
+    }
+}
+
+#[test]
+fn a_resumed_brain_ends_only_episodes_it_lived_or_its_checkpoint_holds() {
+    let d = tempfile::tempdir().unwrap();
+    let path = d.path().join("ckpt.json");
+    let mut w = World::new();
+    let mut a = checkpointing(&path, false);
+    w.decide(&mut a);
+    let first = end_reply(&mut a, 1, -50.0);
+    assert!(first.success);
+    // Episode 2 is lived, and the brain dies before ending it (after the simulator did).
+    w.decide(&mut a);
+    drop(a);
+    let mut b = checkpointing(&path, true);
+    let state = b.learner().save_json();
+    let ckpt = std::fs::read(&path).unwrap();
+    assert_eq!(
+        end_reply(&mut b, 1, -50.0),
+        first,
+        "a retried end of episode 1"
+    );
+    let refused = end_reply(&mut b, 2, -50.0);
+    assert!(
+        !refused.success && refused.message.starts_with("not lived:"),
+        "{refused:?}"
+    );
+    assert_eq!(refused.episodes, 1);
+    assert_eq!(b.learner().save_json(), state, "nothing learned");
+    assert_eq!(std::fs::read(&path).unwrap(), ckpt, "no checkpoint written");
+    // Run again, episode 2 is this brain's own.
+    w.decide(&mut b);
+    let second = end_reply(&mut b, 2, -50.0);
+    assert!(second.success && second.episodes == 2, "{second:?}");
+    // This brain dies after its checkpoint but before its reply reached the caller: the next
+    // one answers the retry from the checkpoint's end record and learns nothing twice.
+    drop(b);
+    let mut c = checkpointing(&path, true);
+    let state = c.learner().save_json();
+    assert_eq!(end_reply(&mut c, 2, -50.0), second);
+    assert_eq!(c.learner().save_json(), state);
+}
+
+#[test]
+fn an_end_record_ahead_of_its_checkpoint_is_ignored() {
+    let d = tempfile::tempdir().unwrap();
+    let path = d.path().join("ckpt.json");
+    let mut w = World::new();
+    let mut a = checkpointing(&path, false);
+    for e in 1..=2 {
+        w.decide(&mut a);
+        end_reply(&mut a, e, -50.0);
+    }
+    let record = end_record_path(&path);
+    let ahead = std::fs::read(&record).unwrap();
+    drop(a);
+    // The state of episode 1 with the record of episode 2: a brain died between the two
+    // writes of the checkpoint of episode 2.
+    let mut w = World::new();
+    let mut one = checkpointing(&path, false);
+    w.decide(&mut one);
+    assert_eq!(end_reply(&mut one, 1, -50.0).episodes, 1);
+    std::fs::write(&record, &ahead).unwrap();
+    let mut p = BrainParams::defaults();
+    p.checkpoint_path = path.display().to_string();
+    p.resume = true;
+    let (learner, _) = make_learner(&p).unwrap();
+    let mut b = BrainNode::new(p, learner, "/cfcs_brain");
+    assert!(b.resumed().contains("ignored"));
+    let r = end_reply(&mut b, 2, -50.0);
+    assert!(r.message.starts_with("not lived:"), "{r:?}");
+}
