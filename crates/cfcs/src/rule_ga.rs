@@ -1,7 +1,8 @@
 //! The genetic search over rules in the classifier module ("GeneticSearchOfRulesInClassifier
-//! Module" of the paper's Fig. 2): parents drawn by roulette on strength, uniform crossover of
-//! genes, Gaussian mutation, offspring replacing the weakest rules. Rules the SLGA biases are
-//! never replaced ("preferentially survived ... such like the elitist selection").
+//! Module" of the paper's Fig. 2): parents drawn by roulette on strength (from the whole rule
+//! base or its niche), uniform crossover of genes, uniform or Gaussian mutation, offspring
+//! replacing idle rules first, then the weakest or roulette-drawn ones. Rules the SLGA biases
+//! are never replaced ("preferentially survived ... such like the elitist selection").
 
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
