@@ -25,6 +25,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from cfcs_msgs.msg import EpisodeStatus
 from cfcs_msgs.srv import EndEpisode, ResetEpisode, StateFile
 
+# Seconds before a reset_episode request is sent again: longer than the 5 s a node's service
+# may wait until the client can hear its reply (cfcs_ros::shell::REPLY_WAIT), so that a slow
+# discovery is not taken for a lost request (a retry repeats the episode's status message).
+RESET_TIMEOUT = 6.0
+# The same when an episode is run again after a restart, where a request sent before the new
+# simulator matched it is lost outright and a quick retry gets the run going again sooner.
+RESET_TIMEOUT_AFTER_RESTART = 2.0
+
 EPISODE_FIELDS = ["episode", "interval", "success", "steps", "reward", "collisions",
                   "distinct_rules", "biased_decisions", "covered_decisions"]
 INTERVAL_FIELDS = ["interval", "successes", "mean_steps", "mean_success_steps", "replacements",
@@ -144,9 +152,13 @@ class Orchestrator:
             if not self.spin_until(lambda: client.service_is_ready(), timeout):
                 continue
             fut = client.call_async(req)
-            if self.spin_until(fut.done, timeout):
+            # A restart during the wait (SIGUSR1) loses the request: send it again at once.
+            restarted = self.restarted
+            if self.spin_until(lambda: fut.done() or self.restarted != restarted, timeout) and fut.done():
                 return fut.result()
             client.remove_pending_request(fut)
+            if self.restarted != restarted:
+                continue
             self.node.get_logger().warn(f"{what}: no answer in {timeout} s "
                                         f"(attempt {attempt + 1}/{retries + 1})")
         raise NodeMissing(f"{what}: no answer after {retries + 1} attempts")
@@ -166,9 +178,13 @@ class Orchestrator:
         for run in range(max_reruns + 1):
             self.restarted = False
             self.finals.pop(episode, None)
-            # The simulator answers a retry from this client without restarting the episode.
+            # The simulator answers a retry from this client without restarting the episode
+            # (and publishes the episode's status again). It may hold its reply up to 5 s until
+            # it can be heard (cfcs_ros::shell::REPLY_WAIT), so a retry comes only after that.
             r = self.call(self.reset, ResetEpisode.Request(run_seed=run_seed, episode=episode),
-                          "reset_episode", retries=10, timeout=min(2.0, self.call_timeout))
+                          "reset_episode", retries=10,
+                          timeout=min(RESET_TIMEOUT_AFTER_RESTART if run else RESET_TIMEOUT,
+                                      self.call_timeout))
             if not r.success:
                 raise RuntimeError(f"reset_episode refused: {r.message}")
             ended = lambda: episode in self.finals or self.restarted
