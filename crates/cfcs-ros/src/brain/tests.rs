@@ -601,21 +601,26 @@ fn end_reply(b: &mut BrainNode, episode: u64, reward: f64) -> EndEpisodeResponse
     }
 }
 
-/// A brain checkpointing every episode to `path`, resumed from it when `resume`.
-fn checkpointing(path: &Path, resume: bool) -> BrainNode {
+/// A brain checkpointing every episode to `path`.
+fn checkpointing(path: &Path) -> BrainNode {
     let mut p = BrainParams::defaults();
     p.checkpoint_path = path.display().to_string();
     p.checkpoint_every = 1;
-    p.resume = resume;
-    if resume {
-        assert!(resumes_checkpoint(&p));
-        let (learner, _) = make_learner(&p).unwrap();
-        let mut b = BrainNode::new(p, learner, "/cfcs_brain");
-        b.resumed();
-        b
-    } else {
-        brain_with(p)
-    }
+    brain_with(p)
+}
+
+/// A brain resumed from checkpoint `path`, as `cfcs_brain` resumes one, and what
+/// [`BrainNode::resumed`] said.
+fn resumed_from(path: &Path) -> (BrainNode, String) {
+    let mut p = BrainParams::defaults();
+    p.checkpoint_path = path.display().to_string();
+    p.checkpoint_every = 1;
+    p.resume = true;
+    assert!(resumes_checkpoint(&p));
+    let (learner, _) = make_learner(&p).unwrap();
+    let mut b = BrainNode::new(p, learner, "/cfcs_brain");
+    let said = b.resumed();
+    (b, said)
 }
 
 /// A lock-step world the brains of a test decide in, one perception after another.
@@ -634,10 +639,7 @@ impl World {
     /// `b` decides on the current perception, and the world steps.
     fn decide(&mut self, b: &mut BrainNode) {
         let twist = feed(b, &self.sensors, true).expect("a decision");
-        let CommandEffect::Stepped(s) = self.sim.command(&twist, Instant::now()).0 else {
-            panic!("the world steps")
-        };
-        self.sensors = *s;
+        self.sensors = next(&mut self.sim, &twist);
     }
 }
 
@@ -646,14 +648,14 @@ fn a_resumed_brain_ends_only_episodes_it_lived_or_its_checkpoint_holds() {
     let d = tempfile::tempdir().unwrap();
     let path = d.path().join("ckpt.json");
     let mut w = World::new();
-    let mut a = checkpointing(&path, false);
+    let mut a = checkpointing(&path);
     w.decide(&mut a);
     let first = end_reply(&mut a, 1, -50.0);
     assert!(first.success);
     // Episode 2 is lived, and the brain dies before ending it (after the simulator did).
     w.decide(&mut a);
     drop(a);
-    let mut b = checkpointing(&path, true);
+    let (mut b, _) = resumed_from(&path);
     let state = b.learner().save_json();
     let ckpt = std::fs::read(&path).unwrap();
     assert_eq!(
@@ -676,7 +678,7 @@ fn a_resumed_brain_ends_only_episodes_it_lived_or_its_checkpoint_holds() {
     // This brain dies after its checkpoint but before its reply reached the caller: the next
     // one answers the retry from the checkpoint's end record and learns nothing twice.
     drop(b);
-    let mut c = checkpointing(&path, true);
+    let (mut c, _) = resumed_from(&path);
     let state = c.learner().save_json();
     assert_eq!(end_reply(&mut c, 2, -50.0), second);
     assert_eq!(c.learner().save_json(), state);
@@ -687,7 +689,7 @@ fn an_end_record_ahead_of_its_checkpoint_is_ignored() {
     let d = tempfile::tempdir().unwrap();
     let path = d.path().join("ckpt.json");
     let mut w = World::new();
-    let mut a = checkpointing(&path, false);
+    let mut a = checkpointing(&path);
     for e in 1..=2 {
         w.decide(&mut a);
         end_reply(&mut a, e, -50.0);
@@ -698,16 +700,12 @@ fn an_end_record_ahead_of_its_checkpoint_is_ignored() {
     // The state of episode 1 with the record of episode 2: a brain died between the two
     // writes of the checkpoint of episode 2.
     let mut w = World::new();
-    let mut one = checkpointing(&path, false);
+    let mut one = checkpointing(&path);
     w.decide(&mut one);
     assert_eq!(end_reply(&mut one, 1, -50.0).episodes, 1);
     std::fs::write(&record, &ahead).unwrap();
-    let mut p = BrainParams::defaults();
-    p.checkpoint_path = path.display().to_string();
-    p.resume = true;
-    let (learner, _) = make_learner(&p).unwrap();
-    let mut b = BrainNode::new(p, learner, "/cfcs_brain");
-    assert!(b.resumed().contains("ignored"));
+    let (mut b, said) = resumed_from(&path);
+    assert!(said.contains("ignored"), "{said}");
     let r = end_reply(&mut b, 2, -50.0);
     assert!(r.message.starts_with("not lived:"), "{r:?}");
 }
