@@ -29,8 +29,8 @@ from cfcs_msgs.srv import EndEpisode, ResetEpisode, StateFile
 # may wait until the client can hear its reply (cfcs_ros::shell::REPLY_WAIT), so that a slow
 # discovery is not taken for a lost request (a retry repeats the episode's status message).
 RESET_TIMEOUT = 6.0
-# The same when an episode is run again after a restart, where a request sent before the new
-# simulator matched it is lost outright and a quick retry gets the run going again sooner.
+# The same once the nodes were restarted during the episode, where a request sent before the
+# new simulator matched it is lost outright and a quick retry gets the run going again sooner.
 RESET_TIMEOUT_AFTER_RESTART = 2.0
 
 EPISODE_FIELDS = ["episode", "interval", "success", "steps", "reward", "collisions",
@@ -145,7 +145,10 @@ class Orchestrator:
                     raise NodeMissing(f"{who} not found after {timeout:.0f} s: is the node running "
                                       f"in this ROS_DOMAIN_ID ({os.environ.get('ROS_DOMAIN_ID', '0')})?")
 
-    def call(self, client, req, what, retries=0, timeout=None):
+    def call(self, client, req, what, retries=0, timeout=None, after_restart=None):
+        """Sends `req` and waits for the answer, up to `timeout` per attempt; a restart of the
+        nodes during the wait sends it again at once, then waits `after_restart` (when given)
+        per attempt, as a request sent before the new node matched it is lost."""
         timeout = timeout or self.call_timeout
         for attempt in range(retries + 1):
             # A restarted node is a new server: wait until it is matched before sending.
@@ -154,10 +157,12 @@ class Orchestrator:
             fut = client.call_async(req)
             # A restart during the wait (SIGUSR1) loses the request: send it again at once.
             restarted = self.restarted
-            if self.spin_until(lambda: fut.done() or self.restarted != restarted, timeout) and fut.done():
+            self.spin_until(lambda: fut.done() or self.restarted != restarted, timeout)
+            if fut.done():
                 return fut.result()
             client.remove_pending_request(fut)
             if self.restarted != restarted:
+                timeout = after_restart or timeout
                 continue
             self.node.get_logger().warn(f"{what}: no answer in {timeout} s "
                                         f"(attempt {attempt + 1}/{retries + 1})")
@@ -184,7 +189,8 @@ class Orchestrator:
             r = self.call(self.reset, ResetEpisode.Request(run_seed=run_seed, episode=episode),
                           "reset_episode", retries=10,
                           timeout=min(RESET_TIMEOUT_AFTER_RESTART if run else RESET_TIMEOUT,
-                                      self.call_timeout))
+                                      self.call_timeout),
+                          after_restart=RESET_TIMEOUT_AFTER_RESTART)
             if not r.success:
                 raise RuntimeError(f"reset_episode refused: {r.message}")
             ended = lambda: episode in self.finals or self.restarted
