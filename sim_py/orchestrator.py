@@ -233,33 +233,38 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
     episode_timeout = 30.0 + 0.5 * cfg["sim"]["episode"]["max_steps"]
     episodes, intervals = [], []
     crit, steps_total, t0 = None, 0, time.monotonic()
-    for interval in range(1, cap + 1):
-        succ, steps_sum, succ_steps, last = 0, 0, 0, None
-        for k in range(n):
-            ep = (interval - 1) * n + k + 1
-            st, e = orch.episode(seed, ep, episode_timeout)
-            success = st.outcome == EpisodeStatus.SUCCESS
-            succ += success
-            steps_sum += st.steps
-            succ_steps += st.steps if success else 0
-            episodes.append({"episode": ep, "interval": interval, "success": success,
-                             "steps": st.steps, "reward": float(st.reward),
-                             "collisions": st.collisions, "distinct_rules": e.distinct_rules,
-                             "biased_decisions": e.biased_decisions,
-                             "covered_decisions": e.covered_decisions})
-            last = e
-        steps_total += steps_sum
-        intervals.append({"interval": interval, "successes": succ, "mean_steps": steps_sum / n,
-                          "mean_success_steps": succ_steps / succ if succ else 0.0,
-                          "replacements": last.replacements, "covers": last.covers,
-                          "mean_strength": float(last.mean_strength)})
-        if progress:
-            el = time.monotonic() - t0
-            print(f"interval {interval}/{cap}: {succ}/{n} successes, {steps_sum / n:.0f} steps "
-                  f"per episode, {steps_total / el:.0f} steps/s", flush=True)
-        crit = criterion_interval([i["successes"] for i in intervals], cfg["criterion"])
-        if crit is not None:
-            break
+    interrupted = False
+    try:  # Ctrl-C: the episodes and intervals done so far are written all the same
+        for interval in range(1, cap + 1):
+            succ, steps_sum, succ_steps, last = 0, 0, 0, None
+            for k in range(n):
+                ep = (interval - 1) * n + k + 1
+                st, e = orch.episode(seed, ep, episode_timeout)
+                success = st.outcome == EpisodeStatus.SUCCESS
+                succ += success
+                steps_sum += st.steps
+                succ_steps += st.steps if success else 0
+                episodes.append({"episode": ep, "interval": interval, "success": success,
+                                 "steps": st.steps, "reward": float(st.reward),
+                                 "collisions": st.collisions, "distinct_rules": e.distinct_rules,
+                                 "biased_decisions": e.biased_decisions,
+                                 "covered_decisions": e.covered_decisions})
+                last = e
+            steps_total += steps_sum
+            intervals.append({"interval": interval, "successes": succ, "mean_steps": steps_sum / n,
+                              "mean_success_steps": succ_steps / succ if succ else 0.0,
+                              "replacements": last.replacements, "covers": last.covers,
+                              "mean_strength": float(last.mean_strength)})
+            if progress:
+                el = time.monotonic() - t0
+                print(f"interval {interval}/{cap}: {succ}/{n} successes, {steps_sum / n:.0f} steps "
+                      f"per episode, {steps_total / el:.0f} steps/s", flush=True)
+            crit = criterion_interval([i["successes"] for i in intervals], cfg["criterion"])
+            if crit is not None:
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+        steps_total = sum(e["steps"] for e in episodes)
     seconds = time.monotonic() - t0
     write_csv(os.path.join(out, "episodes.csv"), EPISODE_FIELDS, episodes)
     write_csv(os.path.join(out, "intervals.csv"), INTERVAL_FIELDS, intervals)
@@ -267,11 +272,12 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
                "domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0") or 0), "config": cfg,
                "run": {"seed": seed, "successes": [i["successes"] for i in intervals],
                        "criterion_interval": crit, "episodes": len(episodes),
-                       "steps": steps_total, "seconds": seconds}}
+                       "steps": steps_total, "seconds": seconds, "interrupted": interrupted}}
     with open(os.path.join(out, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write(f"# {arm.upper()} over ROS 2, seed {seed}\n\n"
+                f"{'- interrupted (Ctrl-C) after %d episodes' % len(episodes) + chr(10) if interrupted else ''}"
                 f"- terminal criterion: {'held at interval %d' % crit if crit else 'not reached'}"
                 f" ({cfg['criterion']['run']} successive intervals with more than "
                 f"{cfg['criterion']['successes']} successes of {n})\n"
@@ -304,6 +310,10 @@ def main(argv=None):
         signal.signal(signal.SIGUSR1, orch.nodes_restarted)
         orch.wait_for_nodes(a.wait)
         s = train(orch, cfg, a.seed, a.arm, a.out, a.max_intervals)
+        if s["run"]["interrupted"]:
+            print(f"orchestrator: interrupted after {s['run']['episodes']} episodes; "
+                  f"the results so far are in {a.out}", file=sys.stderr)
+            return 130
         if a.save_state:
             orch.save_state(os.path.abspath(os.path.join(a.out, a.save_state)))
         c = s["run"]["criterion_interval"]
@@ -313,6 +323,9 @@ def main(argv=None):
     except NodeMissing as e:
         print(f"orchestrator: {e}", file=sys.stderr)
         return 3
+    except KeyboardInterrupt:
+        print("orchestrator: interrupted", file=sys.stderr)
+        return 130
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

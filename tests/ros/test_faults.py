@@ -330,6 +330,127 @@ class DatagramTest(unittest.TestCase):
                 c.close()
 
 
+class InterruptTest(unittest.TestCase):
+    def test_ctrl_c_writes_the_episodes_done_so_far(self):
+        """Ctrl-C (or the launcher's SIGINT) during an episode: train() writes the episodes and
+        intervals done, marks the run interrupted, and raises nothing."""
+        from types import SimpleNamespace as NS
+
+        class Orch:
+            calls = 0
+
+            def episode(self, seed, ep, timeout):
+                self.calls += 1
+                if self.calls == 7:
+                    raise KeyboardInterrupt
+                return (NS(outcome=EpisodeStatus.SUCCESS, steps=10 + ep, reward=1.0, collisions=0),
+                        NS(distinct_rules=3, biased_decisions=0, covered_decisions=0, replacements=0,
+                           covers=0, mean_strength=1.0))
+        tmp = tempfile.mkdtemp(prefix="cfcs-interrupt-")
+        cfg = orchestrator.load_config(write_config(tmp))  # 4 episodes per interval
+        s = orchestrator.train(Orch(), cfg, 1, "ccs", tmp, progress=False)
+        self.assertTrue(s["run"]["interrupted"])
+        self.assertEqual((s["run"]["episodes"], s["run"]["steps"]), (6, sum(10 + e for e in range(1, 7))))
+        with open(os.path.join(tmp, "episodes.csv")) as f:
+            self.assertEqual(len(f.read().splitlines()), 1 + 6)
+        with open(os.path.join(tmp, "intervals.csv")) as f:
+            self.assertEqual(len(f.read().splitlines()), 1 + 1, "only the interval completed")
+        with open(os.path.join(tmp, "summary.md")) as f:
+            self.assertIn("interrupted (Ctrl-C) after 6 episodes", f.read())
+
+
+class UndecodableTest(unittest.TestCase):
+    def test_every_malformed_message_read_is_counted(self):
+        """Malformed CDR (a valid encapsulation header, then too few bytes) on cmd_vel, a range
+        and the image, paced so that no reader's keep-last history overflows: each node counts
+        every one. (In a flood, a reader's history replaces samples the node has not taken yet,
+        valid or not: those never reach the node, so they are not counted.)"""
+        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-undecodable-")
+        cfg = write_config(tmp)
+        common = ["--ros-args", "-p", f"config_file:={cfg}", "-p", "diagnostics_period:=0.2"]
+        sim, brain = Proc("khepera_sim", common, d, tmp), Proc("cfcs_brain", common, d, tmp)
+        up(sim, brain)
+        c = Client(d)
+        try:
+            n = c.node
+            diags = []
+            n.create_subscription(DiagnosticArray, "/diagnostics", diags.append, QOS)
+            pubs = [n.create_publisher(Twist, "/cmd_vel", QOS), n.create_publisher(Range, "/ir3", QOS),
+                    n.create_publisher(Image, "/camera/image_raw", QOS)]
+            self.assertTrue(c.spin_until(lambda: all(p.get_subscription_count() > 0 for p in pubs), 10))
+            c.spin_until(lambda: False, 0.5)  # the readers have matched this writer too
+            bad = b"\x00\x01\x00\x00\x01\x02\x03"  # CDR little-endian header, 3 bytes of body
+            N = 40
+            for _ in range(N):
+                for p in pubs:
+                    p.publish(bad)
+                c.spin_until(lambda: False, 0.01)
+            counts = lambda: (diag_values(diags, "simulator").get("undecodable_commands"),
+                              diag_values(diags, "brain").get("rejected_undecodable"))
+            c.spin_until(lambda: counts() == (str(N), str(2 * N)), 5)
+            self.assertEqual(counts(), (str(N), str(2 * N)),
+                             f"sim {diag_values(diags, 'simulator')}, brain {diag_values(diags, 'brain')}")
+            print(f"\n  undecodable: {N} twists, {N} ranges, {N} images sent; counted {counts()}")
+            self.assertIsNone(sim.p.poll())
+            self.assertIsNone(brain.p.poll())
+        finally:
+            self.assertEqual(sim.stop()[0], 0)
+            self.assertEqual(brain.stop()[0], 0)
+            c.close()
+
+
+class PreemptiveForeignTest(unittest.TestCase):
+    def test_a_stranger_commanding_before_the_brain_does_not_keep_the_world(self):
+        """In lock-step a publisher that commands before the brain is up pairs (no brain is
+        known yet) and steps the world; once the brain's ros_discovery_info names /cfcs_brain,
+        the brain takes over at once, although the stranger never falls silent."""
+        from cfcs_msgs.srv import ResetEpisode
+        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-preempt-")
+        cfg = write_config(tmp, "[sim.episode]\nmax_steps = 1000000\n")
+        common = ["--ros-args", "-p", f"config_file:={cfg}", "-p", "diagnostics_period:=0.2"]
+        sim = Proc("khepera_sim", common, d, tmp)
+        brain = None
+        up(sim)
+        c = Client(d)
+        try:
+            n = c.node
+            odoms, diags = [], []
+            n.create_subscription(Odometry, "/odom", odoms.append, QOS)
+            n.create_subscription(DiagnosticArray, "/diagnostics", diags.append, QOS)
+            cmd = n.create_publisher(Twist, "/cmd_vel", QOS)
+            stop = Twist()
+            stop.linear.y = MARK
+            n.create_timer(0.002, lambda: cmd.publish(stop))  # a stranger: "stand still"
+            reset = n.create_client(ResetEpisode, "/reset_episode")
+            self.assertTrue(c.call(reset, ResetEpisode.Request(run_seed=1, episode=1)).success)
+            pos = lambda o: (o.pose.pose.position.x, o.pose.pose.position.y)
+            self.assertTrue(c.spin_until(lambda: len(odoms) > 100, 20), sim.tail())
+            start = pos(odoms[0])
+            self.assertTrue(all(pos(o) == start for o in odoms), "the stranger's stops step the world")
+            stepped_by_stranger = len(odoms)
+            brain = Proc("cfcs_brain", common, d, tmp)
+            up(brain)
+            t_up = time.monotonic()
+            moved = lambda: any(pos(o) != start for o in odoms)
+            self.assertTrue(c.spin_until(moved, 10), f"the brain never stepped the world\n{sim.tail()}")
+            took = time.monotonic() - t_up
+            c.spin_until(lambda: False, 0.5)
+            sv = diag_values(diags, "simulator")
+            self.assertEqual(sv.get("brain_participants"), "1", sv)
+            self.assertGreaterEqual(int(sv["re_paired"]), 1, sv)
+            self.assertGreater(int(sv["foreign_commands"]), 0, sv)
+            with open(sim.log_path) as f:
+                self.assertIn("/cfcs_brain found", f.read())
+            print(f"\n  pre-emptive stranger: it stepped {stepped_by_stranger}+ steps alone; the brain moved the "
+                  f"robot {took:.2f} s after it was up; {sv['foreign_commands']} foreign twists ignored, "
+                  f"re-paired {sv['re_paired']} time(s)")
+        finally:
+            self.assertEqual(sim.stop()[0], 0)
+            if brain:
+                self.assertEqual(brain.stop()[0], 0)
+            c.close()
+
+
 class SimRestartTest(unittest.TestCase):
     """A khepera_sim restarted under a running brain (its clock starts again): the brain takes
     the new stamps as a new time base and commands again at once, in both clock modes."""

@@ -302,6 +302,8 @@ class NamespacedGraphTest(Graph):
         orchestrator.train(orch, orchestrator.load_config(self.config), 4, "ccs", out, progress=False)
         self.assertEqual(read_run(out), in_process_files(self.config, 4, os.path.join(self.tmp, "inproc")),
                          "namespaced and remapped graph, same episodes")
+        with open(self.sim.log_path) as f:
+            self.assertIn("/robot1/cfcs_brain found", f.read(), "the sim's brain_node is in its namespace")
         # use_sim_time: the brain stamps /diagnostics with the simulator's clock (seconds since
         # the first step, 0.1 s per step), not the wall clock.
         brain_diag = lambda: [d for d in diags if any(st.name == "/robot1/cfcs_brain: brain" for st in d.status)]

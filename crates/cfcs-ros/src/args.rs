@@ -212,6 +212,12 @@ impl RosArgs {
         }
     }
 
+    /// A node name made fully qualified: a relative name is in this node's namespace, `~/x`
+    /// under this node, an absolute one as it is (node names are not remapped).
+    pub fn qualify(&self, name: &str) -> String {
+        self.expand(name)
+    }
+
     /// Resolves a topic or service name as `rcl` does: expand relative and private names
     /// against the namespace and node, then apply the first remapping whose `from` expands to
     /// the same name.
@@ -326,6 +332,15 @@ mod tests {
         );
         assert_eq!(a.resolve("~/end_episode"), "/robot1/brain/end_episode");
         assert_eq!(a.resolve("/clock"), "/clock");
+        assert_eq!(a.qualify("cfcs_brain"), "/robot1/cfcs_brain");
+        assert_eq!(a.qualify("/cfcs_brain"), "/cfcs_brain");
+        assert_eq!(parse(&[]).qualify("cfcs_brain"), "/cfcs_brain");
+        let remapped = parse(&["--ros-args", "-r", "cfcs_brain:=/elsewhere"]);
+        assert_eq!(
+            remapped.qualify("cfcs_brain"),
+            "/cfcs_brain",
+            "node names are not remapped"
+        );
     }
 
     #[test]

@@ -18,6 +18,7 @@ use cfcs_ros::sim::params::SimNodeParams;
 use cfcs_ros::sim::{world_of, SimEvent, SimNode};
 use futures::StreamExt;
 use ros2_client::ros2::LogLevel::{Info, Warn};
+use ros2_client::NodeEvent;
 
 async fn run(args: RosArgs) -> Result<()> {
     let table = ParamTable::new(SimNodeParams::specs(), &args.params)?;
@@ -25,7 +26,14 @@ async fn run(args: RosArgs) -> Result<()> {
     let (world, sim_params, world_name) = world_of(&p)?;
     let (_ctx, mut sh, mut changes) = Shell::new(args, &table)?;
     let fq = sh.args.fully_qualified_node();
-    let mut core = SimNode::new(world, sim_params, p.clone(), &fq);
+    let node_params = SimNodeParams {
+        brain_node: match p.brain_node.as_str() {
+            "" => String::new(),
+            b => sh.args.qualify(b),
+        },
+        ..p.clone()
+    };
+    let mut core = SimNode::new(world, sim_params, node_params, &fq);
     let pubs = SimPublishers::new(&mut sh)?;
     let cmd = sh.subscription::<Twist>("cmd_vel", reliable(5))?;
     let reset = sh.server::<ResetEpisode>("reset_episode")?;
@@ -36,6 +44,12 @@ async fn run(args: RosArgs) -> Result<()> {
     let mut diag = period_timer(p.diagnostics_period);
     let mut cmds = Box::pin(cmd.async_stream());
     let mut resets = reset.requests();
+    // ros_discovery_info updates: which participant hosts the brain node.
+    let mut graph = Box::pin(
+        sh.node
+            .status_receiver()
+            .ok_or_else(|| anyhow::anyhow!("no spinner: no discovery events"))?,
+    );
     let stop = shutdown_signal();
     tokio::pin!(stop);
     loop {
@@ -51,6 +65,13 @@ async fn run(args: RosArgs) -> Result<()> {
                     SimEvent::Reset { client, request }
                 }
                 Err(e) => { sh.log(Warn, &format!("reset_episode request unreadable: {e:?}")); continue; }
+            },
+            Some(ev) = graph.next() => match ev {
+                NodeEvent::ParticipantEntities(p) => SimEvent::Participant(
+                    p.gid().to_bytes16(),
+                    p.nodes().iter().map(|n| n.fully_qualified_name()).collect(),
+                ),
+                NodeEvent::Graph(_) => continue,
             },
             Some((name, value)) = changes.recv() => SimEvent::Parameter(name, value),
             _ = ticker.tick() => SimEvent::Tick,

@@ -58,6 +58,9 @@ pub enum SimEvent {
     Command(Twist, [u8; 16]),
     /// A `cmd_vel` message that could not be decoded.
     Undecodable(String),
+    /// A participant's `ros_discovery_info`: its id and the fully qualified names of the nodes
+    /// it hosts now.
+    Participant([u8; 16], Vec<String>),
     /// `reset_episode` was called by `client` (an id of the requesting endpoint).
     Reset {
         /// The client.
@@ -188,12 +191,26 @@ pub struct SimNode {
     /// Lock-step: the writer whose commands step the world (the first to command, kept across
     /// episodes), and when it last did.
     paired: Option<([u8; 16], Instant)>,
+    /// Lock-step: the GUID prefixes of the participants that host the `brain_node`, as their
+    /// `ros_discovery_info` said.
+    brain_participants: std::collections::BTreeSet<[u8; 12]>,
     /// Counters.
     pub counters: SimCounters,
     node: SimNodeParams,
     name: String,
     last_sent: Option<Instant>,
     throttle: Throttle,
+}
+
+/// The GUID prefix (the participant's part) of a 16-byte endpoint or participant id.
+fn guid_prefix(id: &[u8; 16]) -> [u8; 12] {
+    let mut p = [0; 12];
+    p.copy_from_slice(&id[..12]);
+    p
+}
+
+fn hex(b: &[u8]) -> String {
+    b.iter().map(|x| format!("{x:02x}")).collect()
 }
 
 /// The world and simulator parameters the node's parameters ask for: the config file's (or the
@@ -240,6 +257,7 @@ impl SimNode {
             frame_prefix: node.frame_prefix.clone(),
             reset_by: None,
             paired: None,
+            brain_participants: Default::default(),
             counters: SimCounters::default(),
             node,
             name: name.to_string(),
@@ -298,6 +316,7 @@ impl SimNode {
                 }
                 self.effect(effect, now, &mut out);
             }
+            SimEvent::Participant(id, nodes) => self.participant(id, &nodes, &mut out),
             SimEvent::Undecodable(e) => {
                 self.counters.undecodable_commands += 1;
                 if self.throttle.hit("cmd_read", now) {
@@ -414,6 +433,7 @@ impl SimNode {
                     kv("repeated_resets", c.repeated_resets),
                     kv("foreign_commands", c.foreign_commands),
                     kv("re_paired", c.re_paired),
+                    kv("brain_participants", self.brain_participants.len() as u64),
                 ],
             }],
         }
@@ -543,11 +563,35 @@ impl SimNode {
         self.command_from(t, [0; 16], now)
     }
 
+    /// A participant's `ros_discovery_info`: whether it hosts the `brain_node` now.
+    fn participant(&mut self, id: [u8; 16], nodes: &[String], out: &mut SimOutputs) {
+        let brain = &self.node.brain_node;
+        let prefix = guid_prefix(&id);
+        if !brain.is_empty() && nodes.iter().any(|n| n == brain) {
+            if self.brain_participants.insert(prefix) {
+                out.log(
+                    LogLevel::Info,
+                    format!("{brain} found (participant {}): in lock-step only its commands step the world", hex(&prefix)),
+                );
+            }
+        } else {
+            self.brain_participants.remove(&prefix);
+        }
+    }
+
+    /// Whether writer `from` belongs to a participant hosting the brain node.
+    fn is_brain(&self, from: &[u8; 16]) -> bool {
+        self.brain_participants.contains(&guid_prefix(from))
+    }
+
     /// A `cmd_vel` command from writer `from`. Non-finite twists are counted and act as "stop"
     /// (so lock-step never stalls on a bad command); the reason is returned for the log. In
-    /// lock-step only the brain steps the world: the writer of the first command, across
-    /// episodes, until that writer is silent for `resend_period` (a restarted brain then takes
-    /// over); commands of any other writer are counted and ignored.
+    /// lock-step only the brain steps the world. Once a participant hosting `brain_node` is
+    /// known, that is the brain's writers: any other writer is foreign, and a brain's writer
+    /// takes over at once from a stranger that commanded first. Otherwise (no such node
+    /// known) it is the writer of the first command, across episodes. Either way, a new
+    /// writer replaces the paired one only after that one was silent for `resend_period` (a
+    /// restarted brain takes over). Commands of foreign writers are counted and ignored.
     pub fn command_from(
         &mut self,
         t: &Twist,
@@ -556,9 +600,15 @@ impl SimNode {
     ) -> (CommandEffect, Option<Rejected>) {
         self.counters.commands += 1;
         if self.mode == ClockMode::LockStep && self.phase == Phase::Running {
+            let brain_known = !self.brain_participants.is_empty();
+            if brain_known && !self.is_brain(&from) {
+                self.counters.foreign_commands += 1;
+                return (CommandEffect::Ignored, None);
+            }
             match self.paired {
                 Some((w, last)) if w != from => {
-                    if now.saturating_duration_since(last) < self.node.resend_period {
+                    let usurper = brain_known && !self.is_brain(&w);
+                    if !usurper && now.saturating_duration_since(last) < self.node.resend_period {
                         self.counters.foreign_commands += 1;
                         return (CommandEffect::Ignored, None);
                     }
@@ -829,6 +879,89 @@ mod tests {
             CommandEffect::Ignored
         ));
         assert!(stepped(&c.command_from(&go, stranger, later).0));
+    }
+
+    #[test]
+    fn once_the_brain_node_is_known_only_its_participant_steps_the_world() {
+        let with_brain = |brain_node: &str| {
+            SimNode::new(
+                WorldSpec::named_or_file("fig4").unwrap(),
+                SimParams::default(),
+                SimNodeParams {
+                    clock_mode: ClockMode::LockStep,
+                    brain_node: brain_node.into(),
+                    ..SimNodeParams::defaults()
+                },
+                "/khepera_sim",
+            )
+        };
+        let mut c = with_brain("/cfcs_brain");
+        let t0 = Instant::now();
+        c.reset(1, 1);
+        let go = c.wheels().to_twist(0.5, 0.5);
+        let stepped = |e: &CommandEffect| matches!(e, CommandEffect::Stepped(_));
+        // The brain's participant 1..1 and its writer; a stranger's participant 9..9.
+        let writer = |participant: u8, entity: u8| {
+            let mut id = [participant; 16];
+            id[12..].copy_from_slice(&[0, 0, entity, 3]);
+            id
+        };
+        let (brain_part, brain) = ([1; 16], writer(1, 3));
+        let stranger = [9; 16];
+        // A stranger commands before anyone is known: it pairs (the brain is not known yet).
+        assert!(stepped(&c.command_from(&go, stranger, t0).0));
+        let nodes = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        c.handle(SimEvent::Participant([9; 16], nodes(&["/hostile"])), t0);
+        assert!(
+            stepped(&c.command_from(&go, stranger, t0).0),
+            "still no brain known"
+        );
+        let out = c.handle(
+            SimEvent::Participant(brain_part, nodes(&["/cfcs_brain"])),
+            t0,
+        );
+        assert!(out.log.iter().any(|(_, m)| m.contains("/cfcs_brain found")));
+        // The brain takes over at once, although the stranger was not silent.
+        assert!(stepped(&c.command_from(&go, brain, t0).0));
+        assert_eq!(c.counters.re_paired, 1);
+        let before = c.counters.foreign_commands;
+        for _ in 0..10 {
+            assert!(matches!(
+                c.command_from(&go, stranger, t0 + Duration::from_secs(9)).0,
+                CommandEffect::Ignored
+            ));
+        }
+        assert_eq!(
+            c.counters.foreign_commands,
+            before + 10,
+            "even when the brain is silent"
+        );
+        // Another writer of the brain's participant (a restarted brain) only after silence.
+        let other = writer(1, 4);
+        assert!(matches!(
+            c.command_from(&go, other, t0).0,
+            CommandEffect::Ignored
+        ));
+        assert!(stepped(
+            &c.command_from(&go, other, t0 + c.node.resend_period).0
+        ));
+        // A participant that no longer hosts the brain is forgotten; with none left, the old
+        // rule (first writer, until silent) holds again.
+        c.handle(SimEvent::Participant(brain_part, vec![]), t0);
+        let late = t0 + c.node.resend_period * 3;
+        assert!(stepped(&c.command_from(&go, stranger, late).0));
+        // With brain_node empty, a brain announcement changes nothing.
+        let mut c = with_brain("");
+        c.reset(1, 1);
+        c.handle(
+            SimEvent::Participant(brain_part, nodes(&["/cfcs_brain"])),
+            t0,
+        );
+        assert!(stepped(&c.command_from(&go, stranger, t0).0));
+        assert!(matches!(
+            c.command_from(&go, brain, t0).0,
+            CommandEffect::Ignored
+        ));
     }
 
     #[test]

@@ -26,6 +26,8 @@ fn specs() -> Vec<Spec> {
         Spec::new("real_time_factor", Double(1.0), "real_time mode: simulated seconds per wall second").within(Domain::Positive),
         Spec::new("cmd_timeout", Double(0.5), "real_time mode: seconds after which a silent cmd_vel stops the wheels").within(Domain::Positive).dynamic(),
         Spec::new("resend_period", Double(0.5), "lock_step mode: seconds after which an unanswered perception is sent again").within(Domain::Positive),
+        Spec::new("brain_node", String("cfcs_brain".into()),
+            "lock_step mode: the brain node's name (relative names are in this node's namespace); once ros_discovery_info shows a participant hosting it, only that participant's cmd_vel steps the world. Empty: the first writer to command, whoever it is"),
         Spec::new("frame_prefix", String(std::string::String::new()), "prefix of frame ids, e.g. robot1/"),
         Spec::new("seed", Integer(0), "real_time mode: run seed of the episode started at launch (episode 0)").within(Domain::NonNegative),
         Spec::new("diagnostics_period", Double(1.0), "seconds between /diagnostics messages (0: none)").within(Domain::NonNegative),
@@ -49,6 +51,9 @@ pub struct SimNodeParams {
     pub cmd_timeout: Duration,
     /// Lock-step: silence after which a perception is sent again.
     pub resend_period: Duration,
+    /// Lock-step: the brain node's name, empty for none (the node qualifies it with
+    /// [`crate::args::RosArgs::qualify`] before [`super::SimNode::new`]).
+    pub brain_node: String,
     /// Prefix of frame ids.
     pub frame_prefix: String,
     /// Real time: run seed of the episode started at launch.
@@ -71,6 +76,7 @@ impl NodeParams for SimNodeParams {
             real_time_factor: t.f64("real_time_factor")?,
             cmd_timeout: Duration::from_secs_f64(t.f64("cmd_timeout")?),
             resend_period: Duration::from_secs_f64(t.f64("resend_period")?),
+            brain_node: t.string("brain_node")?,
             frame_prefix: t.string("frame_prefix")?,
             seed: t.u64("seed")?,
             diagnostics_period: t.f64("diagnostics_period")?,
