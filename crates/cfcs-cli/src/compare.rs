@@ -280,7 +280,11 @@ pub fn run_all(
         .iter()
         .flat_map(|&s| [(s, Arm::Fcs), (s, Arm::Ccs)])
         .collect();
+    // One run per task: an idle thread takes the next run as soon as it is free (greedy list
+    // scheduling), instead of working through one of a few large chunks; runs differ up to
+    // 20-fold in length, and with chunks the last long ones ran on one thread alone.
     jobs.par_iter()
+        .with_max_len(1)
         .map(|&(seed, arm)| {
             let r = train(cfg, arm, seed, &mut |_| {})?;
             on_done(&r);
