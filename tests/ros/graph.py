@@ -79,12 +79,18 @@ def read_run(out):
 class Proc:
     """A node process with its log."""
 
-    def __init__(self, name, args, domain, log_dir):
+    def __init__(self, name, args, domain, log_dir, max_memory_mb=0):
+        """With `max_memory_mb`, under that address-space limit, as `launch.py` runs nodes."""
         self.name = name
         self.log_path = os.path.join(log_dir, f"{name}-{domain}-{time.monotonic_ns()}.log")
         self.log = open(self.log_path, "w")
+
+        def limit():
+            if max_memory_mb:
+                import resource
+                resource.setrlimit(resource.RLIMIT_AS, (max_memory_mb << 20, max_memory_mb << 20))
         self.p = subprocess.Popen([os.path.join(BIN, name)] + args, env=node_env(domain),
-                                  stdout=self.log, stderr=subprocess.STDOUT)
+                                  stdout=self.log, stderr=subprocess.STDOUT, preexec_fn=limit)
 
     def stop(self, sig=signal.SIGINT, timeout=10.0):
         """Sends `sig`, returns (exit code, seconds to exit)."""

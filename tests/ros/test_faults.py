@@ -330,6 +330,70 @@ class DatagramTest(unittest.TestCase):
                 c.close()
 
 
+class RemoteDatagramTest(unittest.TestCase):
+    """Localhost-only discovery: RustDDS binds 0.0.0.0, so the nodes filter their UDP sockets to
+    datagrams from 127.0.0.0/8 (crates/cfcs-ros/src/loopback.rs). The killing DATA_FRAG from
+    another address (10.9.0.1, added to lo in the test's private network namespace, standing for
+    another host), sent to every RTPS port of the domain, leaves both nodes alive and serving;
+    the same datagram from 127.0.0.1 still kills them, so the filter made the difference."""
+
+    def test_another_hosts_datagram_never_reaches_the_nodes(self):
+        import socket
+        r = subprocess.run(["ip", "addr", "add", "10.9.0.1/32", "dev", "lo"], capture_output=True, text=True)
+        if r.returncode != 0 and "File exists" not in r.stderr:
+            self.skipTest(f"no private network namespace to add an address in: {r.stderr.strip()}")
+        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-remote-")
+        cfg = write_config(tmp)
+        common = ["--ros-args", "-p", f"config_file:={cfg}"]
+        sim = Proc("khepera_sim", common, d, tmp, max_memory_mb=2048)
+        brain = Proc("cfcs_brain", common, d, tmp, max_memory_mb=2048)
+        up(sim, brain)
+        c = Client(d)
+        try:
+            for p in (sim, brain):
+                with open(p.log_path) as f:
+                    self.assertRegex(f.read(), r"localhost-only: [4-9]\d* UDP sockets take datagrams from 127")
+            base = 7400 + 250 * d
+            # SPDP multicast, then per participant id the discovery and user unicast ports.
+            ports = [base] + [base + 10 + 2 * i + k for i in range(6) for k in (0, 1)]
+            remote = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            remote.bind(("10.9.0.1", 0))
+            # The route works: an unfiltered socket hears the remote address.
+            probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            probe.bind(("0.0.0.0", 0))
+            probe.settimeout(2)
+            remote.sendto(b"probe", ("127.0.0.1", probe.getsockname()[1]))
+            self.assertEqual(probe.recvfrom(16)[1][0], "10.9.0.1")
+            probe.close()
+            remote.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+            remote.sendto(DATAGRAM, ("239.255.0.1", base))
+            for dst in ("127.0.0.1", "10.9.0.1"):
+                for port in ports:
+                    remote.sendto(DATAGRAM, (dst, port))
+            remote.close()
+            c.spin_until(lambda: False, 1.5)
+            self.assertIsNone(sim.p.poll(), f"the simulator died\n{sim.tail()}")
+            self.assertIsNone(brain.p.poll(), f"the brain died\n{brain.tail()}")
+            orch = orchestrator.Orchestrator(c.node, executor=c.executor)
+            orch.wait_for_nodes(20)
+            s = orchestrator.train(orch, orchestrator.load_config(cfg), 1, "ccs", os.path.join(tmp, "out"), progress=False)
+            self.assertEqual(s["run"]["episodes"], 8, "the graph serves")
+            # From loopback the datagram still kills them.
+            local = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            local.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton("127.0.0.1"))
+            local.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+            local.sendto(DATAGRAM, ("239.255.0.1", base))
+            local.close()
+            self.assertTrue(c.spin_until(lambda: sim.p.poll() is not None and brain.p.poll() is not None, 10),
+                            "the loopback datagram did not kill the nodes: was the remote one harmless?")
+            print(f"\n  remote datagram: sent from 10.9.0.1 to the SPDP group and {2 * len(ports)} RTPS ports, both nodes alive and "
+                  f"served 8 episodes after it; from 127.0.0.1 it killed both")
+        finally:
+            sim.stop()
+            brain.stop()
+            c.close()
+
+
 class InterruptTest(unittest.TestCase):
     def test_ctrl_c_writes_the_episodes_done_so_far(self):
         """Ctrl-C (or the launcher's SIGINT) during an episode: train() writes the episodes and

@@ -31,15 +31,23 @@ pub fn localhost_only() -> bool {
             .is_ok_and(|v| v.trim().eq_ignore_ascii_case("LOCALHOST"))
 }
 
-/// A DDS context on the environment's domain, loopback-only when asked.
+/// A DDS context on the environment's domain, loopback-only when asked: discovery on the
+/// loopback interface, and (RustDDS binding `0.0.0.0` regardless) every UDP socket filtered
+/// to datagrams from 127.0.0.0/8 ([`crate::loopback`]), so that no other host reaches the node.
 pub fn context() -> Result<Context, NodeError> {
     let mut b = DomainParticipantBuilder::new(domain_id()?);
-    if localhost_only() {
+    let local = localhost_only();
+    if local {
         b = b.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
     }
     let dp = b
         .build()
         .map_err(|e| NodeError::dds("the DDS participant", e))?;
+    if local {
+        let n = crate::loopback::restrict_udp_to_loopback()
+            .map_err(|e| NodeError::Setup(format!("filtering the DDS sockets to loopback: {e}")))?;
+        tracing::info!("localhost-only: {n} UDP sockets take datagrams from 127.0.0.0/8 only");
+    }
     Context::from_domain_participant(dp).map_err(|e| NodeError::dds("the ROS context", e))
 }
 

@@ -29,6 +29,7 @@ pub mod convert;
 pub mod dds;
 pub mod error;
 pub mod event;
+pub mod loopback;
 pub mod msg;
 pub mod params;
 pub mod profile;
