@@ -72,11 +72,15 @@ t0=$(date +%s)
 while [ "$(date +%s)" -lt "$end" ]; do
   s=$(ps -o rss= -C khepera_sim | head -1); b=$(ps -o rss= -C cfcs_brain | head -1)
   awk -v t=$(( $(date +%s) - t0 )) -v s="${s:-0}" -v b="${b:-0}" \
-    'BEGIN { printf "  %4d s  sim %6.1f  brain %6.1f\n", t, s / 1024, b / 1024 }'
+    'BEGIN { printf "  %4d s  sim %6.1f  brain %6.1f\n", t, s / 1024, b / 1024 }' | tee -a "$WORK/rss.txt"
   kill -0 $LAUNCH 2>/dev/null || { echo "soak: the run ended early" >&2; tail -20 "$WORK/launch.log" >&2; exit 1; }
   sleep 30
 done
 kill -INT $HOSTILE; wait $HOSTILE || true
 kill -INT $LAUNCH; wait $LAUNCH || true
 cat "$WORK/hostile.log"
+# After the first minute (the writers' histories fill): each node's lowest and highest reading.
+awk '$1 >= 60 { for (k = 0; k < 2; k++) { v = $(4 + 2 * k); if (!(k in lo) || v < lo[k]) lo[k] = v; if (v > hi[k]) hi[k] = v } }
+     END { if (0 in lo) printf "RSS from 60 s on: sim %.1f-%.1f MB (+%.1f %%), brain %.1f-%.1f MB (+%.1f %%)\n",
+           lo[0], hi[0], 100 * (hi[0] / lo[0] - 1), lo[1], hi[1], 100 * (hi[1] / lo[1] - 1) }' "$WORK/rss.txt"
 echo "last progress line: $(grep -h "interval" "$WORK/launch.log" | tail -1)"
