@@ -9,7 +9,8 @@ use crate::args::RosArgs;
 use crate::params::Spec;
 
 /// Sets up `tracing` to stderr (`RUST_LOG` filter, default info; RustDDS's per-datagram
-/// warnings are filtered, and so are the two known upstream ERROR lines of [`KnownUpstream`]).
+/// warnings are filtered, and so are the two known upstream ERROR lines of [`KnownUpstream`],
+/// which also thins one known upstream WARN).
 pub fn init_tracing() {
     let _ = tracing_subscriber::fmt()
         .with_writer(|| KnownUpstream(std::io::stderr()))
@@ -28,9 +29,28 @@ pub fn init_tracing() {
 /// inconsistent topic, and every other line, gets through. (The log lines come from the `log`
 /// crate through tracing-log, which bypasses tracing's per-event filters; tracing's formatter
 /// writes each line with one call, so the line is filtered here.)
+///
+/// A third known line is thinned rather than dropped: RustDDS's WARN "send_message_to_readers:
+/// No locators for RtpsReaderProxy" about a same-host reader that advertises only loopback
+/// locators (also in `docs/UPSTREAM.md`), about 30 lines of 1.5 kB a second for as long as an
+/// rclpy participant is in the graph: the first, then one in [`NO_LOCATORS_EVERY`], gets
+/// through.
 pub struct KnownUpstream<W>(pub W);
 
+/// One in this many "No locators" lines of a loopback-only reader is written.
+pub const NO_LOCATORS_EVERY: u64 = 1000;
+
+static NO_LOCATORS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
 impl<W> KnownUpstream<W> {
+    /// Whether a formatted log line is RustDDS's "No locators" warning about a reader whose
+    /// only locators are loopback ones.
+    pub fn is_no_locators(line: &str) -> bool {
+        line.contains("send_message_to_readers: No locators for RtpsReaderProxy")
+            && line.contains("unicast_locator_list: [], multicast_locator_list: []")
+            && line.contains("loopback_unicast_locators: [UdpV4(127.")
+    }
+
     /// Whether a formatted log line is one of the two.
     pub fn is_known(line: &str) -> bool {
         (line.contains("rustdds::discovery")
@@ -45,7 +65,14 @@ impl<W> KnownUpstream<W> {
 
 impl<W: std::io::Write> std::io::Write for KnownUpstream<W> {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        if Self::is_known(&String::from_utf8_lossy(buf)) {
+        let line = String::from_utf8_lossy(buf);
+        if Self::is_known(&line) {
+            return Ok(buf.len());
+        }
+        if Self::is_no_locators(&line)
+            && NO_LOCATORS.fetch_add(1, std::sync::atomic::Ordering::Relaxed) % NO_LOCATORS_EVERY
+                != 0
+        {
             return Ok(buf.len());
         }
         self.0.write(buf)
@@ -160,6 +187,27 @@ mod tests {
         assert_eq!(
             String::from_utf8(w.0).unwrap(),
             format!("{other}INFO khepera_sim up\n")
+        );
+    }
+
+    #[test]
+    fn loopback_only_no_locators_lines_are_thinned() {
+        let no_loc = "WARN rustdds::rtps::writer: send_message_to_readers: No locators for RtpsReaderProxy { remote_reader_guid: GUID {0112}, unicast_locator_list: [], multicast_locator_list: [], loopback_unicast_locators: [UdpV4(127.0.0.1:26660)], is_active: true }\n";
+        let real = "WARN rustdds::rtps::writer: send_message_to_readers: No locators for RtpsReaderProxy { remote_reader_guid: GUID {0112}, unicast_locator_list: [], multicast_locator_list: [], loopback_unicast_locators: [], is_active: true }\n";
+        let mut w = KnownUpstream(Vec::new());
+        for _ in 0..2 * NO_LOCATORS_EVERY {
+            w.write_all(no_loc.as_bytes()).unwrap();
+        }
+        w.write_all(real.as_bytes()).unwrap();
+        let out = String::from_utf8(w.0).unwrap();
+        assert_eq!(
+            out.matches(no_loc).count(),
+            2,
+            "two in 2 x NO_LOCATORS_EVERY"
+        );
+        assert!(
+            out.ends_with(real),
+            "a reader with no locator at all is always written"
         );
     }
 }
