@@ -45,14 +45,20 @@ def diag_values(diags, name):
     return {}
 
 
+def tiny_graph(prefix, max_memory_mb=0):
+    """Both nodes on a fresh domain with the TINY config and /diagnostics every 0.2 s, up, and a
+    client: (domain, config path, temporary directory, sim, brain, client)."""
+    d, tmp = fresh_domain(), tempfile.mkdtemp(prefix=prefix)
+    cfg = write_config(tmp)
+    common = ["--ros-args", "-p", f"config_file:={cfg}", "-p", "diagnostics_period:=0.2"]
+    sim, brain = (Proc(n, common, d, tmp, max_memory_mb) for n in ("khepera_sim", "cfcs_brain"))
+    up(sim, brain)
+    return d, cfg, tmp, sim, brain, Client(d)
+
+
 class HostileInputTest(unittest.TestCase):
     def test_nodes_survive_hostile_messages(self):
-        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-ros-test-")
-        cfg = write_config(tmp)
-        common = ["--ros-args", "-p", f"config_file:={cfg}", "-p", "diagnostics_period:=0.2"]
-        sim, brain = Proc("khepera_sim", common, d, tmp), Proc("cfcs_brain", common, d, tmp)
-        up(sim, brain)
-        c = Client(d)
+        _, cfg, tmp, sim, brain, c = tiny_graph("cfcs-ros-test-")
         try:
             n = c.node
             cmds, odoms, diags = [], [], []
@@ -342,13 +348,7 @@ class RemoteDatagramTest(unittest.TestCase):
         r = subprocess.run(["ip", "addr", "add", "10.9.0.1/32", "dev", "lo"], capture_output=True, text=True)
         if r.returncode != 0 and "File exists" not in r.stderr:
             self.skipTest(f"no private network namespace to add an address in: {r.stderr.strip()}")
-        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-remote-")
-        cfg = write_config(tmp)
-        common = ["--ros-args", "-p", f"config_file:={cfg}"]
-        sim = Proc("khepera_sim", common, d, tmp, max_memory_mb=2048)
-        brain = Proc("cfcs_brain", common, d, tmp, max_memory_mb=2048)
-        up(sim, brain)
-        c = Client(d)
+        d, cfg, tmp, sim, brain, c = tiny_graph("cfcs-remote-", max_memory_mb=2048)
         try:
             for p in (sim, brain):
                 with open(p.log_path) as f:
@@ -429,12 +429,7 @@ class UndecodableTest(unittest.TestCase):
         and the image, paced so that no reader's keep-last history overflows: each node counts
         every one. (In a flood, a reader's history replaces samples the node has not taken yet,
         valid or not: those never reach the node, so they are not counted.)"""
-        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-undecodable-")
-        cfg = write_config(tmp)
-        common = ["--ros-args", "-p", f"config_file:={cfg}", "-p", "diagnostics_period:=0.2"]
-        sim, brain = Proc("khepera_sim", common, d, tmp), Proc("cfcs_brain", common, d, tmp)
-        up(sim, brain)
-        c = Client(d)
+        _, _, _, sim, brain, c = tiny_graph("cfcs-undecodable-")
         try:
             n = c.node
             diags = []

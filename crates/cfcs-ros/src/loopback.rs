@@ -14,8 +14,8 @@ pub fn restrict_udp_to_loopback() -> io::Result<usize> {
 }
 
 /// Whether the socket `fd` carries a filter (`SO_GET_FILTER`: its length in instructions > 0).
-#[cfg(target_os = "linux")]
-pub fn has_filter(fd: std::os::fd::RawFd) -> bool {
+#[cfg(all(test, target_os = "linux"))]
+fn has_filter(fd: std::os::fd::RawFd) -> bool {
     imp::filter_len(fd).is_some_and(|n| n > 0)
 }
 
@@ -107,6 +107,7 @@ mod imp {
     }
 
     /// The attached filter's length in instructions (`SO_GET_FILTER` with no buffer).
+    #[cfg(test)]
     pub fn filter_len(fd: RawFd) -> Option<usize> {
         let mut len: socklen_t = 0;
         // SAFETY: a null buffer with length 0 asks only for the length.

@@ -601,20 +601,23 @@ fn end_reply(b: &mut BrainNode, episode: u64, reward: f64) -> EndEpisodeResponse
     }
 }
 
-/// A brain checkpointing every episode to `path`.
-fn checkpointing(path: &Path) -> BrainNode {
+/// Parameters that checkpoint every episode to `path`.
+fn checkpoint_params(path: &Path) -> BrainParams {
     let mut p = BrainParams::defaults();
     p.checkpoint_path = path.display().to_string();
     p.checkpoint_every = 1;
-    brain_with(p)
+    p
+}
+
+/// A brain checkpointing every episode to `path`.
+fn checkpointing(path: &Path) -> BrainNode {
+    brain_with(checkpoint_params(path))
 }
 
 /// A brain resumed from checkpoint `path`, as `cfcs_brain` resumes one, and what
 /// [`BrainNode::resumed`] said.
 fn resumed_from(path: &Path) -> (BrainNode, String) {
-    let mut p = BrainParams::defaults();
-    p.checkpoint_path = path.display().to_string();
-    p.checkpoint_every = 1;
+    let mut p = checkpoint_params(path);
     p.resume = true;
     assert!(resumes_checkpoint(&p));
     let (learner, _) = make_learner(&p).unwrap();
