@@ -3,15 +3,18 @@
 # that never holds) for N minutes with hostile traffic mixed in (NaN and out-of-range ranges,
 # absurd stamps, malformed images, twists from a foreign publisher), printing the RSS of both
 # nodes every 30 s, then the episodes done and the refusals per reason from /diagnostics.
-#   tests/soak.sh [--minutes N]        (default 10)
+#   tests/soak.sh [--minutes N] [--no-hostile]   (default 10 min; --no-hostile: the same run
+#   with nothing sent, for comparison)
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$ROOT"
 MIN=10
+HOSTILE_RATE=1
 while [ $# -gt 0 ]; do
   case "$1" in
     --minutes) MIN="$2"; shift 2 ;;
-    *) echo "usage: tests/soak.sh [--minutes N]" >&2; exit 2 ;;
+    --no-hostile) HOSTILE_RATE=0; shift ;;
+    *) echo "usage: tests/soak.sh [--minutes N] [--no-hostile]" >&2; exit 2 ;;
   esac
 done
 ./tests/bootstrap.sh
@@ -24,7 +27,8 @@ printf 'max_intervals = 100000\nfrozen_episodes = 0\n[criterion]\nsuccesses = 10
   >"$WORK/launch.log" 2>&1 &
 LAUNCH=$!
 cat > "$WORK/hostile.py" <<'EOF'
-"""Hostile traffic at the nodes, 50 messages/s, until SIGINT; then prints the refusals."""
+"""Hostile traffic at the nodes, 50 messages/s (none with argument 0), until SIGINT; then
+prints the refusals."""
 import math, random, signal, sys, time
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -42,9 +46,9 @@ n.create_subscription(DiagnosticArray, "/diagnostics",
                       lambda m: [last.__setitem__(s.name, {v.key: v.value for v in s.values}) for s in m.status], q)
 stop = []
 signal.signal(signal.SIGINT, lambda *a: stop.append(1))
-rng, sent = random.Random(1), 0
+rng, sent, send = random.Random(1), 0, sys.argv[1] != "0"
 while not stop:
-    k = rng.randrange(4)
+    k = rng.randrange(4) if send else 3
     if k == 0:
         r = Range(radiation_type=rng.choice([1, 2, 255]), max_range=0.05,
                   range=rng.choice([math.nan, -1.0, 0.02, math.inf]))
@@ -55,16 +59,17 @@ while not stop:
                           data=bytes(rng.randrange(20000))))
     elif k == 2:
         t = Twist(); t.linear.x = rng.choice([math.nan, 0.1, 1e300]); cmd.publish(t)
-    sent += 1
+    sent += k < 3
     rclpy.spin_once(n, timeout_sec=0.02)
 for name, v in last.items():
     refused = {k[len("rejected_"):]: v[k] for k in v if k.startswith("rejected_") and k != "rejected_inputs"}
     print(f"{name}: steps {v.get('steps')}, episodes {v.get('episodes')}, refused {v.get('rejected_inputs', v.get('rejected_commands'))} {refused}"
-          f"{'' if 'foreign_commands' not in v else ', foreign commands ' + v['foreign_commands'] + ', undecodable ' + v['undecodable_commands']}")
+          f"{'' if 'foreign_commands' not in v else ', foreign commands ' + v['foreign_commands'] + ', undecodable ' + v['undecodable_commands']}"
+          f"{'' if 'resends' not in v else ', perceptions resent ' + v['resends']}")
 print(f"hostile messages sent: {sent}")
 EOF
 sleep 10
-"$PY" "$WORK/hostile.py" >"$WORK/hostile.log" 2>&1 &
+"$PY" "$WORK/hostile.py" "$HOSTILE_RATE" >"$WORK/hostile.log" 2>&1 &
 HOSTILE=$!
 echo "soak: $MIN min, RSS in MB (khepera_sim, cfcs_brain)"
 end=$(( $(date +%s) + MIN * 60 ))

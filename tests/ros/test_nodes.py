@@ -94,6 +94,11 @@ class NodeSetTest(Graph):
         self.assertEqual(node.get_publishers_info_by_topic("/cmd_vel")[0].node_name, "cfcs_brain")
         sub_nodes = {i.node_name for i in node.get_subscriptions_info_by_topic("/ir3")}
         self.assertIn("cfcs_brain", sub_nodes)
+        # The brain reads sensors best effort (REP 2003), which keeps the simulator's writer
+        # histories bounded (LockStepMemoryTest).
+        for topic in ("/ir3", "/camera/image_raw"):
+            subs = [i for i in node.get_subscriptions_info_by_topic(topic) if i.node_name == "cfcs_brain"]
+            self.assertEqual([i.qos_profile.reliability for i in subs], [ReliabilityPolicy.BEST_EFFORT], topic)
 
     def test_a_clock_carries_the_documented_two_types(self):
         """The documented state of /clock (README, docs/UPSTREAM.md): our simulator publishes it
@@ -352,6 +357,41 @@ class RealTimeTest(Graph):
         # the brain exited; the wheels stop at the first tick past it.
         self.assertGreaterEqual(latency, 0.5 - 0.15)
         self.assertLessEqual(latency, 0.5 + 0.4)
+
+
+def status_kb(pid, field):
+    """A /proc/<pid>/status memory field (VmRSS, VmHWM) in kB."""
+    with open(f"/proc/{pid}/status") as f:
+        return next(int(l.split()[1]) for l in f if l.startswith(field + ":"))
+
+
+class LockStepMemoryTest(Graph):
+    """Lock-step training keeps the simulator's memory bounded by sample count: its only image
+    and range readers (the brain's) are best effort, so RustDDS trims each reliable writer's
+    history to its depth on write. With a reliable reader it keeps every image it sent in the
+    last 6 s (14.4 kB each): that growth is what this test would see (docs/UPSTREAM.md)."""
+    config_text = ("interval_episodes = 10\nmax_intervals = 3\nfrozen_episodes = 0\n"
+                   "[sim.episode]\nmax_steps = 100\n")
+
+    def test_sim_memory_does_not_follow_the_image_rate(self):
+        import orchestrator
+        orch = orchestrator.Orchestrator(self.c.node, executor=self.c.executor)
+        orch.wait_for_nodes(20)
+        pid = self.sim.p.pid
+        before = status_kb(pid, "VmRSS")
+        t0 = time.monotonic()
+        s = orchestrator.train(orch, orchestrator.load_config(self.config), 4, "ccs",
+                               os.path.join(self.tmp, "out"), progress=False)
+        wall = time.monotonic() - t0
+        peak = status_kb(pid, "VmHWM")
+        steps = s["run"]["steps"]
+        # What a reliable reader would make RustDDS hold at the end: the last 6 s of images.
+        held_kb = 14.4 * steps * min(1.0, 6.0 / wall)
+        print(f"\n  lock-step memory: {steps} steps in {wall:.1f} s; simulator RSS {before / 1024:.1f} MB "
+              f"before, peak {peak / 1024:.1f} MB (6 s of images would be {held_kb / 1024:.1f} MB)")
+        self.assertGreaterEqual(steps, 1000, "too short a run to tell")
+        self.assertLess(peak - before, 0.25 * held_kb,
+                        "the simulator's memory grows with the images it sent")
 
 
 class StandaloneSimTest(unittest.TestCase):

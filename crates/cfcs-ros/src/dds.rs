@@ -76,6 +76,16 @@ pub fn best_effort(depth: usize) -> QosProfile {
         .history(History::KeepLast { depth })
 }
 
+/// The brain's sensor subscriptions: best effort, keep-last 5, as REP 2003 asks of sensor data
+/// consumers (rclpy's `qos_profile_sensor_data`); it matches reliable and best-effort
+/// publishers alike. With only best-effort readers, RustDDS bounds a reliable writer's history
+/// by its depth on every write; one reliable reader makes it keep every sample for up to 6 s
+/// (`docs/UPSTREAM.md`), which for the simulator's 14.4 kB images at 2,000 steps/s is 170 MB.
+/// In lock-step a lost sample costs one resend (the simulator's `resend_period`).
+pub fn sensor_data() -> QosProfile {
+    best_effort(5)
+}
+
 /// ros2-client's time (`Node::time_now`: the latest `/clock` under `use_sim_time`, else the
 /// wall clock) as a message stamp.
 pub fn stamp(t: ROSTime) -> Time {

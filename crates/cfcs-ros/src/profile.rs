@@ -92,16 +92,6 @@ impl Profile {
         self
     }
 
-    /// The QoS of the sensor subscriptions: lock-step (exact sync) needs every message
-    /// (reliable); a real robot's stream may drop some (best effort, which also matches
-    /// reliable publishers).
-    pub fn sensor_qos(&self) -> ros2_client::QosProfile {
-        match self.sync {
-            SyncMode::Exact => crate::dds::reliable(5),
-            SyncMode::Latest => crate::dds::best_effort(5),
-        }
-    }
-
     /// Another perception assembly.
     pub fn with_sync(mut self, sync: SyncMode) -> Self {
         self.sync = sync;

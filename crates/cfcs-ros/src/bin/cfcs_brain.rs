@@ -14,7 +14,7 @@ use cfcs_ros::brain::params::BrainParams;
 use cfcs_ros::brain::{
     make_learner, resumes_checkpoint, BrainEvent, BrainNode, BrainPublish, BrainReply,
 };
-use cfcs_ros::dds::{domain_id, reliable};
+use cfcs_ros::dds::{domain_id, reliable, sensor_data};
 use cfcs_ros::msg::{DiagnosticArray, EndEpisode, Float64, Image, Range, RuleBase, StateFile};
 use cfcs_ros::params::{NodeParams, ParamTable};
 use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
@@ -46,7 +46,7 @@ async fn run(args: RosArgs) -> Result<()> {
     let fq = sh.args.fully_qualified_node();
     let mut brain = BrainNode::new(p.clone(), learner, &fq);
     let resume_note = resumed.then(|| brain.resumed());
-    let qos = p.profile.sensor_qos();
+    let qos = sensor_data();
     let ranges = (0..8)
         .map(|i| sh.subscription::<Range>(&p.profile.ir_topics[i], qos.clone()))
         .collect::<Result<Vec<_>, _>>()?;
