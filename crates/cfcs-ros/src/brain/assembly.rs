@@ -61,6 +61,12 @@ pub struct Assembly {
     /// [`SyncMode::Exact`]: the front readings of the last few stamps, so that a range with a
     /// foreign stamp (another publisher, a stale resend) never evicts the step's own.
     by_stamp: std::collections::VecDeque<(Time, [Option<f32>; IR_SENSORS])>,
+    /// [`SyncMode::Exact`]: the decoded images of the last few stamps not answered yet, so
+    /// that an image with a foreign stamp (another publisher, an unstamped one) never evicts
+    /// the step's own; with spare buffers, so that none is allocated per step.
+    images_by_stamp: std::collections::VecDeque<(Time, Image)>,
+    spare_images: Vec<Image>,
+    /// [`SyncMode::Latest`]: the stamp of the image decoded into the perception.
     image: Option<Time>,
     answered: Option<Time>,
     /// Perceptions seen again after they were answered (lock-step resends).
@@ -72,6 +78,9 @@ pub struct Assembly {
 }
 
 const ZERO: Time = Time { sec: 0, nanosec: 0 };
+
+/// How many stamps' images [`SyncMode::Exact`] keeps while their ranges are awaited.
+const PENDING_IMAGES: usize = 4;
 
 impl Assembly {
     /// Assembles perceptions with images of `width` x `height` (others are rescaled); with
@@ -96,6 +105,8 @@ impl Assembly {
             limits,
             ranges: [None; IR_SENSORS],
             by_stamp: std::collections::VecDeque::new(),
+            images_by_stamp: std::collections::VecDeque::new(),
+            spare_images: Vec::new(),
             image: None,
             answered: None,
             duplicates: 0,
@@ -134,6 +145,8 @@ impl Assembly {
             self.jumps_back += 1;
             self.answered = None;
             self.image = None;
+            let old = self.images_by_stamp.drain(..).map(|(_, i)| i);
+            self.spare_images.extend(old);
             return Ok(true);
         }
         Ok(false)
@@ -184,7 +197,7 @@ impl Assembly {
                         }
                     }
                 }
-                Ok((self.complete(now), jumped))
+                Ok((self.complete_exact(stamp), jumped))
             }
             SyncMode::Latest => {
                 self.ranges[i] = Some((x, now));
@@ -220,41 +233,89 @@ impl Assembly {
             self.duplicates += 1;
             return Ok((None, jumped));
         }
-        decode_checked(img, layout, self.perception.image_mut());
-        self.image = Some(stamp);
-        Ok((self.complete(now), jumped))
+        match self.sync {
+            SyncMode::Exact => {
+                let k = match self.images_by_stamp.iter().position(|(t, _)| *t == stamp) {
+                    Some(k) => k,
+                    None => {
+                        let buf = if self.images_by_stamp.len() >= PENDING_IMAGES {
+                            self.images_by_stamp.pop_front().map(|(_, i)| i)
+                        } else {
+                            self.spare_images.pop()
+                        };
+                        let buf = buf.unwrap_or_else(|| {
+                            let i = self.perception.image();
+                            Image::black(i.width(), i.height())
+                        });
+                        self.images_by_stamp.push_back((stamp, buf));
+                        self.images_by_stamp.len() - 1
+                    }
+                };
+                decode_checked(img, layout, &mut self.images_by_stamp[k].1);
+                Ok((self.complete_exact(stamp), jumped))
+            }
+            SyncMode::Latest => {
+                decode_checked(img, layout, self.perception.image_mut());
+                self.image = Some(stamp);
+                Ok((self.complete_latest(now), jumped))
+            }
+        }
     }
 
-    /// When the image and every front range are there (same stamp, or fresh), makes them the
-    /// perception and returns its stamp; it is then answered.
-    fn complete(&mut self, now: Instant) -> Option<Time> {
+    /// [`SyncMode::Exact`]: when the image and every front range of `stamp` are there, makes
+    /// them the perception and returns the stamp; it is then answered.
+    fn complete_exact(&mut self, stamp: Time) -> Option<Time> {
+        if stamp != ZERO && self.answered.is_some_and(|a| stamp <= a) {
+            return None;
+        }
+        let k = self.images_by_stamp.iter().position(|(t, _)| *t == stamp)?;
+        let (_, slots) = self.by_stamp.iter().find(|(t, _)| *t == stamp)?;
+        let mut ir = [0.0f32; IR_SENSORS];
+        for (i, x) in slots.iter().enumerate() {
+            ir[i] = (*x)?;
+        }
+        let (_, mut img) = self.images_by_stamp.remove(k).expect("found above");
+        std::mem::swap(self.perception.image_mut(), &mut img);
+        self.spare_images.push(img);
+        // Images of earlier stamps will never be perceived: their buffers go back.
+        let mut k = 0;
+        while k < self.images_by_stamp.len() {
+            let t = self.images_by_stamp[k].0;
+            if t != ZERO && t < stamp {
+                let (_, i) = self.images_by_stamp.remove(k).expect("in range");
+                self.spare_images.push(i);
+            } else {
+                k += 1;
+            }
+        }
+        self.decided(stamp, ir)
+    }
+
+    /// [`SyncMode::Latest`]: when the image and every front range are there and fresh, makes
+    /// them the perception and returns the image's stamp; it is then answered.
+    fn complete_latest(&mut self, now: Instant) -> Option<Time> {
         let stamp = self.image?;
         if stamp != ZERO && self.answered.is_some_and(|a| stamp <= a) {
             return None;
         }
         let mut ir = [0.0f32; IR_SENSORS];
-        match self.sync {
-            SyncMode::Exact => {
-                let (_, slots) = self.by_stamp.iter().find(|(t, _)| *t == stamp)?;
-                for (k, x) in slots.iter().enumerate() {
-                    ir[k] = (*x)?;
-                }
+        for (k, slot) in self.ranges.iter().enumerate() {
+            let (x, at) = (*slot)?;
+            if now.duration_since(at) > self.stale_after {
+                return None;
             }
-            SyncMode::Latest => {
-                for (k, slot) in self.ranges.iter().enumerate() {
-                    let (x, at) = (*slot)?;
-                    if now.duration_since(at) > self.stale_after {
-                        return None;
-                    }
-                    ir[k] = x;
-                }
-            }
+            ir[k] = x;
         }
+        self.image = None;
+        self.decided(stamp, ir)
+    }
+
+    /// The perception's image is in place: refreshes it with `ir` and marks `stamp` answered.
+    fn decided(&mut self, stamp: Time, ir: [f32; IR_SENSORS]) -> Option<Time> {
         self.perception
             .refresh(ir)
             .expect("readings from ir_of_range are in [0, 1]");
         self.answered = Some(stamp);
-        self.image = None;
         Some(stamp)
     }
 }

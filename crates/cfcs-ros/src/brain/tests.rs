@@ -588,6 +588,45 @@ fn a_range_with_a_foreign_stamp_does_not_delay_the_step() {
     );
 }
 
+#[test]
+fn an_image_with_a_foreign_stamp_does_not_delay_the_step() {
+    let mut sim = lock_step_sim();
+    let (_, s) = sim.reset(1, 1);
+    // The step's own decision, fed in the usual order, is the reference.
+    let want = feed(&mut brain(), &s, true).expect("the step decides");
+    let now = Instant::now();
+    for foreign in [
+        T0,
+        Time { sec: 5, nanosec: 7 },
+        Time {
+            sec: i32::MAX,
+            nanosec: 7,
+        },
+    ] {
+        let mut b = brain();
+        // The step's image first, then another publisher's valid image (unstamped, or stamped
+        // otherwise; longer data than needed is accepted), then the step's ranges.
+        assert!(commands(&b.handle(BrainEvent::Image(s.image.clone()), now, T0)).is_empty());
+        let mut f = s.image.clone();
+        f.header.stamp = foreign;
+        f.data = vec![200; f.data.len() + 1000];
+        assert!(commands(&b.handle(BrainEvent::Image(f), now, T0)).is_empty());
+        let mut cmds = Vec::new();
+        for (i, r) in s.ranges.iter().enumerate() {
+            cmds.extend(commands(&b.handle(
+                BrainEvent::Range(i, r.clone()),
+                now,
+                T0,
+            )));
+        }
+        assert_eq!(
+            cmds,
+            vec![want],
+            "decided on the step's own image, foreign stamp {foreign:?}"
+        );
+    }
+}
+
 /// The brain's reply to `cfcs/end_episode`.
 fn end_reply(b: &mut BrainNode, episode: u64, reward: f64) -> EndEpisodeResponse {
     let out = b.handle(
