@@ -278,15 +278,10 @@ impl Assembly {
         std::mem::swap(self.perception.image_mut(), &mut img);
         self.spare_images.push(img);
         // Images of earlier stamps will never be perceived: their buffers go back.
-        let mut k = 0;
-        while k < self.images_by_stamp.len() {
-            let t = self.images_by_stamp[k].0;
-            if t != ZERO && t < stamp {
-                let (_, i) = self.images_by_stamp.remove(k).expect("in range");
-                self.spare_images.push(i);
-            } else {
-                k += 1;
-            }
+        let earlier = |(t, _): &(Time, Image)| *t != ZERO && *t < stamp;
+        while let Some(k) = self.images_by_stamp.iter().position(earlier) {
+            let (_, i) = self.images_by_stamp.remove(k).expect("found above");
+            self.spare_images.push(i);
         }
         self.decided(stamp, ir)
     }

@@ -367,8 +367,8 @@ fn learning_follows_its_parameter_at_run_time() {
     assert!(!b.learner().learning());
 }
 
-/// Feeds one step's sensors (ranges, then the image) with ROS time `clock`; the command.
-fn feed_clock(b: &mut BrainNode, s: &Sensors, now: Instant, clock: Time) -> Option<Twist> {
+/// Feeds one step's ranges with ROS time `clock`; the commands they brought.
+fn feed_ranges(b: &mut BrainNode, s: &Sensors, now: Instant, clock: Time) -> Vec<Twist> {
     let mut cmds = Vec::new();
     for (i, r) in s.ranges.iter().enumerate() {
         cmds.extend(commands(&b.handle(
@@ -377,6 +377,12 @@ fn feed_clock(b: &mut BrainNode, s: &Sensors, now: Instant, clock: Time) -> Opti
             clock,
         )));
     }
+    cmds
+}
+
+/// Feeds one step's sensors (ranges, then the image) with ROS time `clock`; the command.
+fn feed_clock(b: &mut BrainNode, s: &Sensors, now: Instant, clock: Time) -> Option<Twist> {
+    let mut cmds = feed_ranges(b, s, now, clock);
     cmds.extend(commands(&b.handle(
         BrainEvent::Image(s.image.clone()),
         now,
@@ -611,16 +617,8 @@ fn an_image_with_a_foreign_stamp_does_not_delay_the_step() {
         f.header.stamp = foreign;
         f.data = vec![200; f.data.len() + 1000];
         assert!(commands(&b.handle(BrainEvent::Image(f), now, T0)).is_empty());
-        let mut cmds = Vec::new();
-        for (i, r) in s.ranges.iter().enumerate() {
-            cmds.extend(commands(&b.handle(
-                BrainEvent::Range(i, r.clone()),
-                now,
-                T0,
-            )));
-        }
         assert_eq!(
-            cmds,
+            feed_ranges(&mut b, &s, now, T0),
             vec![want],
             "decided on the step's own image, foreign stamp {foreign:?}"
         );
