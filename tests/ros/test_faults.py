@@ -585,8 +585,9 @@ class CheckpointKillTest(unittest.TestCase):
         rounds, leftovers = 0, 0
         rng = random.Random(5)
         # Until two kills have landed mid-write (a temporary file left behind proves it): the
-        # test is about those, so it asserts they happened.
-        while leftovers < 2 and rounds < 30:
+        # test is about those, so it asserts they happened. About one kill in 5-15 lands
+        # mid-write; 30 rounds once saw none (a 4 % chance), 60 make that about 0.2 %.
+        while leftovers < 2 and rounds < 60:
             rounds += 1
             d = fresh_domain()
             b = Proc("cfcs_brain", ["--ros-args", "-p", f"checkpoint_path:={ckpt}", "-p", "resume:=true"], d, tmp)
