@@ -122,7 +122,8 @@ def main(argv=None):
             stop(recorder)
             return 1
     cmds = {
-        "khepera_sim": [bins["khepera_sim"]] + ros,
+        # A recording holds every step's /clock, as `cfcs train --record` does.
+        "khepera_sim": [bins["khepera_sim"]] + ros + (["-p", "clock_rate:=0.0"] if a.record else []),
         "cfcs_brain": [bins["cfcs_brain"]] + ros + [
             "-p", f"seed:={a.seed}", "-p", f"slga:={'true' if a.arm == 'ccs' else 'false'}",
             "-p", f"checkpoint_path:={os.path.join(out, 'checkpoint.json')}",

@@ -301,10 +301,20 @@ class NamespacedGraphTest(Graph):
         node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, reliable())
         node.create_subscription(Log, "/rosout", logs.append, QoSProfile(
             depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        clocks = []
+        node.create_subscription(Clock, "/clock", clocks.append, qos_profile_sensor_data)
         orch = orchestrator.Orchestrator(node, "/robot1", executor=self.c.executor)
         orch.wait_for_nodes(20)
         out = os.path.join(self.tmp, "ros")
-        orchestrator.train(orch, orchestrator.load_config(self.config), 4, "ccs", out, progress=False)
+        before, t0 = len(clocks), time.monotonic()
+        s = orchestrator.train(orch, orchestrator.load_config(self.config), 4, "ccs", out, progress=False)
+        during, wall = len(clocks) - before, time.monotonic() - t0
+        # /clock at most clock_rate (100) a wall-clock second, plus each episode's last one,
+        # however fast lock-step runs.
+        steps, episodes = s["run"]["steps"], s["run"]["episodes"]
+        print(f"\n  /clock: {during} messages for {steps} steps of {episodes} episodes in {wall:.1f} s")
+        self.assertLessEqual(during, 100 * (wall + 0.5) + episodes + 5)
+        self.assertGreater(during, 0)
         self.assertEqual(read_run(out), in_process_files(self.config, 4, os.path.join(self.tmp, "inproc")),
                          "namespaced and remapped graph, same episodes")
         with open(self.sim.log_path) as f:

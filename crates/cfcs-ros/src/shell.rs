@@ -26,6 +26,7 @@ use crate::msg::{
 use crate::params::ParamTable;
 use crate::profile::CmdVelType;
 use crate::sim::{Sensors, SimOutputs, SimPublish};
+use crate::throttle::RateLimit;
 
 /// A parameter change ros2-client accepted and stored: name and new value.
 pub type ParamChange = (String, Value);
@@ -178,11 +179,14 @@ pub struct SimPublishers {
     clock: Publisher<Clock>,
     status: Publisher<EpisodeStatus>,
     diagnostics: Publisher<DiagnosticArray>,
+    /// The rate limit of `/clock` (the `clock_rate` parameter).
+    clock_rate: RateLimit,
 }
 
 impl SimPublishers {
-    /// Creates them on `sh`.
-    pub fn new(sh: &mut Shell) -> Result<Self, NodeError> {
+    /// Creates them on `sh`, `/clock` limited to `clock_rate` messages per wall-clock second
+    /// (0: every step).
+    pub fn new(sh: &mut Shell, clock_rate: f64) -> Result<Self, NodeError> {
         Ok(Self {
             ranges: (0..8)
                 .map(|i| sh.publisher::<Range>(&format!("ir{i}"), reliable(5)))
@@ -192,11 +196,16 @@ impl SimPublishers {
             clock: sh.publisher("/clock", reliable(1))?,
             status: sh.publisher("episode_status", reliable(10))?,
             diagnostics: sh.publisher("/diagnostics", reliable(10))?,
+            clock_rate: RateLimit::per_second(clock_rate),
         })
     }
 
-    fn sensors(&self, s: Sensors) {
-        let _ = self.clock.publish(s.clock);
+    fn sensors(&mut self, s: Sensors, now: Instant) {
+        // Every node built on ros2-client reads /clock in its spinner, this one included, so
+        // each message wakes the spinners; a step's perception carries its stamp regardless.
+        if self.clock_rate.due(now) {
+            let _ = self.clock.publish(s.clock);
+        }
         let _ = self.odom.publish(s.odom);
         for (p, r) in self.ranges.iter().zip(s.ranges) {
             let _ = p.publish(r);
@@ -206,12 +215,15 @@ impl SimPublishers {
 
     /// Publishes and logs what the simulator's logic asked for (a full history waits 100 ms at
     /// most; lock-step resends what is lost).
-    pub fn execute(&self, sh: &Shell, out: SimOutputs) {
+    pub fn execute(&mut self, sh: &Shell, out: SimOutputs) {
         sh.log_all(&out.log);
+        let now = Instant::now();
         for m in out.publish {
             match m {
-                SimPublish::Sensors(s) => self.sensors(*s),
+                SimPublish::Sensors(s) => self.sensors(*s, now),
                 SimPublish::Ended(st, odom, clock) => {
+                    // An episode's last clock is always sent.
+                    self.clock_rate.force(now);
                     let _ = self.clock.publish(clock);
                     let _ = self.odom.publish(*odom);
                     let _ = self.status.publish(st);

@@ -34,7 +34,7 @@ async fn run(args: RosArgs) -> Result<()> {
         ..p.clone()
     };
     let mut core = SimNode::new(world, sim_params, node_params, &fq);
-    let pubs = SimPublishers::new(&mut sh)?;
+    let mut pubs = SimPublishers::new(&mut sh, p.clock_rate)?;
     let cmd = sh.subscription::<Twist>("cmd_vel", reliable(5))?;
     let reset = sh.server::<ResetEpisode>("reset_episode")?;
     sh.spin()?;

@@ -31,6 +31,9 @@ fn specs() -> Vec<Spec> {
         Spec::new("frame_prefix", String(std::string::String::new()), "prefix of frame ids, e.g. robot1/"),
         Spec::new("seed", Integer(0), "real_time mode: run seed of the episode started at launch (episode 0)").within(Domain::NonNegative),
         Spec::new("diagnostics_period", Double(1.0), "seconds between /diagnostics messages (0: none)").within(Domain::NonNegative),
+        Spec::new("clock_rate", Double(100.0),
+            "most /clock messages per wall-clock second (0: one every step, as a recording needs); the clock at each episode's end is always sent. In lock_step, where steps run at thousands a second, it spares every node's ros2-client spinner (this node's own included) a wake-up per step")
+            .within(Domain::NonNegative),
     ]
 }
 
@@ -60,6 +63,8 @@ pub struct SimNodeParams {
     pub seed: u64,
     /// Seconds between `/diagnostics` messages, 0 for none.
     pub diagnostics_period: f64,
+    /// Most `/clock` messages per wall-clock second, 0 for every step.
+    pub clock_rate: f64,
 }
 
 impl NodeParams for SimNodeParams {
@@ -80,6 +85,7 @@ impl NodeParams for SimNodeParams {
             frame_prefix: t.string("frame_prefix")?,
             seed: t.u64("seed")?,
             diagnostics_period: t.f64("diagnostics_period")?,
+            clock_rate: t.f64("clock_rate")?,
         })
     }
 }
