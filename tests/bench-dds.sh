@@ -26,7 +26,7 @@ body() {
     "$PY" sim_py/launch.py --config "$T/bench.toml" --seed 1 --out "$T/ros.$r" --no-figures --bin-dir "$B" >"$T/launch.$r.txt" 2>&1
   done
   "$PY" - "$T" "$ROUNDS" <<'PYEOF'
-import json, re, statistics, sys
+import json, re, sys
 t, rounds = sys.argv[1], int(sys.argv[2])
 m = re.search(r"\(([\d.]+) steps/s\)", open(f"{t}/inproc.txt").read())
 inproc = float(m.group(1))

@@ -4,11 +4,12 @@
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
-/// Per-reason counters with log lines throttled to one per `period` per reason.
+/// Per-reason counters with log lines throttled to one per `period` per reason (a
+/// [`RateLimit`] per reason).
 #[derive(Debug)]
 pub struct Throttle {
     period: Duration,
-    last: HashMap<&'static str, Instant>,
+    lines: HashMap<&'static str, RateLimit>,
     /// Count per reason since start.
     pub counts: HashMap<&'static str, u64>,
 }
@@ -18,7 +19,7 @@ impl Throttle {
     pub fn new(period: Duration) -> Self {
         Self {
             period,
-            last: HashMap::new(),
+            lines: HashMap::new(),
             counts: HashMap::new(),
         }
     }
@@ -27,13 +28,11 @@ impl Throttle {
     /// passed).
     pub fn hit(&mut self, reason: &'static str, now: Instant) -> bool {
         *self.counts.entry(reason).or_default() += 1;
-        match self.last.get(reason) {
-            Some(t) if now.duration_since(*t) < self.period => false,
-            _ => {
-                self.last.insert(reason, now);
-                true
-            }
-        }
+        let period = self.period;
+        self.lines
+            .entry(reason)
+            .or_insert_with(|| RateLimit::every(period))
+            .due(now)
     }
 
     /// Total events of all reasons.
@@ -51,14 +50,18 @@ pub struct RateLimit {
 }
 
 impl RateLimit {
+    /// At most one event per `period`.
+    pub fn every(period: Duration) -> Self {
+        Self { period, last: None }
+    }
+
     /// At most `rate` events per second; 0 (or anything not positive and finite) for no limit.
     pub fn per_second(rate: f64) -> Self {
-        let period = if rate > 0.0 && rate.is_finite() {
+        Self::every(if rate > 0.0 && rate.is_finite() {
             Duration::from_secs_f64(1.0 / rate)
         } else {
             Duration::ZERO
-        };
-        Self { period, last: None }
+        })
     }
 
     /// Whether an event at `now` is let through (and if so, it counts as the last one).
