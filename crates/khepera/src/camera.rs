@@ -283,25 +283,33 @@ impl Camera {
                 *idx = lut_index(d2 * lut_scale + 0.5);
             }
             let lut = &*self.floor_lut;
-            // Four bytes per pixel, each store's fourth byte overwritten by the next pixel's.
-            let (&last, indices) = self.row_index.split_last().expect("w > 0");
-            for (c, &i) in indices.iter().enumerate() {
-                row[3 * c..3 * c + 4].copy_from_slice(&lut[i as usize & (FLOOR_LUT - 1)]);
+            let at = |i: u32| &lut[i as usize & (FLOOR_LUT - 1)];
+            // Four bytes per pixel, each store's fourth byte overwritten by the next pixel's, in
+            // groups of four pixels whose offsets the compiler sees (no bounds check per pixel).
+            let mut quads = row.chunks_exact_mut(12);
+            let mut idx4 = self.row_index.chunks_exact(4);
+            for (q, i) in (&mut quads).zip(&mut idx4) {
+                q[0..4].copy_from_slice(at(i[0]));
+                q[3..7].copy_from_slice(at(i[1]));
+                q[6..10].copy_from_slice(at(i[2]));
+                q[9..12].copy_from_slice(&at(i[3])[..3]);
             }
-            row[3 * (w - 1)..].copy_from_slice(&lut[last as usize & (FLOOR_LUT - 1)][..3]);
+            for (p, &i) in quads
+                .into_remainder()
+                .chunks_exact_mut(3)
+                .zip(idx4.remainder())
+            {
+                p.copy_from_slice(&at(i)[..3]);
+            }
         }
-        // Solids over their rows, far to near.
-        let stride = w * 3;
+        // Solids over their rows, far to near, through the image's rows as slices: one
+        // division for the whole image instead of one per span (`chunks_exact_mut(stride)`),
+        // and per pixel one length check, not index arithmetic with two.
+        let mut rows: Vec<&mut [u8]> = out.chunks_exact_mut(w * 3).collect();
         for c in 0..w {
             for span in self.column_spans(c, n) {
                 let (r0, r1) = (span.rows.0 as usize, span.rows.1 as usize);
-                // Index steps, not `chunks_exact_mut(stride)`, whose remainder costs a division
-                // per span.
-                let mut i = r0 * stride + 3 * c;
-                for _ in r0..r1 {
-                    out[i..i + 3].copy_from_slice(&span.colour);
-                    i += stride;
-                }
+                paint_column(&mut rows[r0..r1], 3 * c, span.colour);
             }
         }
         let mut glow = std::mem::take(&mut self.glow);
@@ -520,6 +528,15 @@ struct Span {
 fn ceil(x: f32) -> i32 {
     let t = x as i32;
     t.saturating_add(((t as f32) < x) as i32)
+}
+
+/// Paints `colour` at byte `x` of each of `rows`: one solid's rows in one image column. Its own
+/// function, so that the renderer's register pressure leaves the colour in registers.
+#[inline(never)]
+fn paint_column(rows: &mut [&mut [u8]], x: usize, colour: Rgb) {
+    for row in rows {
+        row[x..x + 3].copy_from_slice(&colour);
+    }
 }
 
 /// Scales a colour by a brightness factor.
