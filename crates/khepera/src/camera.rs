@@ -79,6 +79,8 @@ pub struct Camera {
     /// `span_count` of them per column; kept for the light's depth test.
     spans: Vec<Span>,
     span_count: Vec<usize>,
+    /// The allocation of the image's row slices, empty between frames.
+    row_slices: RowSlices,
     /// Scratch: one column's hits.
     hits: ColumnHits,
     /// Scratch: the light's glow over one row's run, per pixel and per byte, and the light's
@@ -131,6 +133,7 @@ impl Camera {
             spans: Vec::new(),
             span_count: vec![0; params.width],
             hits: ColumnHits::default(),
+            row_slices: RowSlices::default(),
             glow: GlowScratch::default(),
             floor_from: vec![0; params.width],
             params,
@@ -305,13 +308,15 @@ impl Camera {
         // Solids over their rows, far to near, through the image's rows as slices: one
         // division for the whole image instead of one per span (`chunks_exact_mut(stride)`),
         // and per pixel one length check, not index arithmetic with two.
-        let mut rows: Vec<&mut [u8]> = out.chunks_exact_mut(w * 3).collect();
+        let mut rows = recycle(std::mem::take(&mut self.row_slices.0));
+        rows.extend(out.chunks_exact_mut(w * 3));
         for c in 0..w {
             for span in self.column_spans(c, n) {
                 let (r0, r1) = (span.rows.0 as usize, span.rows.1 as usize);
                 paint_column(&mut rows[r0..r1], 3 * c, span.colour);
             }
         }
+        self.row_slices.0 = recycle(rows);
         let mut glow = std::mem::take(&mut self.glow);
         self.draw_light(world, pose, light, n, &mut glow, out);
         self.glow = glow;
@@ -528,6 +533,24 @@ struct Span {
 fn ceil(x: f32) -> i32 {
     let t = x as i32;
     t.saturating_add(((t as f32) < x) as i32)
+}
+
+/// An allocation for an image's row slices, kept empty between frames (see [`recycle`]); a
+/// clone starts without one.
+#[derive(Debug, Default)]
+struct RowSlices(Vec<&'static mut [u8]>);
+
+impl Clone for RowSlices {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+/// An empty vector of row slices of any lifetime in the allocation of `v` (the standard
+/// library collects an emptied `into_iter` in place), so that a frame's row slices allocate
+/// nothing once the first frame has.
+fn recycle<'a>(v: Vec<&mut [u8]>) -> Vec<&'a mut [u8]> {
+    v.into_iter().filter_map(|_| None).collect()
 }
 
 /// Paints `colour` at byte `x` of each of `rows`: one solid's rows in one image column. Its own
