@@ -549,8 +549,9 @@ impl Clone for RowSlices {
 /// An empty vector of row slices of any lifetime in the allocation of `v` (the standard
 /// library collects an emptied `into_iter` in place), so that a frame's row slices allocate
 /// nothing once the first frame has.
-fn recycle<'a>(v: Vec<&mut [u8]>) -> Vec<&'a mut [u8]> {
-    v.into_iter().filter_map(|_| None).collect()
+fn recycle<'a>(mut v: Vec<&mut [u8]>) -> Vec<&'a mut [u8]> {
+    v.clear();
+    v.into_iter().map(|_| unreachable!("emptied")).collect()
 }
 
 /// Paints `colour` at byte `x` of each of `rows`: one solid's rows in one image column. Its own
