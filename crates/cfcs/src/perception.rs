@@ -187,14 +187,40 @@ impl ImageSummary {
         for row in [&mut *acc_lo, &mut *acc_hi, &mut *tmp_lo, &mut *tmp_hi] {
             row.resize(row_bytes, 0);
         }
+        // Chunks of a row's bytes are reduced over the band's rows in registers; a row that is
+        // not a whole number of chunks ends with a chunk that overlaps the one before (min and
+        // max do not mind), and a row shorter than a chunk is reduced row by row.
+        let starts = (0..row_bytes / CHUNK)
+            .map(|j| j * CHUNK)
+            .chain((row_bytes % CHUNK != 0 && row_bytes > CHUNK).then(|| row_bytes - CHUNK));
         for (ty, band) in image.rgb.chunks(row_bytes * TILE).enumerate() {
-            acc_lo.copy_from_slice(&band[..row_bytes]);
-            acc_hi.copy_from_slice(&band[..row_bytes]);
-            for row in band.chunks_exact(row_bytes).skip(1) {
-                for ((l, h), &b) in acc_lo.iter_mut().zip(acc_hi.iter_mut()).zip(row) {
-                    *l = (*l).min(b);
-                    *h = (*h).max(b);
+            let rows = band.len() / row_bytes;
+            if row_bytes < CHUNK {
+                acc_lo.copy_from_slice(&band[..row_bytes]);
+                acc_hi.copy_from_slice(&band[..row_bytes]);
+                for row in band.chunks_exact(row_bytes).skip(1) {
+                    for ((l, h), &b) in acc_lo.iter_mut().zip(acc_hi.iter_mut()).zip(row) {
+                        *l = (*l).min(b);
+                        *h = (*h).max(b);
+                    }
                 }
+            }
+            for at in starts.clone() {
+                let chunk = |r: usize| -> &[u8; CHUNK] {
+                    band[r * row_bytes + at..][..CHUNK]
+                        .try_into()
+                        .expect("a chunk")
+                };
+                let (mut lo, mut hi) = (*chunk(0), *chunk(0));
+                for r in 1..rows {
+                    let b = chunk(r);
+                    for i in 0..CHUNK {
+                        lo[i] = lo[i].min(b[i]);
+                        hi[i] = hi[i].max(b[i]);
+                    }
+                }
+                acc_lo[at..at + CHUNK].copy_from_slice(&lo);
+                acc_hi[at..at + CHUNK].copy_from_slice(&hi);
             }
             let at = ty * stride;
             // Padding: an empty box (the matching reads it only in lanes it masks out).
@@ -219,10 +245,15 @@ impl ImageSummary {
             fold(tmp_hi, acc_hi, 6, u8::max);
             fold(acc_lo, tmp_lo, 12, u8::min);
             fold(acc_hi, tmp_hi, 12, u8::max);
-            for t in 0..full {
-                for k in 0..3 {
-                    self.lo[k][at + t] = f32::from(tmp_lo[t * TILE * 3 + k]);
-                    self.hi[k][at + t] = f32::from(tmp_hi[t * TILE * 3 + k]);
+            // Each full tile's extremes sit in its first pixel.
+            for k in 0..3 {
+                for (dst, src) in [(&mut self.lo[k], &*tmp_lo), (&mut self.hi[k], &*tmp_hi)] {
+                    for (d, &v) in dst[at..at + full]
+                        .iter_mut()
+                        .zip(src[k..].iter().step_by(TILE * 3))
+                    {
+                        *d = f32::from(v);
+                    }
                 }
             }
         }
@@ -238,6 +269,9 @@ impl ImageSummary {
         )
     }
 }
+
+/// Bytes of a row reduced together over a band of rows: two SSE vectors.
+const CHUNK: usize = 32;
 
 /// `dst[i] = op(src[i], src[i + step])` for every `i` with `i + step` in range; the rest of
 /// `dst` is left as it was.
@@ -349,7 +383,7 @@ mod tests {
         };
         let mut refreshed = Perception::new([0.0; 6], Image::black(1, 1)).unwrap();
         for _ in 0..200 {
-            let (w, h) = (1 + next() as usize % 41, 1 + next() as usize % 27);
+            let (w, h) = (1 + next() as usize % 90, 1 + next() as usize % 27);
             let rgb: Vec<u8> = (0..w * h * 3).map(|_| next() as u8).collect();
             let img = Image::from_rgb(w, h, rgb).unwrap();
             let s = ImageSummary::of(&img);
