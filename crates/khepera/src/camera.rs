@@ -310,16 +310,29 @@ impl Camera {
         // and per pixel one length check, not index arithmetic with two.
         let mut rows = recycle(std::mem::take(&mut self.row_slices.0));
         rows.extend(out.chunks_exact_mut(w * 3));
-        for c in 0..w {
-            for span in self.column_spans(c, n) {
-                let (r0, r1) = (span.rows.0 as usize, span.rows.1 as usize);
-                paint_column(&mut rows[r0..r1], 3 * c, span.colour);
-            }
-        }
+        self.paint_spans(&mut rows, n);
         self.row_slices.0 = recycle(rows);
         let mut glow = std::mem::take(&mut self.glow);
         self.draw_light(world, pose, light, n, &mut glow, out);
         self.glow = glow;
+    }
+
+    /// Paints every column's visible spans over their rows of the image, far to near. Its own
+    /// function, so that the renderer's register pressure leaves each span's colour in
+    /// registers over its rows.
+    #[inline(never)]
+    fn paint_spans(&self, rows: &mut [&mut [u8]], n: usize) {
+        for c in 0..self.params.width {
+            for span in self.column_spans(c, n) {
+                let (r0, r1) = (span.rows.0 as usize, span.rows.1 as usize);
+                // The bytes as values, not an array behind a reference: kept in registers.
+                let [r, g, b] = span.colour;
+                for row in &mut rows[r0..r1] {
+                    let px = &mut row[3 * c..3 * c + 3];
+                    (px[0], px[1], px[2]) = (r, g, b);
+                }
+            }
+        }
     }
 
     /// The visible spans of column `c`, far to near, for a scene of `n` solids.
@@ -552,15 +565,6 @@ impl Clone for RowSlices {
 fn recycle<'a>(mut v: Vec<&mut [u8]>) -> Vec<&'a mut [u8]> {
     v.clear();
     v.into_iter().map(|_| unreachable!("emptied")).collect()
-}
-
-/// Paints `colour` at byte `x` of each of `rows`: one solid's rows in one image column. Its own
-/// function, so that the renderer's register pressure leaves the colour in registers.
-#[inline(never)]
-fn paint_column(rows: &mut [&mut [u8]], x: usize, colour: Rgb) {
-    for row in rows {
-        row[x..x + 3].copy_from_slice(&colour);
-    }
 }
 
 /// Scales a colour by a brightness factor.
