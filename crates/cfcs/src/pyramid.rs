@@ -238,10 +238,9 @@ impl Pyramid {
         };
         scratch.ensure_centres(w, h);
         let pr = Prepared::new(self, shape);
-        // The t-norm as a select, so that the lane loops below stay branch-free; equal to
-        // `TNorm::apply` on every value they see (no NaN).
+        // The t-norm as a select between both results, so that the lane loops below stay
+        // branch-free; equal to `TNorm::apply` on every value they see (no NaN).
         let product = shape.t_norm == TNorm::Product;
-        let combine = |a: f32, b: f32| if product { a * b } else { fmin(a, b) };
         let (tx_lo, tx_hi) = (x_lo / TILE, x_hi / TILE);
 
         // Bounds of every tile of the support, a row of tiles at a time with straight-line
@@ -290,21 +289,29 @@ impl Pyramid {
                     lane(&sum.hi[2], at),
                 );
                 let dx = lane(tile_dx, g * LANES);
-                let bounds: [f32; LANES] = std::array::from_fn(|l| {
-                    let pos_bound = 1.0 - fmax(dx[l], dy);
+                // Each step over the four lanes at once, so that the compiler vectorises across
+                // tiles (one closure per lane vectorised across the three channels instead),
+                // and the t-norm and the flag as selects rather than branches per lane.
+                let mut pos_bound = [0.0f32; LANES];
+                let mut col_bound = [0.0f32; LANES];
+                let mut bounds = [0.0f32; LANES];
+                for l in 0..LANES {
+                    pos_bound[l] = 1.0 - fmax(dx[l], dy);
+                }
+                for l in 0..LANES {
                     let dc = fmax(
                         fmax(fmax(lr[l] - gr, gr - hr[l]), fmax(lg[l] - gg, gg - hg[l])),
                         fmax(fmax(lb[l] - gb, gb - hb[l]), 0.0),
                     );
-                    let col_bound = 1.0 - dc * pr.inv_cw;
-                    let bound = combine(pos_bound, col_bound);
+                    col_bound[l] = 1.0 - dc * pr.inv_cw;
+                }
+                for l in 0..LANES {
+                    let (p, c) = (pos_bound[l], col_bound[l]);
+                    let (by_product, by_min) = (p * c, fmin(p, c));
+                    let bound = if product { by_product } else { by_min };
                     // Flag a tile that cannot hold a positive value as -1.
-                    if pos_bound > 0.0 && col_bound > 0.0 {
-                        bound
-                    } else {
-                        -1.0
-                    }
-                });
+                    bounds[l] = if (p > 0.0) & (c > 0.0) { bound } else { -1.0 };
+                }
                 // Most groups hold no candidate: one test of all four lanes first.
                 if bounds.iter().all(|&b| b < keep) {
                     continue;
@@ -357,15 +364,15 @@ impl Pyramid {
                         ch[k][i] = f32::from(px[k]);
                     }
                 }
-                let vals: [f32; TILE] = std::array::from_fn(|i| {
+                // Lane-wise steps and selects, as for the tile bounds.
+                let mut vals = [0.0f32; TILE];
+                for i in 0..TILE {
                     let pos = 1.0 - fmax(dxs[i], dy);
                     let col = pr.colour_of([ch[0][i], ch[1][i], ch[2][i]]);
-                    if col > 0.0 {
-                        combine(pos, col)
-                    } else {
-                        -1.0
-                    }
-                });
+                    let (by_product, by_min) = (pos * col, fmin(pos, col));
+                    let v = if product { by_product } else { by_min };
+                    vals[i] = if col > 0.0 { v } else { -1.0 };
+                }
                 best = vals.iter().fold(best, |a, &v| fmax(a, v));
             }
         }
