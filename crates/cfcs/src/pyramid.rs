@@ -120,6 +120,19 @@ fn fmin(a: f32, b: f32) -> f32 {
     }
 }
 
+/// The t-norm of `a` and `b`, product or minimum, as a select between both results rather
+/// than a branch, so that lane loops stay branch-free; equal to `TNorm::apply` on every value
+/// they see (no NaN).
+#[inline(always)]
+fn t_norm(product: bool, a: f32, b: f32) -> f32 {
+    let (by_product, by_min) = (a * b, fmin(a, b));
+    if product {
+        by_product
+    } else {
+        by_min
+    }
+}
+
 /// Distance from `x` to the interval `[a, b]`.
 #[inline]
 fn to_interval(x: f32, a: f32, b: f32) -> f32 {
@@ -238,8 +251,6 @@ impl Pyramid {
         };
         scratch.ensure_centres(w, h);
         let pr = Prepared::new(self, shape);
-        // The t-norm as a select between both results, so that the lane loops below stay
-        // branch-free; equal to `TNorm::apply` on every value they see (no NaN).
         let product = shape.t_norm == TNorm::Product;
         let (tx_lo, tx_hi) = (x_lo / TILE, x_hi / TILE);
 
@@ -307,8 +318,7 @@ impl Pyramid {
                 }
                 for l in 0..LANES {
                     let (p, c) = (pos_bound[l], col_bound[l]);
-                    let (by_product, by_min) = (p * c, fmin(p, c));
-                    let bound = if product { by_product } else { by_min };
+                    let bound = t_norm(product, p, c);
                     // Flag a tile that cannot hold a positive value as -1.
                     bounds[l] = if (p > 0.0) & (c > 0.0) { bound } else { -1.0 };
                 }
@@ -369,8 +379,7 @@ impl Pyramid {
                 for i in 0..TILE {
                     let pos = 1.0 - fmax(dxs[i], dy);
                     let col = pr.colour_of([ch[0][i], ch[1][i], ch[2][i]]);
-                    let (by_product, by_min) = (pos * col, fmin(pos, col));
-                    let v = if product { by_product } else { by_min };
+                    let v = t_norm(product, pos, col);
                     vals[i] = if col > 0.0 { v } else { -1.0 };
                 }
                 best = vals.iter().fold(best, |a, &v| fmax(a, v));
