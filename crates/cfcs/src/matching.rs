@@ -122,6 +122,30 @@ impl Matcher {
         p: &Perception,
         hint: Option<usize>,
     ) -> Option<(usize, MatchDegree)> {
+        best_match_hinted_dispatched(self, rules, p, hint)
+    }
+
+    /// [`Matcher::best_match_hinted`] on the baseline target only: the reference that its
+    /// dispatched versions are tested against.
+    #[cfg(test)]
+    fn best_match_hinted_baseline(
+        &mut self,
+        rules: &RuleBase,
+        p: &Perception,
+        hint: Option<usize>,
+    ) -> Option<(usize, MatchDegree)> {
+        self.best_match_hinted_frame(rules, p, hint)
+    }
+
+    /// The body of [`Matcher::best_match_hinted`], inlined into each target's version
+    /// (`best_match_hinted_dispatched`).
+    #[inline(always)]
+    fn best_match_hinted_frame(
+        &mut self,
+        rules: &RuleBase,
+        p: &Perception,
+        hint: Option<usize>,
+    ) -> Option<(usize, MatchDegree)> {
         match self.selection {
             Selection::Strongest { cut } => {
                 let threshold = if cut > 0.0 {
@@ -375,6 +399,18 @@ pub fn rank(degrees: &[MatchDegree], rules: &RuleBase, selection: Selection) -> 
     order
 }
 
+/// [`Matcher::best_match_hinted`], compiled once per target and chosen at run time on the first call (see
+/// ARCHITECTURE, "Targets"): the same results on every target.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn best_match_hinted_dispatched(
+    this: &mut Matcher,
+    rules: &RuleBase,
+    p: &Perception,
+    hint: Option<usize>,
+) -> Option<(usize, MatchDegree)> {
+    this.best_match_hinted_frame(rules, p, hint)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -410,6 +446,62 @@ mod tests {
 
     const DC: [IrGene; 6] = [IrGene::DontCare; 6];
     const GREY: [f32; 3] = [128.0 / 255.0; 3];
+
+    /// The matcher chosen for this machine's CPU and the baseline one pick the same rule with
+    /// the same degrees, under every selection and t-norm, on random rule bases and images.
+    #[test]
+    fn dispatched_equals_baseline() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let selections = [
+            Selection::BestMatch,
+            Selection::Bid { floor: 0.5 },
+            Selection::Strongest { cut: 0.0 },
+            Selection::Strongest { cut: 0.7 },
+            Selection::Strongest { cut: 1.0 },
+        ];
+        for case in 0..200 {
+            let mut cfg = CfcsConfig::default();
+            cfg.matching.selection = selections[case % selections.len()];
+            cfg.matching.t_norm = if case % 2 == 0 {
+                TNorm::Min
+            } else {
+                TNorm::Product
+            };
+            let rules = RuleBase::new(
+                (0..60)
+                    .map(|uid| {
+                        let mut r = Rule::random(&mut rng, &cfg.rules, uid, 0);
+                        r.strength = rng.random_range(0.0..4.0);
+                        r
+                    })
+                    .collect(),
+            );
+            // A dark image with a few coloured blocks, as the camera sees walls and the light.
+            let (w, h) = (80, 60);
+            let mut img = Image::black(w, h);
+            for _ in 0..4 {
+                let c = [rng.random(), rng.random(), rng.random()];
+                let (x0, y0) = (rng.random_range(0..w), rng.random_range(0..h));
+                for y in y0..(y0 + rng.random_range(1..20)).min(h) {
+                    for x in x0..(x0 + rng.random_range(1..30)).min(w) {
+                        img.set_pixel(x, y, c);
+                    }
+                }
+            }
+            let ir = std::array::from_fn(|_| rng.random_range(0.0..1.0));
+            let p = Perception::new(ir, img).unwrap();
+            let hint = rng
+                .random_bool(0.5)
+                .then(|| rng.random_range(0..rules.len()));
+            let (mut a, mut b) = (Matcher::new(&cfg), Matcher::new(&cfg));
+            assert_eq!(
+                a.best_match_hinted(&rules, &p, hint),
+                b.best_match_hinted_baseline(&rules, &p, hint),
+                "case {case}"
+            );
+        }
+    }
 
     #[test]
     fn best_rule_wins() {

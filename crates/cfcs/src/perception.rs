@@ -166,6 +166,20 @@ impl ImageSummary {
 
     /// Recomputes the summary of `image` in place, reusing the buffers.
     pub fn update(&mut self, image: &Image) {
+        update_dispatched(self, image)
+    }
+
+    /// [`ImageSummary::update`] on the baseline target only: the reference that its
+    /// dispatched versions are tested against.
+    #[cfg(test)]
+    fn update_baseline(&mut self, image: &Image) {
+        self.update_frame(image)
+    }
+
+    /// The body of [`ImageSummary::update`], inlined into each target's version
+    /// (`update_dispatched`).
+    #[inline(always)]
+    fn update_frame(&mut self, image: &Image) {
         let tiles_x = image.width.div_ceil(TILE);
         let tiles_y = image.height.div_ceil(TILE);
         let stride = tiles_x + SUMMARY_PAD;
@@ -344,6 +358,13 @@ fn sanitise_ir(ir: [f32; IR_SENSORS]) -> Result<[f32; IR_SENSORS], PerceptionErr
     Ok(out)
 }
 
+/// [`ImageSummary::update`], compiled once per target and chosen at run time on the first call (see
+/// ARCHITECTURE, "Targets"): the same results on every target.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn update_dispatched(this: &mut ImageSummary, image: &Image) {
+    this.update_frame(image)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -387,6 +408,13 @@ mod tests {
             let rgb: Vec<u8> = (0..w * h * 3).map(|_| next() as u8).collect();
             let img = Image::from_rgb(w, h, rgb).unwrap();
             let s = ImageSummary::of(&img);
+            // The summary chosen for this machine's CPU equals the baseline one.
+            let mut baseline = ImageSummary::of(&Image::black(1, 1));
+            baseline.update_baseline(&img);
+            assert_eq!(
+                baseline, s,
+                "{w}x{h}: dispatched and baseline summaries differ"
+            );
             for ty in 0..s.tiles_y {
                 for tx in 0..s.tiles_x {
                     let (mut lo, mut hi) = ([255.0f32; 3], [0.0f32; 3]);

@@ -240,6 +240,32 @@ impl Pyramid {
         floor: f32,
         scratch: &mut PyramidScratch,
     ) -> f32 {
+        degree_above_dispatched(self, p, shape, floor, scratch)
+    }
+
+    /// [`Pyramid::degree_above`] on the baseline target only: the reference that its
+    /// dispatched versions are tested against.
+    #[cfg(test)]
+    fn degree_above_baseline(
+        &self,
+        p: &Perception,
+        shape: &PyramidShape,
+        floor: f32,
+        scratch: &mut PyramidScratch,
+    ) -> f32 {
+        self.degree_above_frame(p, shape, floor, scratch)
+    }
+
+    /// The body of [`Pyramid::degree_above`], inlined into each target's version
+    /// (`degree_above_dispatched`).
+    #[inline(always)]
+    fn degree_above_frame(
+        &self,
+        p: &Perception,
+        shape: &PyramidShape,
+        floor: f32,
+        scratch: &mut PyramidScratch,
+    ) -> f32 {
         let img = p.image();
         let sum = p.summary();
         let (w, h) = (img.width(), img.height());
@@ -389,6 +415,19 @@ impl Pyramid {
     }
 }
 
+/// [`Pyramid::degree_above`], compiled once per target and chosen at run time on the first call (see
+/// ARCHITECTURE, "Targets"): the same results on every target.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn degree_above_dispatched(
+    this: &Pyramid,
+    p: &Perception,
+    shape: &PyramidShape,
+    floor: f32,
+    scratch: &mut PyramidScratch,
+) -> f32 {
+    this.degree_above_frame(p, shape, floor, scratch)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -471,6 +510,34 @@ mod tests {
                     pyr.degree_above(&p, &sh, 0.0, &mut s),
                     pyr.degree_naive(&p, &sh)
                 );
+            }
+        }
+    }
+
+    /// The degree chosen for this machine's CPU equals the baseline one, bit for bit, for
+    /// every floor (the value below a floor is unspecified, but the same on every target).
+    #[test]
+    fn dispatched_equals_baseline() {
+        let (mut a, mut b) = (PyramidScratch::default(), PyramidScratch::default());
+        for t in [TNorm::Min, TNorm::Product] {
+            let sh = shape(t);
+            for k in 0..40 {
+                let p = perception_with_blob(7 * k % 80, 11 * k % 60, [30, (5 * k) as u8, 90]);
+                for i in 0..50 {
+                    let f = i as f32 / 49.0;
+                    let pyr = Pyramid {
+                        u: (f + 0.37 * k as f32) % 1.0,
+                        v: 1.0 - f,
+                        colour: [0.1 + 0.01 * i as f32, 0.02 * k as f32 % 1.0, 0.35],
+                    };
+                    for floor in [0.0, 0.2, 0.5, 0.9] {
+                        assert_eq!(
+                            pyr.degree_above(&p, &sh, floor, &mut a).to_bits(),
+                            pyr.degree_above_baseline(&p, &sh, floor, &mut b).to_bits(),
+                            "{t:?} blob {k} pyramid {i} floor {floor}"
+                        );
+                    }
+                }
             }
         }
     }

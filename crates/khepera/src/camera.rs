@@ -162,6 +162,33 @@ impl Camera {
         light: [f32; 2],
         out: &mut [u8],
     ) {
+        render_dispatched(self, scene, world, pose, light, out);
+    }
+
+    /// [`Camera::render`] on the baseline target only: the reference that its
+    /// dispatched versions are tested against.
+    #[doc(hidden)]
+    pub fn render_baseline(
+        &mut self,
+        scene: &Scene,
+        world: &WorldSpec,
+        pose: &Pose,
+        light: [f32; 2],
+        out: &mut [u8],
+    ) {
+        self.render_frame(scene, world, pose, light, out);
+    }
+
+    /// The renderer's body, inlined into each target's version of [`render_dispatched`].
+    #[inline(always)]
+    fn render_frame(
+        &mut self,
+        scene: &Scene,
+        world: &WorldSpec,
+        pose: &Pose,
+        light: [f32; 2],
+        out: &mut [u8],
+    ) {
         let (w, h) = (self.params.width, self.params.height);
         assert_eq!(out.len(), w * h * 3, "image buffer size");
         let horizon = h as f32 / 2.0;
@@ -469,6 +496,20 @@ impl Camera {
             }
         }
     }
+}
+
+/// [`Camera::render`], compiled once per target and chosen at run time on the first call (see
+/// ARCHITECTURE, "Targets"): the same pixels on every target.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn render_dispatched(
+    cam: &mut Camera,
+    scene: &Scene,
+    world: &WorldSpec,
+    pose: &Pose,
+    light: [f32; 2],
+    out: &mut [u8],
+) {
+    cam.render_frame(scene, world, pose, light, out);
 }
 
 /// `floor(x.clamp(0, FLOOR_LUT - 1))` as a table index, in arithmetic that vectorises on any

@@ -413,7 +413,8 @@ fn regression_no_overlap_after_sliding_along_a_wall() {
 /// FNV-1a over the images of a grid of poses and lights in both built-in worlds. The renderer's
 /// optimisations must leave every pixel as it was: this hash was taken from the plain renderer
 /// (before the vectorised floor and the skipped hidden pixels); change it only together with a
-/// deliberate change of what the camera sees.
+/// deliberate change of what the camera sees. The renderer chosen for this machine's CPU and
+/// the baseline one give the same pixels.
 #[test]
 fn camera_images_are_pixel_stable() {
     let mut hash = 0xcbf2_9ce4_8422_2325u64;
@@ -422,6 +423,8 @@ fn camera_images_are_pixel_stable() {
         s.reset(1);
         let cam = s.params().camera.clone();
         let mut img = vec![0u8; cam.width * cam.height * 3];
+        let mut baseline = s.camera().clone();
+        let mut reference = img.clone();
         for (k, light) in [[0.5, 0.85], [0.15, 0.2], [0.9, 0.6]]
             .into_iter()
             .enumerate()
@@ -436,6 +439,14 @@ fn camera_images_are_pixel_stable() {
                             theta: a as f32 * 0.785 + 0.1 * k as f32,
                         });
                         s.render(&mut img);
+                        baseline.render_baseline(
+                            s.scene(),
+                            s.world(),
+                            &s.pose(),
+                            s.light(),
+                            &mut reference,
+                        );
+                        assert!(img == reference, "dispatched and baseline renderers differ");
                         for &b in &img {
                             hash = (hash ^ b as u64).wrapping_mul(0x100_0000_01b3);
                         }
