@@ -164,7 +164,9 @@ impl Matcher {
         }
     }
 
-    /// The highest bid (score times weight; the weight forced to 1 when `unit` is 1).
+    /// The highest bid (score times weight; the weight forced to 1 when `unit` is 1). Inlined
+    /// into each target's version of [`Matcher::best_match_hinted`].
+    #[inline(always)]
     fn best_bid(
         &mut self,
         rules: &RuleBase,
@@ -261,7 +263,8 @@ impl Matcher {
 
     /// The strongest rule scoring at least `threshold` (> 0); ties to the higher score, then
     /// the lower index. Rules are visited by decreasing strength, and the scan ends at the first
-    /// rule weaker than the one found.
+    /// rule weaker than the one found. Inlined as [`Matcher::best_bid`] is.
+    #[inline(always)]
     fn strongest_above(
         &mut self,
         rules: &RuleBase,
