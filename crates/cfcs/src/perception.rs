@@ -197,9 +197,13 @@ impl ImageSummary {
         // loop over a row of bytes, which the compiler vectorises.
         let row_bytes = image.width * 3;
         let full = image.width / TILE;
+        // The scratch rows are padded, so that the halving runs over whole chunks: the padding
+        // and the bytes near a row's end come out mixed with it, but no tile reads them (a full
+        // tile's first pixel reads at most its own 24 bytes; the partial tile is read before).
+        let folded = row_bytes.next_multiple_of(CHUNK);
         let [acc_lo, acc_hi, tmp_lo, tmp_hi] = &mut self.scratch;
         for row in [&mut *acc_lo, &mut *acc_hi, &mut *tmp_lo, &mut *tmp_hi] {
-            row.resize(row_bytes, 0);
+            row.resize(folded + CHUNK, 0);
         }
         // Chunks of a row's bytes are reduced over the band's rows in registers; a row that is
         // not a whole number of chunks ends with a chunk that overlaps the one before (min and
@@ -210,8 +214,8 @@ impl ImageSummary {
         for (ty, band) in image.rgb.chunks(row_bytes * TILE).enumerate() {
             let rows = band.len() / row_bytes;
             if row_bytes < CHUNK {
-                acc_lo.copy_from_slice(&band[..row_bytes]);
-                acc_hi.copy_from_slice(&band[..row_bytes]);
+                acc_lo[..row_bytes].copy_from_slice(&band[..row_bytes]);
+                acc_hi[..row_bytes].copy_from_slice(&band[..row_bytes]);
                 for row in band.chunks_exact(row_bytes).skip(1) {
                     for ((l, h), &b) in acc_lo.iter_mut().zip(acc_hi.iter_mut()).zip(row) {
                         *l = (*l).min(b);
@@ -253,21 +257,23 @@ impl ImageSummary {
                     self.hi[k][at + full] = f32::from(hi);
                 }
             }
-            fold(acc_lo, tmp_lo, 3, u8::min);
-            fold(acc_hi, tmp_hi, 3, u8::max);
-            fold(tmp_lo, acc_lo, 6, u8::min);
-            fold(tmp_hi, acc_hi, 6, u8::max);
-            fold(acc_lo, tmp_lo, 12, u8::min);
-            fold(acc_hi, tmp_hi, 12, u8::max);
-            // Each full tile's extremes sit in its first pixel.
-            for k in 0..3 {
-                for (dst, src) in [(&mut self.lo[k], &*tmp_lo), (&mut self.hi[k], &*tmp_hi)] {
-                    for (d, &v) in dst[at..at + full]
-                        .iter_mut()
-                        .zip(src[k..].iter().step_by(TILE * 3))
-                    {
-                        *d = f32::from(v);
-                    }
+            fold(acc_lo, tmp_lo, 3, folded, u8::min);
+            fold(acc_hi, tmp_hi, 3, folded, u8::max);
+            fold(tmp_lo, acc_lo, 6, folded, u8::min);
+            fold(tmp_hi, acc_hi, 6, folded, u8::max);
+            fold(acc_lo, tmp_lo, 12, folded, u8::min);
+            fold(acc_hi, tmp_hi, 12, folded, u8::max);
+            // Each full tile's extremes sit in its first pixel: read tile by tile, the three
+            // channels at once (a chunk per tile, not a strided iterator per channel).
+            for (dst, src) in [(&mut self.lo, &*tmp_lo), (&mut self.hi, &*tmp_hi)] {
+                let [d0, d1, d2] = dst.each_mut().map(|d| &mut d[at..at + full]);
+                for (((a, b), c), px) in d0
+                    .iter_mut()
+                    .zip(d1.iter_mut())
+                    .zip(d2.iter_mut())
+                    .zip(src.chunks_exact(TILE * 3))
+                {
+                    (*a, *b, *c) = (px[0].into(), px[1].into(), px[2].into());
                 }
             }
         }
@@ -287,16 +293,11 @@ impl ImageSummary {
 /// Bytes of a row reduced together over a band of rows: two SSE vectors.
 const CHUNK: usize = 32;
 
-/// `dst[i] = op(src[i], src[i + step])` for every `i` with `i + step` in range; the rest of
-/// `dst` is left as it was.
+/// `dst[i] = op(src[i], src[i + step])` for `i` in `0..n` (`src` holds `n + step` bytes at
+/// least). A vectorised loop; with `n` a whole number of chunks its scalar remainder is empty.
 #[inline(always)]
-fn fold(src: &[u8], dst: &mut [u8], step: usize, op: fn(u8, u8) -> u8) {
-    let n = src.len().saturating_sub(step);
-    for ((d, &a), &b) in dst[..n]
-        .iter_mut()
-        .zip(&src[..n])
-        .zip(&src[step.min(src.len())..])
-    {
+fn fold(src: &[u8], dst: &mut [u8], step: usize, n: usize, op: fn(u8, u8) -> u8) {
+    for ((d, &a), &b) in dst[..n].iter_mut().zip(&src[..n]).zip(&src[step..step + n]) {
         *d = op(a, b);
     }
 }
