@@ -402,8 +402,8 @@ pub fn rank(degrees: &[MatchDegree], rules: &RuleBase, selection: Selection) -> 
     order
 }
 
-/// [`Matcher::best_match_hinted`], compiled once per target and chosen at run time on the first call (see
-/// ARCHITECTURE, "Targets"): the same results on every target.
+/// [`Matcher::best_match_hinted`], compiled once per target and chosen at run time on the first
+/// call (see ARCHITECTURE, "Targets"): the same results on every target.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn best_match_hinted_dispatched(
     this: &mut Matcher,

@@ -415,8 +415,8 @@ impl Pyramid {
     }
 }
 
-/// [`Pyramid::degree_above`], compiled once per target and chosen at run time on the first call (see
-/// ARCHITECTURE, "Targets"): the same results on every target.
+/// [`Pyramid::degree_above`], compiled once per target and chosen at run time on the first
+/// call (see ARCHITECTURE, "Targets"): the same results on every target.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn degree_above_dispatched(
     this: &Pyramid,
