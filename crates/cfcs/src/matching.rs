@@ -125,20 +125,9 @@ impl Matcher {
         best_match_hinted_dispatched(self, rules, p, hint)
     }
 
-    /// [`Matcher::best_match_hinted`] on the baseline target only: the reference that its
-    /// dispatched versions are tested against.
-    #[cfg(test)]
-    fn best_match_hinted_baseline(
-        &mut self,
-        rules: &RuleBase,
-        p: &Perception,
-        hint: Option<usize>,
-    ) -> Option<(usize, MatchDegree)> {
-        self.best_match_hinted_frame(rules, p, hint)
-    }
-
     /// The body of [`Matcher::best_match_hinted`], inlined into each target's version
-    /// (`best_match_hinted_dispatched`).
+    /// (`best_match_hinted_dispatched`). Called directly, it is the baseline version that the
+    /// tests compare the dispatched one with.
     #[inline(always)]
     fn best_match_hinted_frame(
         &mut self,
@@ -500,7 +489,7 @@ mod tests {
             let (mut a, mut b) = (Matcher::new(&cfg), Matcher::new(&cfg));
             assert_eq!(
                 a.best_match_hinted(&rules, &p, hint),
-                b.best_match_hinted_baseline(&rules, &p, hint),
+                b.best_match_hinted_frame(&rules, &p, hint),
                 "case {case}"
             );
         }

@@ -169,15 +169,9 @@ impl ImageSummary {
         update_dispatched(self, image)
     }
 
-    /// [`ImageSummary::update`] on the baseline target only: the reference that its
-    /// dispatched versions are tested against.
-    #[cfg(test)]
-    fn update_baseline(&mut self, image: &Image) {
-        self.update_frame(image)
-    }
-
     /// The body of [`ImageSummary::update`], inlined into each target's version
-    /// (`update_dispatched`).
+    /// (`update_dispatched`). Called directly, it is the baseline version that the
+    /// tests compare the dispatched one with.
     #[inline(always)]
     fn update_frame(&mut self, image: &Image) {
         let tiles_x = image.width.div_ceil(TILE);
@@ -411,7 +405,7 @@ mod tests {
             let s = ImageSummary::of(&img);
             // The summary chosen for this machine's CPU equals the baseline one.
             let mut baseline = ImageSummary::of(&Image::black(1, 1));
-            baseline.update_baseline(&img);
+            baseline.update_frame(&img);
             assert_eq!(
                 baseline, s,
                 "{w}x{h}: dispatched and baseline summaries differ"

@@ -243,21 +243,9 @@ impl Pyramid {
         degree_above_dispatched(self, p, shape, floor, scratch)
     }
 
-    /// [`Pyramid::degree_above`] on the baseline target only: the reference that its
-    /// dispatched versions are tested against.
-    #[cfg(test)]
-    fn degree_above_baseline(
-        &self,
-        p: &Perception,
-        shape: &PyramidShape,
-        floor: f32,
-        scratch: &mut PyramidScratch,
-    ) -> f32 {
-        self.degree_above_frame(p, shape, floor, scratch)
-    }
-
     /// The body of [`Pyramid::degree_above`], inlined into each target's version
-    /// (`degree_above_dispatched`).
+    /// (`degree_above_dispatched`). Called directly, it is the baseline version that the
+    /// tests compare the dispatched one with.
     #[inline(always)]
     fn degree_above_frame(
         &self,
@@ -533,7 +521,7 @@ mod tests {
                     for floor in [0.0, 0.2, 0.5, 0.9] {
                         assert_eq!(
                             pyr.degree_above(&p, &sh, floor, &mut a).to_bits(),
-                            pyr.degree_above_baseline(&p, &sh, floor, &mut b).to_bits(),
+                            pyr.degree_above_frame(&p, &sh, floor, &mut b).to_bits(),
                             "{t:?} blob {k} pyramid {i} floor {floor}"
                         );
                     }
