@@ -83,8 +83,11 @@ pub fn best_effort(depth: usize) -> QosProfile {
 /// (`docs/UPSTREAM.md`), which for the simulator's 14.4 kB images at 2,000 steps/s is 170 MB.
 /// In lock-step a lost sample costs one resend (the simulator's `resend_period`).
 pub fn sensor_data() -> QosProfile {
-    best_effort(5)
+    best_effort(SENSOR_DEPTH)
 }
+
+/// The history depth of the brain's sensor readers.
+pub const SENSOR_DEPTH: usize = 5;
 
 /// ros2-client's time (`Node::time_now`: the latest `/clock` under `use_sim_time`, else the
 /// wall clock) as a message stamp.

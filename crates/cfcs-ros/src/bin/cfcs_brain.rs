@@ -12,14 +12,14 @@ use anyhow::Result;
 use cfcs_ros::args::RosArgs;
 use cfcs_ros::brain::params::BrainParams;
 use cfcs_ros::brain::{
-    make_learner, resumes_checkpoint, BrainEvent, BrainNode, BrainPublish, BrainReply,
+    make_learner, resumes_checkpoint, BrainEvent, BrainNode, BrainOutputs, BrainPublish, BrainReply,
 };
-use cfcs_ros::dds::{domain_id, reliable, sensor_data};
+use cfcs_ros::dds::{domain_id, reliable, sensor_data, SENSOR_DEPTH};
 use cfcs_ros::msg::{DiagnosticArray, EndEpisode, Float64, Image, Range, RuleBase, StateFile};
 use cfcs_ros::params::{NodeParams, ParamTable};
 use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
 use cfcs_ros::shell::{indexed, CmdVel, Shell};
-use futures::StreamExt;
+use futures::{FutureExt, StreamExt};
 use ros2_client::request_id::RmwRequestId;
 use ros2_client::ros2::LogLevel::{Info, Warn};
 
@@ -28,6 +28,14 @@ enum Asked {
     End(RmwRequestId),
     Save(RmwRequestId),
     Load(RmwRequestId),
+}
+
+/// IR sensor `i`'s message as an event.
+fn range_event(
+    i: usize,
+    m: ros2_client::error::ReadResult<(Range, ros2_client::MessageInfo)>,
+) -> BrainEvent {
+    m.map_or_else(|e| undecodable("ir", e), |(r, _)| BrainEvent::Range(i, r))
 }
 
 fn undecodable(topic: &'static str, e: impl std::fmt::Debug) -> BrainEvent {
@@ -76,21 +84,8 @@ async fn run(args: RosArgs) -> Result<()> {
     let mut watchdog = period_timer((p.sensor_timeout.as_secs_f64() / 4.0).min(0.25));
     let stop = shutdown_signal();
     tokio::pin!(stop);
-    loop {
-        let mut asked = None;
-        let event = tokio::select! {
-            sig = &mut stop => { sh.log(Info, &format!("{sig}: shutting down")); break; }
-            Some((i, m)) = range_stream.next() => m.map_or_else(|e| undecodable("ir", e), |(r, _)| BrainEvent::Range(i, r)),
-            Some(m) = images.next() => m.map_or_else(|e| undecodable("image", e), |(img, _)| BrainEvent::Image(img)),
-            Some(m) = rewards.next() => m.map_or_else(|e| undecodable("reward", e), |(r, _)| BrainEvent::Reward(r.data)),
-            Some(Ok((id, req))) = ends.next() => { asked = Some(Asked::End(sh.heard(&end, id).await)); BrainEvent::EndEpisode(req) }
-            Some(Ok((id, req))) = saves.next() => { asked = Some(Asked::Save(sh.heard(&save, id).await)); BrainEvent::SaveState(req) }
-            Some(Ok((id, req))) = loads.next() => { asked = Some(Asked::Load(sh.heard(&load, id).await)); BrainEvent::LoadState(req) }
-            Some((name, value)) = changes.recv() => BrainEvent::Parameter(name, value),
-            _ = watchdog.tick() => BrainEvent::Watchdog,
-            _ = diag_tick.tick(), if p.diagnostics_period > 0.0 => BrainEvent::Diagnostics,
-        };
-        let out = brain.handle(event, Instant::now(), sh.now());
+    // Sends what the brain asked for and answers the request that asked.
+    let emit = |out: BrainOutputs, asked: Option<Asked>| {
         sh.log_all(&out.log);
         for m in out.publish {
             match m {
@@ -108,6 +103,37 @@ async fn run(args: RosArgs) -> Result<()> {
         if let Err(e) = sent {
             sh.log(Warn, &e.to_string());
         }
+    };
+    loop {
+        // The ranges already in their readers, taken without a wake-up of their own: our
+        // simulator publishes a step's ranges before its image, so in lock-step the node
+        // wakes once a step, for the image, instead of some four times (each wake-up costs
+        // this thread and RustDDS's). At most what the readers hold, so that a flood of
+        // ranges cannot starve the other inputs.
+        for _ in 0..ranges.len() * SENSOR_DEPTH {
+            let Some(Some((i, m))) = range_stream.next().now_or_never() else {
+                break;
+            };
+            emit(
+                brain.handle(range_event(i, m), Instant::now(), sh.now()),
+                None,
+            );
+        }
+        let wake_for_ranges = brain.awaits_ranges();
+        let mut asked = None;
+        let event = tokio::select! {
+            sig = &mut stop => { sh.log(Info, &format!("{sig}: shutting down")); break; }
+            Some((i, m)) = range_stream.next(), if wake_for_ranges => range_event(i, m),
+            Some(m) = images.next() => m.map_or_else(|e| undecodable("image", e), |(img, _)| BrainEvent::Image(img)),
+            Some(m) = rewards.next() => m.map_or_else(|e| undecodable("reward", e), |(r, _)| BrainEvent::Reward(r.data)),
+            Some(Ok((id, req))) = ends.next() => { asked = Some(Asked::End(sh.heard(&end, id).await)); BrainEvent::EndEpisode(req) }
+            Some(Ok((id, req))) = saves.next() => { asked = Some(Asked::Save(sh.heard(&save, id).await)); BrainEvent::SaveState(req) }
+            Some(Ok((id, req))) = loads.next() => { asked = Some(Asked::Load(sh.heard(&load, id).await)); BrainEvent::LoadState(req) }
+            Some((name, value)) = changes.recv() => BrainEvent::Parameter(name, value),
+            _ = watchdog.tick() => BrainEvent::Watchdog,
+            _ = diag_tick.tick(), if p.diagnostics_period > 0.0 => BrainEvent::Diagnostics,
+        };
+        emit(brain.handle(event, Instant::now(), sh.now()), asked);
     }
     sh.shutdown().await;
     Ok(())

@@ -158,6 +158,13 @@ impl Assembly {
         self.answered
     }
 
+    /// Whether a range can complete a perception now: always with [`SyncMode::Latest`];
+    /// with [`SyncMode::Exact`] only while an image awaits its ranges. Until then, ranges
+    /// may wait in their readers: each completes nothing before its image is here.
+    pub fn awaits_ranges(&self) -> bool {
+        self.sync == SyncMode::Latest || !self.images_by_stamp.is_empty()
+    }
+
     /// The sync mode.
     pub fn sync(&self) -> SyncMode {
         self.sync

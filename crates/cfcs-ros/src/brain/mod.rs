@@ -330,6 +330,12 @@ impl BrainNode {
         self.rejected.values().sum()
     }
 
+    /// Whether a range event can complete a perception now ([`Assembly::awaits_ranges`]):
+    /// the node need not wake for ranges otherwise, and takes them when it next wakes.
+    pub fn awaits_ranges(&self) -> bool {
+        self.assembly.awaits_ranges()
+    }
+
     /// Perceptions seen again after they were answered.
     pub fn duplicates(&self) -> u64 {
         self.assembly.duplicates

@@ -84,6 +84,37 @@ fn one_decision_per_stamp_in_any_arrival_order() {
 }
 
 #[test]
+fn ranges_are_awaited_only_while_an_image_waits_for_them() {
+    let mut sim = lock_step_sim();
+    let (_, s) = sim.reset(1, 1);
+    let mut b = brain();
+    let now = Instant::now();
+    assert!(
+        !b.awaits_ranges(),
+        "exact sync: no image, no range can decide"
+    );
+    let cmds = b.handle(BrainEvent::Image(s.image.clone()), now, T0);
+    assert!(commands(&cmds).is_empty());
+    assert!(b.awaits_ranges(), "the image waits for its ranges");
+    let mut decided = Vec::new();
+    for (i, r) in s.ranges.iter().enumerate() {
+        decided.extend(commands(&b.handle(
+            BrainEvent::Range(i, r.clone()),
+            now,
+            T0,
+        )));
+    }
+    assert_eq!(decided.len(), 1);
+    assert!(!b.awaits_ranges(), "answered: nothing waits");
+    let mut p = BrainParams::defaults();
+    p.profile.sync = SyncMode::Latest;
+    assert!(
+        brain_with(p).awaits_ranges(),
+        "latest sync: every range counts"
+    );
+}
+
+#[test]
 fn a_repeated_episode_end_learns_once() {
     let mut sim = lock_step_sim();
     let (_, s) = sim.reset(1, 1);
