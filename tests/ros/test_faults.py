@@ -336,6 +336,78 @@ class DatagramTest(unittest.TestCase):
                 c.close()
 
 
+class StopContinueTest(unittest.TestCase):
+    """RustDDS 0.15.1 ends its participant's event loop when the loop's poll is interrupted, as
+    Linux does to a stopped and continued process (Ctrl-Z and `fg`, `kill -STOP`, a debugger
+    attaching; docs/UPSTREAM.md): the node ran on deaf and mute, and the run hung. Each node
+    watches that loop and exits once it has ended; the supervising launcher restarts the graph,
+    and the run's CSVs equal the in-process run."""
+
+    def test_a_stopped_and_continued_graph_is_restarted_and_loses_nothing(self):
+        from graph import BIN
+        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-stopcont-")
+        cfg = write_config(tmp, "interval_episodes = 10\nmax_intervals = 2\nfrozen_episodes = 0\n"
+                                "[sim.episode]\nmax_steps = 100\nsuccess_radius = 0.35\n"
+                                "[learner.rule_ga]\ninterval = 40\n")
+        out = os.path.join(tmp, "ros")
+        run = subprocess.Popen([sys.executable, os.path.join(ROOT, "sim_py", "launch.py"), "--bin-dir", BIN,
+                                "--config", cfg, "--seed", "3", "--out", out, "--no-figures"], env=node_env(d),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        c = None
+        try:
+            logs = {n: os.path.join(out, "logs", f"{n}.log") for n in ("khepera_sim", "cfcs_brain")}
+            deadline = time.monotonic() + 30
+            def text(f):
+                if not os.path.exists(f):
+                    return ""
+                with open(f) as h:
+                    return h.read()
+            while not all(" up: " in text(f) for f in logs.values()):
+                self.assertLess(time.monotonic(), deadline, "nodes not up")
+                time.sleep(0.05)
+            c = Client(d)
+            seen = []
+            c.node.create_subscription(EpisodeStatus, "/episode_status",
+                                       lambda m: seen.append((time.monotonic(), m.episode, m.outcome)), QOS)
+            self.assertTrue(c.spin_until(lambda: any(e >= 4 for _, e, _ in seen), 60), "no episode 4")
+            # The nodes of this run: their command lines name its config file.
+            pids = []
+            for p in os.listdir("/proc"):
+                try:
+                    with open(f"/proc/{p}/cmdline", "rb") as h:
+                        argv = h.read().split(b"\0")
+                except (OSError, ValueError):
+                    continue
+                if argv and os.path.basename(argv[0]) in (b"khepera_sim", b"cfcs_brain") \
+                        and f"config_file:={cfg}".encode() in argv:
+                    pids.append(int(p))
+            self.assertEqual(len(pids), 2, "both nodes found")
+            t_stop = time.monotonic()
+            for pid in pids:
+                os.kill(pid, signal.SIGSTOP)
+            time.sleep(0.3)
+            for pid in pids:
+                os.kill(pid, signal.SIGCONT)
+            again = lambda: any(t > t_stop + 0.5 and o == EpisodeStatus.RUNNING for t, _, o in seen)
+            self.assertTrue(c.spin_until(again, 30), "the graph did not serve again")
+            back = next(t for t, _, o in seen if t > t_stop + 0.5 and o == EpisodeStatus.RUNNING) - t_stop
+            _, err = run.communicate(timeout=300)
+            self.assertEqual(run.returncode, 0, err[-3000:])
+            noticed = [n for n, f in logs.items() if "event loop has stopped" in text(f)]
+            self.assertTrue(noticed, "no node noticed its event loop end")
+            self.assertIn("nodes restarted", err)
+            ref = in_process_files(cfg, 3, os.path.join(tmp, "inproc"))
+            self.assertEqual(read_run(out), ref, "the run differs from the in-process one")
+            print(f"\n  stop/continue: {', '.join(noticed)} noticed the event loop's end; the graph served "
+                  f"again {back:.2f} s after the stop, and the run's CSVs equal the in-process run")
+        finally:
+            if run.poll() is None:
+                run.send_signal(signal.SIGINT)
+                run.wait(30)
+            if c:
+                c.close()
+
+
 class RemoteDatagramTest(unittest.TestCase):
     """Localhost-only discovery: RustDDS binds 0.0.0.0, so the nodes filter their UDP sockets to
     datagrams from 127.0.0.0/8 (crates/cfcs-ros/src/loopback.rs). The killing DATA_FRAG from

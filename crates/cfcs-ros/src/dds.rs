@@ -51,6 +51,56 @@ pub fn context() -> Result<Context, NodeError> {
     Context::from_domain_participant(dp).map_err(|e| NodeError::dds("the ROS context", e))
 }
 
+/// RustDDS's participant event loop, watched from outside. RustDDS 0.15.1 ends that loop for
+/// good when its poll fails, and Linux fails it with EINTR when the process is stopped and
+/// continued (SIGSTOP/SIGCONT: Ctrl-Z and `fg`, `kill -STOP`, a debugger attaching); the node
+/// then runs on, deaf and mute (`docs/UPSTREAM.md`). A node that checks the watch exits instead
+/// ([`NodeError::EventLoopStopped`]), so that a supervisor restarts it (`sim_py/launch.py`
+/// restarts the graph, the brain from its checkpoint). Linux only (`/proc/self/task`); where
+/// no such thread is found, it watches nothing.
+pub struct EventLoopWatch {
+    threads: Vec<std::path::PathBuf>,
+}
+
+/// The name RustDDS gives its participant's event loop thread, as Linux keeps it (15 bytes of
+/// "RustDDS Participant N event loop").
+const EVENT_LOOP_THREAD: &str = "RustDDS Partici";
+
+/// Whether the thread at `/proc/self/task/<tid>` is alive and an event loop.
+fn is_event_loop(task: &std::path::Path) -> bool {
+    std::fs::read_to_string(task.join("comm")).is_ok_and(|c| c.trim_end() == EVENT_LOOP_THREAD)
+}
+
+impl EventLoopWatch {
+    /// Watches the event loops running in this process now (create it after the context).
+    pub fn of_this_process() -> Self {
+        let threads = std::fs::read_dir("/proc/self/task")
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|t| is_event_loop(t))
+            .collect();
+        Self { threads }
+    }
+
+    /// How many event loops are watched.
+    pub fn watched(&self) -> usize {
+        self.threads.len()
+    }
+
+    /// `Err` once a watched event loop has ended.
+    pub fn check(&self) -> Result<(), NodeError> {
+        match self.threads.iter().all(|t| is_event_loop(t)) {
+            true => Ok(()),
+            false => Err(NodeError::EventLoopStopped),
+        }
+    }
+}
+
+/// How often the nodes check their [`EventLoopWatch`], in seconds.
+pub const EVENT_LOOP_CHECK: f64 = 0.5;
+
 /// A ros2-client `Name` for a resolved absolute name.
 pub fn name(resolved: &str) -> Result<Name, NodeError> {
     Name::parse(resolved).map_err(|e| NodeError::Name {
@@ -98,6 +148,23 @@ pub fn stamp(t: ROSTime) -> Time {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_watch_sees_an_event_loop_end() {
+        let dp = DomainParticipantBuilder::new(231)
+            .with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)])
+            .build()
+            .expect("a participant");
+        let watch = EventLoopWatch::of_this_process();
+        assert!(watch.watched() >= 1, "the participant's event loop is seen");
+        assert!(watch.check().is_ok());
+        drop(dp);
+        let t0 = std::time::Instant::now();
+        while watch.check().is_ok() && t0.elapsed() < Duration::from_secs(10) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(matches!(watch.check(), Err(NodeError::EventLoopStopped)));
+    }
 
     #[test]
     fn stamps_keep_every_nanosecond() {

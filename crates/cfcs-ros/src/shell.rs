@@ -243,6 +243,7 @@ pub struct Shell {
     pub args: RosArgs,
     participant: DomainParticipant,
     spinner: Option<tokio::task::JoinHandle<()>>,
+    event_loop: dds::EventLoopWatch,
 }
 
 impl Shell {
@@ -280,16 +281,27 @@ impl Shell {
             .new_node(node_name(&args)?, opts)
             .map_err(|e| NodeError::dds("the node", e))?;
         let participant = ctx.domain_participant();
+        let event_loop = dds::EventLoopWatch::of_this_process();
+        if event_loop.watched() == 0 {
+            tracing::debug!("no RustDDS event loop thread found: its end cannot be noticed");
+        }
         let sh = Self {
             node,
             args,
             participant,
             spinner: None,
+            event_loop,
         };
         for w in table.warnings() {
             sh.log(LogLevel::Warn, w);
         }
         Ok((ctx, sh, rx))
+    }
+
+    /// `Err` once RustDDS's event loop has ended ([`dds::EventLoopWatch`]): the node must
+    /// exit, it can no longer send or receive.
+    pub fn dds_alive(&self) -> Result<(), NodeError> {
+        self.event_loop.check()
     }
 
     /// ros2-client's time now (`/clock` under `use_sim_time`) as a message stamp.
