@@ -58,6 +58,7 @@ pub fn context() -> Result<Context, NodeError> {
 /// ([`NodeError::EventLoopStopped`]), so that a supervisor restarts it (`sim_py/launch.py`
 /// restarts the graph, the brain from its checkpoint). Linux only (`/proc/self/task`); where
 /// no such thread is found, it watches nothing.
+#[derive(Clone, Debug)]
 pub struct EventLoopWatch {
     threads: Vec<std::path::PathBuf>,
 }
@@ -90,16 +91,28 @@ impl EventLoopWatch {
     }
 
     /// `Err` once a watched event loop has ended.
-    pub fn check(&self) -> Result<(), NodeError> {
+    fn check(&self) -> Result<(), NodeError> {
         match self.threads.iter().all(|t| is_event_loop(t)) {
             true => Ok(()),
             false => Err(NodeError::EventLoopStopped),
         }
     }
+
+    /// Resolves once a watched event loop has ended, checking every [`EVENT_LOOP_CHECK`]; a
+    /// node selects on it beside its inputs and exits with the error.
+    pub async fn ended(self) -> NodeError {
+        let mut tick = tokio::time::interval(EVENT_LOOP_CHECK);
+        loop {
+            tick.tick().await;
+            if let Err(e) = self.check() {
+                return e;
+            }
+        }
+    }
 }
 
-/// How often the nodes check their [`EventLoopWatch`], in seconds.
-pub const EVENT_LOOP_CHECK: f64 = 0.5;
+/// How often [`EventLoopWatch::ended`] checks.
+pub const EVENT_LOOP_CHECK: Duration = Duration::from_millis(500);
 
 /// A ros2-client `Name` for a resolved absolute name.
 pub fn name(resolved: &str) -> Result<Name, NodeError> {

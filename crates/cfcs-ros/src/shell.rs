@@ -298,10 +298,10 @@ impl Shell {
         Ok((ctx, sh, rx))
     }
 
-    /// `Err` once RustDDS's event loop has ended ([`dds::EventLoopWatch`]): the node must
-    /// exit, it can no longer send or receive.
-    pub fn dds_alive(&self) -> Result<(), NodeError> {
-        self.event_loop.check()
+    /// Resolves once RustDDS's event loop has ended ([`dds::EventLoopWatch::ended`]): the node
+    /// must exit, it can no longer send or receive.
+    pub fn event_loop_ended(&self) -> impl std::future::Future<Output = NodeError> {
+        self.event_loop.clone().ended()
     }
 
     /// ros2-client's time now (`/clock` under `use_sim_time`) as a message stamp.

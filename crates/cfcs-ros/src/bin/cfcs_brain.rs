@@ -14,7 +14,7 @@ use cfcs_ros::brain::params::BrainParams;
 use cfcs_ros::brain::{
     make_learner, resumes_checkpoint, BrainEvent, BrainNode, BrainOutputs, BrainPublish, BrainReply,
 };
-use cfcs_ros::dds::{domain_id, reliable, sensor_data, EVENT_LOOP_CHECK, SENSOR_DEPTH};
+use cfcs_ros::dds::{domain_id, reliable, sensor_data, SENSOR_DEPTH};
 use cfcs_ros::msg::{DiagnosticArray, EndEpisode, Float64, Image, Range, RuleBase, StateFile};
 use cfcs_ros::params::{NodeParams, ParamTable};
 use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
@@ -82,9 +82,9 @@ async fn run(args: RosArgs) -> Result<()> {
     let (mut ends, mut saves, mut loads) = (end.requests(), save.requests(), load.requests());
     let mut diag_tick = period_timer(p.diagnostics_period);
     let mut watchdog = period_timer((p.sensor_timeout.as_secs_f64() / 4.0).min(0.25));
-    let mut dds_check = period_timer(EVENT_LOOP_CHECK);
     let stop = shutdown_signal();
-    tokio::pin!(stop);
+    let dds_ended = sh.event_loop_ended();
+    tokio::pin!(stop, dds_ended);
     // Sends what the brain asked for and answers the request that asked.
     let emit = |out: BrainOutputs, asked: Option<Asked>| {
         sh.log_all(&out.log);
@@ -133,7 +133,7 @@ async fn run(args: RosArgs) -> Result<()> {
             Some((name, value)) = changes.recv() => BrainEvent::Parameter(name, value),
             _ = watchdog.tick() => BrainEvent::Watchdog,
             _ = diag_tick.tick(), if p.diagnostics_period > 0.0 => BrainEvent::Diagnostics,
-            _ = dds_check.tick() => { sh.dds_alive()?; continue; }
+            e = &mut dds_ended => return Err(e.into()),
         };
         emit(brain.handle(event, Instant::now(), sh.now()), asked);
     }

@@ -8,11 +8,11 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use cfcs_ros::args::{RosArgs, Value};
-use cfcs_ros::dds::{reliable, EVENT_LOOP_CHECK};
+use cfcs_ros::dds::reliable;
 use cfcs_ros::msg::{Clock, EpisodeStatus, Image, Odometry, Range, RuleBase, Twist};
 use cfcs_ros::params::{use_sim_time, NodeParams, ParamError, ParamTable, Spec};
 use cfcs_ros::record::Recorder;
-use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
+use cfcs_ros::run::{node_main, shutdown_signal};
 use cfcs_ros::shell::Shell;
 use futures::StreamExt;
 use ros2_client::ros2::LogLevel::{Info, Warn};
@@ -120,20 +120,17 @@ async fn run(args: RosArgs) -> Result<()> {
         ),
     );
     let stop = shutdown_signal();
-    tokio::pin!(stop);
+    let dds_ended = sh.event_loop_ended();
+    tokio::pin!(stop, dds_ended);
     let mut now = 0u64;
     let mut unreadable = 0u64;
-    let mut dds_check = period_timer(EVENT_LOOP_CHECK);
     let mut stopped = None;
     loop {
         let a = tokio::select! {
             sig = &mut stop => { sh.log(Info, &format!("{sig}: ending the file")); break; }
             Some(a) = arrivals.next() => a,
-            _ = dds_check.tick() => match sh.dds_alive() {
-                Ok(()) => continue,
-                // Nothing more can arrive: the file is ended, then the node exits.
-                Err(e) => { stopped = Some(e); break; }
-            },
+            // Nothing more can arrive: the file is ended, then the node exits.
+            e = &mut dds_ended => { stopped = Some(e); break; }
         };
         let written = match a {
             Arrival::Range(i, m) => rec.write(&names[i], &m, m.header.stamp.as_nanos()),

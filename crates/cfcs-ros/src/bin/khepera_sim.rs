@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use cfcs_ros::args::RosArgs;
-use cfcs_ros::dds::{domain_id, reliable, EVENT_LOOP_CHECK};
+use cfcs_ros::dds::{domain_id, reliable};
 use cfcs_ros::msg::{ResetEpisode, Twist};
 use cfcs_ros::params::{NodeParams, ParamTable};
 use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
@@ -42,7 +42,6 @@ async fn run(args: RosArgs) -> Result<()> {
     pubs.execute(&sh, core.start(Instant::now()));
     let mut ticker = period_timer(core.tick_period().as_secs_f64());
     let mut diag = period_timer(p.diagnostics_period);
-    let mut dds_check = period_timer(EVENT_LOOP_CHECK);
     let mut cmds = Box::pin(cmd.async_stream());
     let mut resets = reset.requests();
     // ros_discovery_info updates: which participant hosts the brain node.
@@ -52,7 +51,8 @@ async fn run(args: RosArgs) -> Result<()> {
             .ok_or_else(|| anyhow::anyhow!("no spinner: no discovery events"))?,
     );
     let stop = shutdown_signal();
-    tokio::pin!(stop);
+    let dds_ended = sh.event_loop_ended();
+    tokio::pin!(stop, dds_ended);
     loop {
         let mut asked = None;
         let event = tokio::select! {
@@ -77,7 +77,7 @@ async fn run(args: RosArgs) -> Result<()> {
             Some((name, value)) = changes.recv() => SimEvent::Parameter(name, value),
             _ = ticker.tick() => SimEvent::Tick,
             _ = diag.tick(), if p.diagnostics_period > 0.0 => SimEvent::Diagnostics,
-            _ = dds_check.tick() => { sh.dds_alive()?; continue; }
+            e = &mut dds_ended => return Err(e.into()),
         };
         let mut out = core.handle(event, Instant::now());
         let reply = out.reply.take();
