@@ -272,6 +272,74 @@ DATAGRAM = bytes.fromhex(
     "525450530203010f010fdeadbeef0000000000021601200000001c00000100c7000100c200000000070000000100000001000004f0ffffff")
 
 
+def file_text(f):
+    """A file's text, empty while it does not exist."""
+    if not os.path.exists(f):
+        return ""
+    with open(f) as h:
+        return h.read()
+
+
+class SupervisedRun:
+    """`launch.py` (supervising, seed 3, 20 short episodes) on a fresh domain, its nodes up, and
+    a client recording `/episode_status` as (monotonic time, episode, outcome) in `seen`. A
+    context manager: the run is interrupted and the client closed on the way out."""
+
+    CONFIG = ("interval_episodes = 10\nmax_intervals = 2\nfrozen_episodes = 0\n"
+              "[sim.episode]\nmax_steps = 100\nsuccess_radius = 0.35\n"
+              "[learner.rule_ga]\ninterval = 40\n")
+
+    def __init__(self, test, prefix, *launch_args):
+        from graph import BIN
+        self.test = test
+        self.d, self.tmp = fresh_domain(), tempfile.mkdtemp(prefix=prefix)
+        self.cfg = write_config(self.tmp, self.CONFIG)
+        self.out = os.path.join(self.tmp, "ros")
+        self.logs = {n: os.path.join(self.out, "logs", f"{n}.log") for n in ("khepera_sim", "cfcs_brain")}
+        self.run = subprocess.Popen([sys.executable, os.path.join(ROOT, "sim_py", "launch.py"), "--bin-dir", BIN,
+                                     "--config", self.cfg, "--seed", "3", "--out", self.out, "--no-figures",
+                                     *launch_args], env=node_env(self.d),
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.c = None
+        self.seen = []
+
+    def __enter__(self):
+        deadline = time.monotonic() + 30
+        while not all(" up: " in file_text(f) for f in self.logs.values()):
+            self.test.assertLess(time.monotonic(), deadline, "nodes not up")
+            time.sleep(0.05)
+        self.c = Client(self.d)
+        self.c.node.create_subscription(EpisodeStatus, "/episode_status",
+                                        lambda m: self.seen.append((time.monotonic(), m.episode, m.outcome)), QOS)
+        return self
+
+    def __exit__(self, *exc):
+        if self.run.poll() is None:
+            self.run.send_signal(signal.SIGINT)
+            self.run.wait(30)
+        if self.c:
+            self.c.close()
+
+    def until_episode(self, n):
+        self.test.assertTrue(self.c.spin_until(lambda: any(e >= n for _, e, _ in self.seen), 60), f"no episode {n}")
+
+    def served_again_after(self, t0):
+        """Seconds from `t0` to the first episode started more than 0.5 s after it (within 30 s)."""
+        starts = lambda: [t for t, _, o in self.seen if t > t0 + 0.5 and o == EpisodeStatus.RUNNING]
+        self.test.assertTrue(self.c.spin_until(lambda: bool(starts()), 30), "the graph did not serve again")
+        return starts()[0] - t0
+
+    def finish(self):
+        """Waits for the run's end: exit 0 through a restart, and the CSVs of the in-process run.
+        Returns the launcher's stderr."""
+        _, err = self.run.communicate(timeout=300)
+        self.test.assertEqual(self.run.returncode, 0, err[-3000:])
+        self.test.assertIn("nodes restarted", err)
+        ref = in_process_files(self.cfg, 3, os.path.join(self.tmp, "inproc"))
+        self.test.assertEqual(read_run(self.out), ref, "the run differs from the in-process one")
+        return err
+
+
 class DatagramTest(unittest.TestCase):
     """RustDDS 0.15.1's DATA_FRAG bug (docs/UPSTREAM.md): one datagram claiming a 4 GiB sample
     kills both nodes (under launch.py's address-space limit, at once). The supervising launcher
@@ -281,59 +349,22 @@ class DatagramTest(unittest.TestCase):
 
     def test_the_supervised_graph_serves_again_and_loses_nothing(self):
         import socket
-        from graph import BIN
-        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-datagram-")
-        cfg = write_config(tmp, "interval_episodes = 10\nmax_intervals = 2\nfrozen_episodes = 0\n"
-                                "[sim.episode]\nmax_steps = 100\nsuccess_radius = 0.35\n"
-                                "[learner.rule_ga]\ninterval = 40\n")
-        out = os.path.join(tmp, "ros")
-        run = subprocess.Popen([sys.executable, os.path.join(ROOT, "sim_py", "launch.py"), "--bin-dir", BIN,
-                                "--config", cfg, "--seed", "3", "--out", out, "--no-figures",
-                                "--max-memory", "2048"], env=node_env(d),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        c = None
-        try:
-            logs = [os.path.join(out, "logs", f"{n}.log") for n in ("khepera_sim", "cfcs_brain")]
-            deadline = time.monotonic() + 30
-            def text(f):
-                if not os.path.exists(f):
-                    return ""
-                with open(f) as h:
-                    return h.read()
-            while not all(" up: " in text(f) for f in logs):
-                self.assertLess(time.monotonic(), deadline, "nodes not up")
-                time.sleep(0.05)
-            c = Client(d)
-            seen = []
-            c.node.create_subscription(EpisodeStatus, "/episode_status",
-                                       lambda m: seen.append((time.monotonic(), m.episode, m.outcome)), QOS)
-            self.assertTrue(c.spin_until(lambda: any(e >= 4 for _, e, _ in seen), 60), "no episode 4")
+        with SupervisedRun(self, "cfcs-datagram-", "--max-memory", "2048") as r:
+            r.until_episode(4)
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton("127.0.0.1"))
             sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
             t_sent = time.monotonic()
-            sock.sendto(DATAGRAM, ("239.255.0.1", 7400 + 250 * d))
+            sock.sendto(DATAGRAM, ("239.255.0.1", 7400 + 250 * r.d))
             sock.close()
             # Serving again: an episode starts after the restart.
-            again = lambda: any(t > t_sent + 0.5 and o == EpisodeStatus.RUNNING for t, _, o in seen)
-            self.assertTrue(c.spin_until(again, 30), "the graph did not serve again")
-            back = next(t for t, _, o in seen if t > t_sent + 0.5 and o == EpisodeStatus.RUNNING) - t_sent
-            _, err = run.communicate(timeout=300)
-            self.assertEqual(run.returncode, 0, err[-3000:])
-            self.assertIn("nodes restarted", err)
-            died = [f for f in logs if "memory allocation of 4294967280 bytes failed" in text(f)]
+            back = r.served_again_after(t_sent)
+            r.finish()
+            died = [f for f in r.logs.values() if "memory allocation of 4294967280 bytes failed" in file_text(f)]
             self.assertTrue(died, "no node died of the datagram (did it arrive?)")
-            ref = in_process_files(cfg, 3, os.path.join(tmp, "inproc"))
-            self.assertEqual(read_run(out), ref, "the run differs from the in-process one")
             print(f"\n  datagram: {len(died)} node(s) aborted on it; the graph served again {back:.2f} s after it, "
                   f"and the run's CSVs equal the in-process run")
             self.assertLess(back, 10.0)
-        finally:
-            if run.poll() is None:
-                run.send_signal(signal.SIGINT)
-                run.wait(30)
-            if c:
-                c.close()
 
 
 class StopContinueTest(unittest.TestCase):
@@ -344,32 +375,8 @@ class StopContinueTest(unittest.TestCase):
     and the run's CSVs equal the in-process run."""
 
     def test_a_stopped_and_continued_graph_is_restarted_and_loses_nothing(self):
-        from graph import BIN
-        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-stopcont-")
-        cfg = write_config(tmp, "interval_episodes = 10\nmax_intervals = 2\nfrozen_episodes = 0\n"
-                                "[sim.episode]\nmax_steps = 100\nsuccess_radius = 0.35\n"
-                                "[learner.rule_ga]\ninterval = 40\n")
-        out = os.path.join(tmp, "ros")
-        run = subprocess.Popen([sys.executable, os.path.join(ROOT, "sim_py", "launch.py"), "--bin-dir", BIN,
-                                "--config", cfg, "--seed", "3", "--out", out, "--no-figures"], env=node_env(d),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        c = None
-        try:
-            logs = {n: os.path.join(out, "logs", f"{n}.log") for n in ("khepera_sim", "cfcs_brain")}
-            deadline = time.monotonic() + 30
-            def text(f):
-                if not os.path.exists(f):
-                    return ""
-                with open(f) as h:
-                    return h.read()
-            while not all(" up: " in text(f) for f in logs.values()):
-                self.assertLess(time.monotonic(), deadline, "nodes not up")
-                time.sleep(0.05)
-            c = Client(d)
-            seen = []
-            c.node.create_subscription(EpisodeStatus, "/episode_status",
-                                       lambda m: seen.append((time.monotonic(), m.episode, m.outcome)), QOS)
-            self.assertTrue(c.spin_until(lambda: any(e >= 4 for _, e, _ in seen), 60), "no episode 4")
+        with SupervisedRun(self, "cfcs-stopcont-") as r:
+            r.until_episode(4)
             # The nodes of this run: their command lines name its config file.
             pids = []
             for p in os.listdir("/proc"):
@@ -379,7 +386,7 @@ class StopContinueTest(unittest.TestCase):
                 except (OSError, ValueError):
                     continue
                 if argv and os.path.basename(argv[0]) in (b"khepera_sim", b"cfcs_brain") \
-                        and f"config_file:={cfg}".encode() in argv:
+                        and f"config_file:={r.cfg}".encode() in argv:
                     pids.append(int(p))
             self.assertEqual(len(pids), 2, "both nodes found")
             t_stop = time.monotonic()
@@ -388,24 +395,12 @@ class StopContinueTest(unittest.TestCase):
             time.sleep(0.3)
             for pid in pids:
                 os.kill(pid, signal.SIGCONT)
-            again = lambda: any(t > t_stop + 0.5 and o == EpisodeStatus.RUNNING for t, _, o in seen)
-            self.assertTrue(c.spin_until(again, 30), "the graph did not serve again")
-            back = next(t for t, _, o in seen if t > t_stop + 0.5 and o == EpisodeStatus.RUNNING) - t_stop
-            _, err = run.communicate(timeout=300)
-            self.assertEqual(run.returncode, 0, err[-3000:])
-            noticed = [n for n, f in logs.items() if "event loop has stopped" in text(f)]
+            back = r.served_again_after(t_stop)
+            r.finish()
+            noticed = [n for n, f in r.logs.items() if "event loop has stopped" in file_text(f)]
             self.assertTrue(noticed, "no node noticed its event loop end")
-            self.assertIn("nodes restarted", err)
-            ref = in_process_files(cfg, 3, os.path.join(tmp, "inproc"))
-            self.assertEqual(read_run(out), ref, "the run differs from the in-process one")
             print(f"\n  stop/continue: {', '.join(noticed)} noticed the event loop's end; the graph served "
                   f"again {back:.2f} s after the stop, and the run's CSVs equal the in-process run")
-        finally:
-            if run.poll() is None:
-                run.send_signal(signal.SIGINT)
-                run.wait(30)
-            if c:
-                c.close()
 
 
 class RemoteDatagramTest(unittest.TestCase):
