@@ -13,6 +13,7 @@
 use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
+use crate::pixels::{pack_row, pixel};
 use crate::robot::{wrap_angle, Pose};
 use crate::scene::Scene;
 use crate::world::{Illumination, Rgb, WorldSpec};
@@ -71,16 +72,20 @@ pub struct Camera {
     /// Lit floor colour by squared distance to the light, for the world in `floor_key`, each
     /// entry padded to four bytes so that a pixel is one store; a fixed-size table so that a
     /// masked index needs no bounds check.
-    floor_lut: Box<[[u8; 4]; FLOOR_LUT]>,
-    /// One image row of sky, for the world in `floor_key`.
+    floor_lut: Box<[u32; FLOOR_LUT]>,
+    /// One image row of sky and a sky pixel, for the world in `floor_key`.
     sky_row: Vec<u8>,
+    sky_px: u32,
     floor_key: Option<(Rgb, Rgb, Illumination)>,
     /// Per column and solid, the solids the ray enters that show in the image, far first,
     /// `span_count` of them per column; kept for the light's depth test.
     spans: Vec<Span>,
     span_count: Vec<usize>,
-    /// The allocation of the image's row slices, empty between frames.
-    row_slices: RowSlices,
+    /// The frame's spans as layers over the columns.
+    layers: Layers,
+    /// Scratch: one image row being composed, a pixel per column (see [`pixel`]), and a
+    /// second buffer for the layers to paint from one into the other.
+    row_px: [Vec<u32>; 2],
     /// Scratch: one column's hits.
     hits: ColumnHits,
     /// Scratch: the light's glow over one row's run, per pixel and per byte, and the light's
@@ -122,7 +127,8 @@ impl Camera {
             inv_cos,
             b_terms: vec![0.0; params.width],
             row_index: vec![0; params.width],
-            floor_lut: Box::new([[0; 4]; FLOOR_LUT]),
+            floor_lut: Box::new([0; FLOOR_LUT]),
+            sky_px: 0,
             dir_x: vec![0.0; params.width],
             dir_y: vec![0.0; params.width],
             toi: Vec::new(),
@@ -133,7 +139,8 @@ impl Camera {
             spans: Vec::new(),
             span_count: vec![0; params.width],
             hits: ColumnHits::default(),
-            row_slices: RowSlices::default(),
+            layers: Layers::default(),
+            row_px: [vec![0; params.width], vec![0; params.width]],
             glow: GlowScratch::default(),
             floor_from: vec![0; params.width],
             params,
@@ -176,10 +183,11 @@ impl Camera {
         light: [f32; 2],
         out: &mut [u8],
     ) {
-        self.render_frame(scene, world, pose, light, out);
+        self.render_frame(scene, world, pose, light, out, pack_row);
     }
 
-    /// The renderer's body, inlined into each target's version of [`render_dispatched`].
+    /// The renderer's body, inlined into each target's version of [`render_dispatched`], which
+    /// passes its target's row packing.
     #[inline(always)]
     fn render_frame(
         &mut self,
@@ -188,6 +196,7 @@ impl Camera {
         pose: &Pose,
         light: [f32; 2],
         out: &mut [u8],
+        pack: impl Fn(&[u32], &mut [u8]),
     ) {
         let (w, h) = (self.params.width, self.params.height);
         assert_eq!(out.len(), w * h * 3, "image buffer size");
@@ -217,6 +226,7 @@ impl Camera {
         let solids = scene.solids();
         let n = solids.len();
         self.spans.resize(w * n, Span::default());
+        self.layers.clear(w, n);
         let hits = &mut self.hits;
         hits.reserve(n);
         for c in 0..w {
@@ -285,81 +295,53 @@ impl Camera {
             }
             self.span_count[c] = kept;
             self.floor_from[c] = floor_from;
+            self.layers.set_column(c, &spans[..kept]);
         }
-        // Sky, and lit floor from the first row that some column shows, row-major so that the
-        // arithmetic runs over contiguous columns. The lit floor colour comes from a table over
-        // the squared distance to the light; floor hidden behind solids is drawn and then
-        // painted over, cheaper than a test per pixel.
+        // The image row by row: sky or lit floor, then each layer of spans over it (the
+        // columns' first visible spans, then their second, ...: the painter's order of each
+        // column), each a select per pixel over contiguous columns, then packed to rgb8.
         self.ensure_floor_lut(world);
         let lut_scale = (FLOOR_LUT - 1) as f32 / FLOOR_LUT_MAX_D2;
         let floor_start = self.floor_from.iter().copied().min().unwrap_or(h);
+        let [mut px, mut spare] = self.row_px.each_mut().map(|v| v.as_mut_slice());
         for (y, row) in out.chunks_exact_mut(w * 3).enumerate() {
+            let y32 = y as u32;
             if y < split {
-                row.copy_from_slice(&self.sky_row);
-                continue;
+                if !self.layers.any_covers(y32) {
+                    row.copy_from_slice(&self.sky_row);
+                    continue;
+                }
+                px.fill(self.sky_px);
+            } else if y >= floor_start {
+                let depth = self.floor_depth[y];
+                for ((idx, &inv_cos), &b) in self
+                    .row_index
+                    .iter_mut()
+                    .zip(&self.inv_cos)
+                    .zip(&self.b_terms)
+                {
+                    let along = depth * inv_cos;
+                    let d2 = a_term + along * (b + along);
+                    *idx = lut_index(d2 * lut_scale + 0.5);
+                }
+                let lut = &*self.floor_lut;
+                for (p, &i) in px.iter_mut().zip(&self.row_index) {
+                    *p = lut[i as usize & (FLOOR_LUT - 1)];
+                }
             }
-            if y < floor_start {
-                continue;
+            // Rows between the horizon and `floor_start` are covered in every column by a
+            // span: whatever `px` holds there is painted over.
+            for l in 0..self.layers.depth {
+                if self.layers.covers(l, y32) {
+                    self.layers.paint(l, y32, px, spare);
+                    std::mem::swap(&mut px, &mut spare);
+                }
             }
-            let depth = self.floor_depth[y];
-            for ((idx, &inv_cos), &b) in self
-                .row_index
-                .iter_mut()
-                .zip(&self.inv_cos)
-                .zip(&self.b_terms)
-            {
-                let along = depth * inv_cos;
-                let d2 = a_term + along * (b + along);
-                *idx = lut_index(d2 * lut_scale + 0.5);
-            }
-            let lut = &*self.floor_lut;
-            let at = |i: u32| &lut[i as usize & (FLOOR_LUT - 1)];
-            // Four bytes per pixel, each store's fourth byte overwritten by the next pixel's, in
-            // groups of four pixels whose offsets the compiler sees (no bounds check per pixel).
-            let mut quads = row.chunks_exact_mut(12);
-            let mut idx4 = self.row_index.chunks_exact(4);
-            for (q, i) in (&mut quads).zip(&mut idx4) {
-                q[0..4].copy_from_slice(at(i[0]));
-                q[3..7].copy_from_slice(at(i[1]));
-                q[6..10].copy_from_slice(at(i[2]));
-                q[9..12].copy_from_slice(&at(i[3])[..3]);
-            }
-            for (p, &i) in quads
-                .into_remainder()
-                .chunks_exact_mut(3)
-                .zip(idx4.remainder())
-            {
-                p.copy_from_slice(&at(i)[..3]);
-            }
+            pack(px, row);
         }
-        // Solids over their rows, far to near, through the image's rows as slices: one
-        // division for the whole image instead of one per span (`chunks_exact_mut(stride)`),
-        // and per pixel one length check, not index arithmetic with two.
-        let mut rows = recycle(std::mem::take(&mut self.row_slices.0));
-        rows.extend(out.chunks_exact_mut(w * 3));
-        self.paint_spans(&mut rows, n);
-        self.row_slices.0 = recycle(rows);
         let mut glow = std::mem::take(&mut self.glow);
         self.draw_light(world, pose, light, n, &mut glow, out);
         self.glow = glow;
-    }
-
-    /// Paints every column's visible spans over their rows of the image, far to near. Its own
-    /// function, so that the renderer's register pressure leaves each span's colour in
-    /// registers over its rows.
-    #[inline(never)]
-    fn paint_spans(&self, rows: &mut [&mut [u8]], n: usize) {
-        for c in 0..self.params.width {
-            for span in self.column_spans(c, n) {
-                let (r0, r1) = (span.rows.0 as usize, span.rows.1 as usize);
-                // The bytes as values, not an array behind a reference: kept in registers.
-                let [r, g, b] = span.colour;
-                for row in &mut rows[r0..r1] {
-                    let px = &mut row[3 * c..3 * c + 3];
-                    (px[0], px[1], px[2]) = (r, g, b);
-                }
-            }
-        }
     }
 
     /// The visible spans of column `c`, far to near, for a scene of `n` solids.
@@ -380,10 +362,10 @@ impl Camera {
         let il = world.light.illumination;
         for (i, entry) in self.floor_lut.iter_mut().enumerate() {
             let d2 = i as f32 * FLOOR_LUT_MAX_D2 / (FLOOR_LUT - 1) as f32;
-            let [r, g, b] = scale(world.floor_colour, il.factor(d2));
-            *entry = [r, g, b, 0];
+            *entry = pixel(scale(world.floor_colour, il.factor(d2)));
         }
         self.sky_row = world.sky_colour.repeat(self.params.width);
+        self.sky_px = pixel(world.sky_colour);
         self.floor_key = Some(key);
     }
 
@@ -509,7 +491,12 @@ fn render_dispatched(
     light: [f32; 2],
     out: &mut [u8],
 ) {
-    cam.render_frame(scene, world, pose, light, out);
+    multiversion::target::match_target! {
+        "x86_64+avx2" => cam.render_frame(scene, world, pose, light, out, |px, row| {
+            crate::pixels::pack_row_avx2(px, row)
+        }),
+        _ => cam.render_frame(scene, world, pose, light, out, pack_row),
+    }
 }
 
 /// `floor(x.clamp(0, FLOOR_LUT - 1))` as a table index, in arithmetic that vectorises on any
@@ -589,23 +576,87 @@ fn ceil(x: f32) -> i32 {
     t.saturating_add(((t as f32) < x) as i32)
 }
 
-/// An allocation for an image's row slices, kept empty between frames (see [`recycle`]); a
-/// clone starts without one.
-#[derive(Debug, Default)]
-struct RowSlices(Vec<&'static mut [u8]>);
-
-impl Clone for RowSlices {
-    fn clone(&self) -> Self {
-        Self::default()
-    }
+/// The spans of a frame as layers over the columns: layer `l` holds each column's `l`-th
+/// visible span (far first) as its rows and colour, an empty range where a column has fewer.
+/// Painting the layers in order over a row is each column's painter's order.
+#[derive(Clone, Debug, Default)]
+struct Layers {
+    /// Columns per layer.
+    width: usize,
+    /// Per layer and column, the span's first row and one past its last (`i32`, so that the
+    /// range test is two signed compares, which vectorise on any x86-64).
+    start: Vec<i32>,
+    end: Vec<i32>,
+    /// Per layer and column, the span's colour as a pixel (see [`pixel`]).
+    colour: Vec<u32>,
+    /// Per layer, the rows some column's span in it covers.
+    rows: Vec<(u32, u32)>,
+    /// Layers in use: the most spans a column shows.
+    depth: usize,
 }
 
-/// An empty vector of row slices of any lifetime in the allocation of `v` (the standard
-/// library collects an emptied `into_iter` in place), so that a frame's row slices allocate
-/// nothing once the first frame has.
-fn recycle<'a>(mut v: Vec<&mut [u8]>) -> Vec<&'a mut [u8]> {
-    v.clear();
-    v.into_iter().map(|_| unreachable!("emptied")).collect()
+impl Layers {
+    /// Empty layers for a frame of `w` columns and at most `n` spans a column.
+    fn clear(&mut self, w: usize, n: usize) {
+        self.width = w;
+        for v in [&mut self.start, &mut self.end] {
+            v.clear();
+            v.resize(n * w, 0);
+        }
+        self.colour.resize(n * w, 0);
+        self.rows.clear();
+        self.rows.resize(n, (u32::MAX, 0));
+        self.depth = 0;
+    }
+
+    /// Column `c`'s visible spans, far first.
+    #[inline(always)]
+    fn set_column(&mut self, c: usize, spans: &[Span]) {
+        let w = self.width;
+        for (l, span) in spans.iter().enumerate() {
+            let (r0, r1) = span.rows;
+            self.start[l * w + c] = r0 as i32;
+            self.end[l * w + c] = r1 as i32;
+            self.colour[l * w + c] = pixel(span.colour);
+            let rows = &mut self.rows[l];
+            *rows = (rows.0.min(r0), rows.1.max(r1));
+        }
+        self.depth = self.depth.max(spans.len());
+    }
+
+    /// Whether some column's span in layer `l` covers row `y`.
+    #[inline(always)]
+    fn covers(&self, l: usize, y: u32) -> bool {
+        let (r0, r1) = self.rows[l];
+        r0 <= y && y < r1
+    }
+
+    /// Whether some span covers row `y`.
+    fn any_covers(&self, y: u32) -> bool {
+        (0..self.depth).any(|l| self.covers(l, y))
+    }
+
+    /// Paints layer `l` over row `y`'s pixels `px` into `to`. Into another buffer, so that
+    /// each pixel is a plain store: LLVM makes a masked store of a select stored back to where
+    /// it was loaded from, and those are slow on AMD's Zen.
+    #[inline(always)]
+    fn paint(&self, l: usize, y: u32, px: &[u32], to: &mut [u32]) {
+        let w = px.len();
+        let to = &mut to[..w];
+        let at = l * w;
+        let (start, end, colour) = (
+            &self.start[at..at + w],
+            &self.end[at..at + w],
+            &self.colour[at..at + w],
+        );
+        let y = y as i32;
+        // A mask, not a select: LLVM turns `if inside { colour } else { px }` into a load
+        // through a selected pointer, which does not vectorise.
+        for c in 0..w {
+            let mask = (((start[c] <= y) & (y < end[c])) as u32).wrapping_neg();
+            to[c] = (colour[c] & mask) | (px[c] & !mask);
+        }
+    }
 }
 
 /// Scales a colour by a brightness factor.

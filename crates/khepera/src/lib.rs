@@ -13,6 +13,7 @@
 //! | body and differential-drive kinematics | [`robot`] |
 //! | eight IR sensors, Webots response | [`ir`] |
 //! | colour camera (ray caster with occlusion, light blob) | [`camera`] |
+//! | image rows as `u32` pixels, packed to rgb8 (portable and AVX2) | `pixels` |
 //! | episodes, rewards, ground truth | [`sim`] |
 //! | PNG rendering of worlds and trajectories (feature `render`, on by default) | `render` |
 //!
@@ -31,6 +32,7 @@
 
 pub mod camera;
 pub mod ir;
+mod pixels;
 pub mod ray;
 #[cfg(feature = "render")]
 pub mod render;

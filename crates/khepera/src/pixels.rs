@@ -1,0 +1,94 @@
+//! Image rows as the camera composes them: one `u32` per pixel, its rgb bytes in the low three
+//! (so that a row's layers of spans are painted with selects over whole words), packed to rgb8
+//! at the end. Packing has a portable version and an AVX2 one that give the same bytes.
+//!
+//! The AVX2 kernel calls `std::arch` intrinsics, which are safe inside a function compiled for
+//! AVX2; vectors are moved in and out of arrays with `bytemuck`, so there is no `unsafe`. It is
+//! reachable only from code compiled for AVX2 (the camera's AVX2 version, see ARCHITECTURE,
+//! "Targets").
+
+use crate::world::Rgb;
+
+/// A colour as a pixel of a row being composed: its bytes in the low three of a `u32`.
+#[inline(always)]
+pub(crate) fn pixel([r, g, b]: Rgb) -> u32 {
+    u32::from_le_bytes([r, g, b, 0])
+}
+
+/// Writes a composed row's pixels as rgb8 (`row` holds three bytes per pixel of `px`).
+#[inline(always)]
+pub(crate) fn pack_row(px: &[u32], row: &mut [u8]) {
+    for (o, &p) in row.chunks_exact_mut(3).zip(px) {
+        let [r, g, b, _] = p.to_le_bytes();
+        (o[0], o[1], o[2]) = (r, g, b);
+    }
+}
+
+/// [`pack_row`] with AVX2: eight pixels a step, each step one load, two shuffles and a
+/// store of 16 and one of 8 bytes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) fn pack_row_avx2(px: &[u32], row: &mut [u8]) {
+    use std::arch::x86_64::{
+        __m256i, _mm256_permutevar8x32_epi32, _mm256_setr_epi32, _mm256_setr_epi8,
+        _mm256_shuffle_epi8,
+    };
+    // Within each 128-bit lane, the rgb bytes of its four pixels to the lane's low 12 bytes;
+    // then the lanes' 12-byte runs side by side.
+    #[rustfmt::skip]
+    let bytes = _mm256_setr_epi8(
+        0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1,
+        0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1,
+    );
+    let words = _mm256_setr_epi32(0, 1, 2, 4, 5, 6, 3, 7);
+    let mut eights = px.chunks_exact(8);
+    let mut outs = row.chunks_exact_mut(24);
+    for (eight, out) in (&mut eights).zip(&mut outs) {
+        let v: __m256i = bytemuck::cast(<[u32; 8]>::try_from(eight).expect("eight pixels"));
+        let packed: [u8; 32] = bytemuck::cast(_mm256_permutevar8x32_epi32(
+            _mm256_shuffle_epi8(v, bytes),
+            words,
+        ));
+        out.copy_from_slice(&packed[..24]);
+    }
+    pack_row(eights.remainder(), outs.into_remainder());
+}
+
+/// [`pack_row`] through the AVX2 kernel where this CPU has AVX2, for tests of the two against
+/// each other.
+#[cfg(test)]
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn pack_row_dispatched(px: &[u32], row: &mut [u8]) {
+    multiversion::target::match_target! {
+        "x86_64+avx2" => pack_row_avx2(px, row),
+        _ => pack_row(px, row),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX2 kernel (where the CPU has it) writes the same bytes as the portable loop for
+    /// every width from 0 to 100, and nothing past the row.
+    #[test]
+    fn dispatched_packing_equals_the_portable_loop() {
+        let mut rnd = crate::testing::uniform(0xfeed);
+        for w in 0..=100 {
+            let px: Vec<u32> = (0..w).map(|_| (rnd() * 16_777_215.0) as u32).collect();
+            let mut a = vec![0xaau8; 3 * w + 40];
+            let mut b = a.clone();
+            pack_row(&px, &mut a[..3 * w]);
+            pack_row_dispatched(&px, &mut b[..3 * w]);
+            assert_eq!(a, b, "width {w}");
+            for (i, &p) in px.iter().enumerate() {
+                assert_eq!(
+                    a[3 * i..3 * i + 3],
+                    p.to_le_bytes()[..3],
+                    "width {w}, pixel {i}"
+                );
+            }
+        }
+    }
+}
