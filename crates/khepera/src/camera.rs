@@ -88,6 +88,8 @@ pub struct Camera {
     row_px: [Vec<u32>; 2],
     /// Scratch: one column's hits.
     hits: ColumnHits,
+    /// Per solid and column, what the solid shows there (per frame).
+    per_solid: PerSolid,
     /// Scratch: the light's glow over one row's run, per pixel and per byte, and the light's
     /// colour repeated over a row's bytes.
     glow: GlowScratch,
@@ -139,6 +141,7 @@ impl Camera {
             spans: Vec::new(),
             span_count: vec![0; params.width],
             hits: ColumnHits::default(),
+            per_solid: PerSolid::default(),
             layers: Layers::default(),
             row_px: [vec![0; params.width], vec![0; params.width]],
             glow: GlowScratch::default(),
@@ -227,28 +230,58 @@ impl Camera {
         let n = solids.len();
         self.spans.resize(w * n, Span::default());
         self.layers.clear(w, n);
+        // Per solid, over all columns at once (loops the compiler vectorises): the depth,
+        // rows and lit, shaded colour the solid would show in each column, whether the
+        // column's ray enters it or not.
+        let per = &mut self.per_solid;
+        per.resize(n * w);
+        for (i, solid) in solids.iter().enumerate() {
+            let at = i * w..(i + 1) * w;
+            let (toi, z_out, r0_out, r1_out, colour_out) = (
+                &self.toi[at.clone()],
+                &mut per.z[at.clone()],
+                &mut per.r0[at.clone()],
+                &mut per.r1[at.clone()],
+                &mut per.colour[at],
+            );
+            let (above, below) = (self.focal * (solid.height - cam_h), self.focal * cam_h);
+            let [cr, cg, cb] = solid.colour.map(|v| v as f32);
+            // Every slice `w` long, so that the loop has no bounds check.
+            let (columns, dir_x, dir_y) = (&self.columns[..w], &self.dir_x[..w], &self.dir_y[..w]);
+            for c in 0..w {
+                let d = toi[c];
+                let z = (d * columns[c].1).max(1e-4);
+                z_out[c] = z;
+                r0_out[c] = row_index(horizon - above / z, h);
+                r1_out[c] = row_index(horizon + below / z, h);
+                let f = lit(pose.x + d * dir_x[c], pose.y + d * dir_y[c]);
+                // The colour darkened with distance, a depth cue (full at 0 m, 55 % at 1.5 m
+                // and beyond), then lit: `scale` twice, channel by channel, with `byte` for
+                // its saturating cast (the same byte wherever the cast does not saturate,
+                // which covers every column whose ray enters the solid: both factors lie in
+                // (0, 1]).
+                let sh = (1.0 - 0.3 * z).clamp(0.55, 1.0);
+                let ch = |v: f32| byte(byte(v * sh + 0.5) as f32 * f + 0.5);
+                colour_out[c] = ch(cr) | ch(cg) << 8 | ch(cb) << 16;
+            }
+        }
         let hits = &mut self.hits;
         hits.reserve(n);
         for c in 0..w {
-            let cos_a = self.columns[c].1;
             let (dxr, dyr) = (self.dir_x[c], self.dir_y[c]);
             self.b_terms[c] = 2.0 * (dxr * ex + dyr * ey);
-            // The solids the ray enters, with their depths and rows. Kept as separate arrays
-            // and ordered through indices: each value is read back as it was written (a whole
-            // span copied right after its fields were stored stalls the store buffer).
+            // The solids the ray enters. Kept as separate arrays and ordered through indices:
+            // each value is read back as it was written (a whole span copied right after its
+            // fields were stored stalls the store buffer).
             let mut k = 0;
-            for (i, solid) in solids.iter().enumerate() {
-                let d = self.toi[i * w + c];
-                if d > max {
+            for i in 0..n {
+                if self.toi[i * w + c] > max {
                     continue;
                 }
-                let z = (d * cos_a).max(1e-4);
-                let top = horizon - self.focal * (solid.height - cam_h) / z;
-                let bottom = horizon + self.focal * cam_h / z;
-                hits.z[k] = z;
-                hits.d[k] = d;
-                hits.rows[k] = [row_of(top) as u32, row_of(bottom) as u32];
-                hits.solid[k] = i as u32;
+                let at = i * w + c;
+                hits.z[k] = per.z[at];
+                hits.rows[k] = [per.r0[at], per.r1[at]];
+                hits.solid[k] = at as u32;
                 k += 1;
             }
             // Painter's order: far to near, so nearer solids cover farther ones; a stable
@@ -279,12 +312,10 @@ impl Camera {
                 if hidden {
                     continue;
                 }
-                let (z, d) = (hits.z[o as usize], hits.d[o as usize]);
-                let f = lit(pose.x + d * dxr, pose.y + d * dyr);
                 spans[kept] = Span {
-                    z,
+                    z: hits.z[o as usize],
                     rows: (r0, r1),
-                    colour: scale(shade(solids[hits.solid[o as usize] as usize].colour, z), f),
+                    colour: per.colour[hits.solid[o as usize] as usize],
                 };
                 kept += 1;
                 // A solid whose span starts at or above the horizon hides the floor down to its
@@ -513,22 +544,67 @@ fn lut_index(x: f32) -> u32 {
     shifted.to_bits().wrapping_sub(rounded_up) & (FLOOR_LUT as u32 - 1)
 }
 
-/// The solids one column's ray enters (per frame scratch): depth, distance along the ray, rows,
-/// solid index, and the painter's order over them.
+/// `floor(x)` for `x` in [0, 255], and some byte for any other `x`, in arithmetic that
+/// vectorises on any x86-64 (as [`lut_index`]).
+#[inline(always)]
+fn byte(x: f32) -> u32 {
+    const TWO_23: f32 = 8_388_608.0;
+    let y = x.clamp(0.0, 255.0);
+    let shifted = y + TWO_23;
+    let rounded_up = (shifted - TWO_23 > y) as u32;
+    shifted.to_bits().wrapping_sub(rounded_up) & 0xff
+}
+
+/// The first of `h` rows whose centre is at or below `v`, in 0..=h: the renderer's `row_of`,
+/// `(ceil(v - 0.5).max(0) as usize).min(h)`, with a NaN giving 0 as there, in arithmetic that
+/// vectorises on any x86-64 (no saturating cast). `h` is below 2^22.
+#[inline(always)]
+fn row_index(v: f32, h: usize) -> u32 {
+    // Adding 1.5 * 2^23 to a value in [-1, 2^22] rounds it to an integer held in the low
+    // mantissa bits; one more when that rounded down gives the ceiling.
+    const MAGIC: f32 = 12_582_912.0;
+    let y = (v - 0.5).clamp(-1.0, h as f32);
+    let y = if y.is_nan() { -1.0 } else { y };
+    let shifted = y + MAGIC;
+    let rounded_down = ((shifted - MAGIC) < y) as i32;
+    let ceil = (shifted.to_bits() as i32 - MAGIC.to_bits() as i32) + rounded_down;
+    ceil.max(0) as u32
+}
+
+/// The solids one column's ray enters (per frame scratch): depth, rows, the hit's index in
+/// [`PerSolid`], and the painter's order over them.
 #[derive(Clone, Debug, Default)]
 struct ColumnHits {
     z: Vec<f32>,
-    d: Vec<f32>,
     rows: Vec<[u32; 2]>,
     solid: Vec<u32>,
     order: Vec<u32>,
+}
+
+/// Per solid and column (per frame), what the solid shows in the column if the column's ray
+/// enters it: depth, first row and one past its last, and lit, shaded colour as a pixel.
+#[derive(Clone, Debug, Default)]
+struct PerSolid {
+    z: Vec<f32>,
+    r0: Vec<u32>,
+    r1: Vec<u32>,
+    colour: Vec<u32>,
+}
+
+impl PerSolid {
+    /// Room for `len` entries.
+    fn resize(&mut self, len: usize) {
+        self.z.resize(len, 0.0);
+        self.r0.resize(len, 0);
+        self.r1.resize(len, 0);
+        self.colour.resize(len, 0);
+    }
 }
 
 impl ColumnHits {
     /// Room for `n` hits.
     fn reserve(&mut self, n: usize) {
         self.z.resize(n, 0.0);
-        self.d.resize(n, 0.0);
         self.rows.resize(n, [0; 2]);
         self.solid.resize(n, 0);
         self.order.resize(n, 0);
@@ -564,8 +640,8 @@ struct Span {
     z: f32,
     /// The rows whose centres lie between its top and bottom edges, as a half-open range.
     rows: (u32, u32),
-    /// Shaded and lit colour.
-    colour: Rgb,
+    /// Shaded and lit colour, as a pixel (see [`pixel`]).
+    colour: u32,
 }
 
 /// `x.ceil()` as an integer, saturating at the `i32` range (NaN gives 0), without the libm
@@ -617,7 +693,7 @@ impl Layers {
             let (r0, r1) = span.rows;
             self.start[l * w + c] = r0 as i32;
             self.end[l * w + c] = r1 as i32;
-            self.colour[l * w + c] = pixel(span.colour);
+            self.colour[l * w + c] = span.colour;
             let rows = &mut self.rows[l];
             *rows = (rows.0.min(r0), rows.1.max(r1));
         }
@@ -666,11 +742,6 @@ fn scale(c: Rgb, f: f32) -> Rgb {
     c.map(|v| (v as f32 * f + 0.5) as u8)
 }
 
-/// Darkens a colour with distance, a depth cue: full colour at 0 m, 55 % at 1.5 m and beyond.
-fn shade(c: Rgb, z: f32) -> Rgb {
-    scale(c, (1.0 - 0.3 * z).clamp(0.55, 1.0))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -700,6 +771,45 @@ mod tests {
             assert_eq!(lut_index(x), reference(x), "x = {x}");
         }
         assert!((lut_index(f32::NAN) as usize) < FLOOR_LUT);
+    }
+
+    /// `byte` is the saturating cast to `u8` wherever the value lies in [0, 256).
+    #[test]
+    fn byte_is_the_cast_in_range() {
+        let mut xs = vec![0.0, -0.0, 255.0, 255.5, 255.99998];
+        for i in 0..=2 * 256 {
+            let x = i as f32 / 2.0;
+            xs.extend([x, x.next_down(), x.next_up()]);
+        }
+        let mut rnd = crate::testing::uniform(0x0bad_cafe);
+        for _ in 0..100_000 {
+            xs.push(rnd() * 256.0);
+        }
+        for x in xs.into_iter().filter(|x| (0.0..256.0).contains(x)) {
+            assert_eq!(byte(x), x as u8 as u32, "x = {x}");
+        }
+        assert!(byte(f32::NAN) < 256 && byte(-1.0) < 256 && byte(1e9) < 256);
+    }
+
+    /// `row_index` is the renderer's `row_of` for every value, infinities and NaN included.
+    #[test]
+    fn row_index_is_row_of() {
+        for h in [1usize, 2, 59, 60, 61, 1000] {
+            let row_of = |v: f32| (ceil(v - 0.5).max(0) as usize).min(h) as u32;
+            let mut vs = vec![f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 3e9, -3e9, 1e-9];
+            for i in -800..(4 * h as i32 + 800) {
+                let v = i as f32 / 4.0;
+                vs.extend([v, v.next_down(), v.next_up()]);
+            }
+            let mut rnd = crate::testing::uniform(0x5eed_0001 + h as u32);
+            for _ in 0..50_000 {
+                vs.push((rnd() - 0.3) * 3.0 * h as f32);
+                vs.push((rnd() - 0.5) * 1e6);
+            }
+            for v in vs {
+                assert_eq!(row_index(v, h), row_of(v), "v = {v}, h = {h}");
+            }
+        }
     }
 
     #[test]
