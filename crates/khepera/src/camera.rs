@@ -86,8 +86,8 @@ pub struct Camera {
     /// Scratch: one image row being composed, a pixel per column (see [`pixel`]), and a
     /// second buffer for the layers to paint from one into the other.
     row_px: [Vec<u32>; 2],
-    /// Scratch: one column's hits.
-    hits: ColumnHits,
+    /// Scratch: the solids one column's ray enters, as their entries in `per_solid`.
+    order: Vec<u32>,
     /// Per solid and column, what the solid shows there (per frame).
     per_solid: PerSolid,
     /// Scratch: the light's glow over one row's run, per pixel and per byte, and the light's
@@ -140,7 +140,7 @@ impl Camera {
             floor_depth,
             spans: Vec::new(),
             span_count: vec![0; params.width],
-            hits: ColumnHits::default(),
+            order: Vec::new(),
             per_solid: PerSolid::default(),
             layers: Layers::default(),
             row_px: [vec![0; params.width], vec![0; params.width]],
@@ -265,57 +265,51 @@ impl Camera {
                 colour_out[c] = ch(cr) | ch(cg) << 8 | ch(cb) << 16;
             }
         }
-        let hits = &mut self.hits;
-        hits.reserve(n);
+        for ((b, &dxr), &dyr) in self.b_terms.iter_mut().zip(&self.dir_x).zip(&self.dir_y) {
+            *b = 2.0 * (dxr * ex + dyr * ey);
+        }
+        let order = &mut self.order;
+        order.resize(n, 0);
+        let toi = &self.toi[..n * w];
         for c in 0..w {
-            let (dxr, dyr) = (self.dir_x[c], self.dir_y[c]);
-            self.b_terms[c] = 2.0 * (dxr * ex + dyr * ey);
-            // The solids the ray enters. Kept as separate arrays and ordered through indices:
-            // each value is read back as it was written (a whole span copied right after its
-            // fields were stored stalls the store buffer).
+            // The solids the ray enters, as their entries in `per`, in painter's order: far to
+            // near, so that nearer solids cover farther ones (a stable insertion sort; a column
+            // enters one to three solids).
             let mut k = 0;
-            for i in 0..n {
-                if self.toi[i * w + c] > max {
+            for at in (c..n * w).step_by(w) {
+                if toi[at] > max {
                     continue;
                 }
-                let at = i * w + c;
-                hits.z[k] = per.z[at];
-                hits.rows[k] = [per.r0[at], per.r1[at]];
-                hits.solid[k] = at as u32;
+                order[k] = at as u32;
                 k += 1;
             }
-            // Painter's order: far to near, so nearer solids cover farther ones; a stable
-            // insertion sort (a column enters one to three solids).
-            let order = &mut hits.order[..k];
-            for (i, o) in order.iter_mut().enumerate() {
-                *o = i as u32;
-            }
+            let order = &mut order[..k];
             for i in 1..k {
                 let mut j = i;
-                while j > 0 && hits.z[order[j - 1] as usize] < hits.z[order[j] as usize] {
+                while j > 0 && per.z[order[j - 1] as usize] < per.z[order[j] as usize] {
                     order.swap(j - 1, j);
                     j -= 1;
                 }
             }
             // A solid whose rows a nearer one covers shows nowhere (and hides the light nowhere
-            // the nearer one does not): dropped. The others are lit and shaded.
+            // the nearer one does not): dropped.
             let spans = &mut self.spans[c * n..(c + 1) * n];
             let mut kept = 0;
             let mut floor_from = split;
-            for (at, &o) in order.iter().enumerate() {
-                let [r0, r1] = hits.rows[o as usize];
-                let mut hidden = false;
-                for &near in &order[at + 1..] {
-                    let [n0, n1] = hits.rows[near as usize];
-                    hidden |= n0 <= r0 && r1 <= n1;
-                }
+            for (i, &at) in order.iter().enumerate() {
+                let at = at as usize;
+                let (r0, r1) = (per.r0[at], per.r1[at]);
+                let hidden = order[i + 1..].iter().any(|&near| {
+                    let near = near as usize;
+                    per.r0[near] <= r0 && r1 <= per.r1[near]
+                });
                 if hidden {
                     continue;
                 }
                 spans[kept] = Span {
-                    z: hits.z[o as usize],
+                    z: per.z[at],
                     rows: (r0, r1),
-                    colour: per.colour[hits.solid[o as usize] as usize],
+                    colour: per.colour[at],
                 };
                 kept += 1;
                 // A solid whose span starts at or above the horizon hides the floor down to its
@@ -571,16 +565,6 @@ fn row_index(v: f32, h: usize) -> u32 {
     ceil.max(0) as u32
 }
 
-/// The solids one column's ray enters (per frame scratch): depth, rows, the hit's index in
-/// [`PerSolid`], and the painter's order over them.
-#[derive(Clone, Debug, Default)]
-struct ColumnHits {
-    z: Vec<f32>,
-    rows: Vec<[u32; 2]>,
-    solid: Vec<u32>,
-    order: Vec<u32>,
-}
-
 /// Per solid and column (per frame), what the solid shows in the column if the column's ray
 /// enters it: depth, first row and one past its last, and lit, shaded colour as a pixel.
 #[derive(Clone, Debug, Default)]
@@ -598,16 +582,6 @@ impl PerSolid {
         self.r0.resize(len, 0);
         self.r1.resize(len, 0);
         self.colour.resize(len, 0);
-    }
-}
-
-impl ColumnHits {
-    /// Room for `n` hits.
-    fn reserve(&mut self, n: usize) {
-        self.z.resize(n, 0.0);
-        self.rows.resize(n, [0; 2]);
-        self.solid.resize(n, 0);
-        self.order.resize(n, 0);
     }
 }
 
