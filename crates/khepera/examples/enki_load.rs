@@ -3,7 +3,11 @@
 //! the loop of `benches/sim_step.rs`'s `full_step_enki_load_50x1`, timed by wall clock so that
 //! it runs beside Enki's harness on equal terms.
 //!
-//! `cargo run --release -p khepera --example enki_load -- [seconds] [width height]`
+//! `cargo run --release -p khepera --example enki_load -- [seconds] [width height] [seek]`
+//!
+//! With `seek`, the robot steers towards the light as `benches/sim_step.rs`'s
+//! `full_step_60x80_seek` does, so that the camera sees what it sees in training (the light
+//! growing to a large glow) instead of walls.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -15,6 +19,11 @@ fn main() {
     let seconds: f64 = args.first().map_or(2.0, |s| s.parse().expect("seconds"));
     let width: usize = args.get(1).map_or(50, |s| s.parse().expect("width"));
     let height: usize = args.get(2).map_or(1, |s| s.parse().expect("height"));
+    let seek = match args.get(3).map(String::as_str) {
+        None => false,
+        Some("seek") => true,
+        Some(other) => panic!("unknown controller {other:?} (only `seek`)"),
+    };
     let mut params = SimParams {
         record_trajectory: false,
         ..SimParams::default()
@@ -30,8 +39,18 @@ fn main() {
         for _ in 0..1000 {
             let ir = sim.read_ir();
             sim.render(&mut img);
-            let turn = if ir[2].raw > 300.0 { -1.0 } else { 0.6 };
-            if sim.step(1.0, turn).outcome != Outcome::Running {
+            let (l, r) = if seek {
+                let wobble = 0.4 * ((sim.steps() as f32) * 0.7).sin();
+                let b = (sim.bearing_to_light() + wobble).clamp(-1.0, 1.0);
+                if ir[2].raw.max(ir[3].raw) > 500.0 {
+                    (-0.5, 0.5)
+                } else {
+                    ((1.0 - b).min(1.0), (1.0 + b).min(1.0))
+                }
+            } else {
+                (1.0, if ir[2].raw > 300.0 { -1.0 } else { 0.6 })
+            };
+            if sim.step(l, r).outcome != Outcome::Running {
                 episodes += 1;
                 sim.reset(episodes);
             }
@@ -41,7 +60,8 @@ fn main() {
     }
     let elapsed = start.elapsed().as_secs_f64();
     println!(
-        "ours {width}x{height}: {:.0} steps/s ({steps} steps in {elapsed:.2} s)",
+        "ours {width}x{height}{}: {:.0} steps/s ({steps} steps in {elapsed:.2} s)",
+        if seek { " seek" } else { "" },
         steps as f64 / elapsed
     );
 }

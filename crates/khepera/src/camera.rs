@@ -395,6 +395,8 @@ impl Camera {
     }
 
     /// Draws the light's disc and glow, depth-tested against the solids nearer than it.
+    /// Inlined into the renderer, so that each target's version has its own.
+    #[inline(always)]
     fn draw_light(
         &self,
         world: &WorldSpec,
@@ -471,8 +473,9 @@ impl Camera {
             for (j, a) in alpha.iter_mut().enumerate() {
                 let d2 = d2_at(lo + j, py);
                 let t = 1.0 - (d2.sqrt() - r) / (glow - r);
-                // In [0, 204]: t is in [0, 1] outside the disc.
-                let blend = (0.8 * 256.0 * t * t) as i32 as u16;
+                // In [0, 204]: t is in [0, 1] outside the disc (and the cast of `byte`
+                // is exact below 256; inside the disc the value is not used).
+                let blend = byte(0.8 * 256.0 * t * t) as u16;
                 *a = if d2 <= r2 { 256 } else { blend };
             }
             if any_nearer {
