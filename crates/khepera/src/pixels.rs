@@ -15,12 +15,25 @@ pub(crate) fn pixel([r, g, b]: Rgb) -> u32 {
     u32::from_le_bytes([r, g, b, 0])
 }
 
-/// Writes a composed row's pixels as rgb8 (`row` holds three bytes per pixel of `px`).
+/// Writes a composed row's pixels as rgb8 (`row` holds three bytes per pixel of `px`): four
+/// bytes a pixel, each store's fourth byte overwritten by the next pixel's, in groups of four
+/// pixels whose offsets the compiler sees.
 #[inline(always)]
 pub(crate) fn pack_row(px: &[u32], row: &mut [u8]) {
-    for (o, &p) in row.chunks_exact_mut(3).zip(px) {
-        let [r, g, b, _] = p.to_le_bytes();
-        (o[0], o[1], o[2]) = (r, g, b);
+    let mut quads = row.chunks_exact_mut(12);
+    let mut fours = px.chunks_exact(4);
+    for (q, p) in (&mut quads).zip(&mut fours) {
+        q[0..4].copy_from_slice(&p[0].to_le_bytes());
+        q[3..7].copy_from_slice(&p[1].to_le_bytes());
+        q[6..10].copy_from_slice(&p[2].to_le_bytes());
+        q[9..12].copy_from_slice(&p[3].to_le_bytes()[..3]);
+    }
+    for (o, &p) in quads
+        .into_remainder()
+        .chunks_exact_mut(3)
+        .zip(fours.remainder())
+    {
+        o.copy_from_slice(&p.to_le_bytes()[..3]);
     }
 }
 
