@@ -15,6 +15,19 @@ const WALL_THICKNESS: f32 = 0.05;
 /// before contact, so it is never inside a wall, even after rounding.
 pub const SKIN: f32 = 1e-4;
 
+/// How much farther than a query's reach a solid's bounding box must be for the query to skip
+/// it (m): far above the rounding of distances in an arena of metres (about 1e-7 m), far below
+/// [`SKIN`]'s scale of the queries.
+const REACH_MARGIN: f32 = 1e-5;
+
+/// Squared distance from `p` to the box `b` (0 inside).
+#[inline]
+fn box_gap2(b: &Aabb, p: Point2<f32>) -> f32 {
+    let gx = (b.mins.x - p.x).max(p.x - b.maxs.x).max(0.0);
+    let gy = (b.mins.y - p.y).max(p.y - b.maxs.y).max(0.0);
+    gx * gx + gy * gy
+}
+
 /// One static body.
 #[derive(Clone)]
 pub struct Solid {
@@ -184,7 +197,12 @@ impl Scene {
         let ball = Ball::new(radius);
         for _ in 0..4 {
             let mut moved = false;
-            for s in &self.solids {
+            for (s, b) in self.solids.iter().zip(&self.aabbs) {
+                // Each solid against where the disc is now (an earlier push may have moved it).
+                let limit = radius + SKIN + REACH_MARGIN;
+                if box_gap2(b, p) > limit * limit {
+                    continue;
+                }
                 let pos = Isometry2::translation(p.x, p.y);
                 if let Ok(Some(c)) = query::contact(&pos, &ball, &s.iso, s.shape.as_ref(), SKIN) {
                     if c.dist < SKIN {
@@ -263,20 +281,33 @@ impl Scene {
         let d2 = self
             .aabbs
             .iter()
-            .map(|b| {
-                let gx = (b.mins.x - p.x).max(p.x - b.maxs.x).max(0.0);
-                let gy = (b.mins.y - p.y).max(p.y - b.maxs.y).max(0.0);
-                gx * gx + gy * gy
-            })
+            .map(|b| box_gap2(b, p))
             .fold(f32::INFINITY, f32::min);
         d2.sqrt() - radius
+    }
+
+    /// The solids a disc of `radius` at `p` may be within `reach` of: those whose bounding box
+    /// is. A solid left out is farther than `reach` by more than any rounding of parry2d's
+    /// distance, so that a query of it could not have changed the caller's result.
+    fn within<'a>(
+        &'a self,
+        p: Point2<f32>,
+        radius: f32,
+        reach: f32,
+    ) -> impl Iterator<Item = &'a Solid> + 'a {
+        let limit = radius + reach + REACH_MARGIN;
+        self.solids
+            .iter()
+            .zip(&self.aabbs)
+            .filter(move |(_, b)| box_gap2(b, p) <= limit * limit)
+            .map(|(s, _)| s)
     }
 
     /// Whether a disc at `p` is closer than half a [`SKIN`] to any solid.
     fn blocked(&self, p: Point2<f32>, radius: f32) -> bool {
         let ball = Ball::new(radius);
         let pos = Isometry2::translation(p.x, p.y);
-        self.solids.iter().any(|s| {
+        self.within(p, radius, 0.5 * SKIN).any(|s| {
             query::distance(&pos, &ball, &s.iso, s.shape.as_ref()).map_or(true, |d| d < 0.5 * SKIN)
         })
     }
@@ -309,8 +340,7 @@ impl Scene {
         let ball = Ball::new(radius);
         let iso = Isometry2::translation(at.x, at.y);
         let normal = self
-            .solids
-            .iter()
+            .within(at, radius, SKIN)
             .filter_map(|s| {
                 query::contact(&iso, &ball, &s.iso, s.shape.as_ref(), SKIN)
                     .ok()
