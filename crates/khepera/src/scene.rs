@@ -46,6 +46,9 @@ pub struct Solid {
 pub struct Scene {
     /// Walls (south, east, north, west) first, then obstacles.
     solids: Vec<Solid>,
+    /// Whether queries skip the solids out of their reach (always, except in the test that
+    /// compares the two).
+    skip_out_of_reach: bool,
     /// Arena size (m).
     pub size: [f32; 2],
     /// The smallest extent of any solid (m): the sweep's samples are spaced finer than this.
@@ -121,6 +124,7 @@ impl Scene {
             .collect();
         Self {
             solids,
+            skip_out_of_reach: true,
             size: spec.size,
             thinnest,
             aabbs,
@@ -200,7 +204,7 @@ impl Scene {
             for (s, b) in self.solids.iter().zip(&self.aabbs) {
                 // Each solid against where the disc is now (an earlier push may have moved it).
                 let limit = radius + SKIN + REACH_MARGIN;
-                if box_gap2(b, p) > limit * limit {
+                if self.skip_out_of_reach && box_gap2(b, p) > limit * limit {
                     continue;
                 }
                 let pos = Isometry2::translation(p.x, p.y);
@@ -299,7 +303,7 @@ impl Scene {
         self.solids
             .iter()
             .zip(&self.aabbs)
-            .filter(move |(_, b)| box_gap2(b, p) <= limit * limit)
+            .filter(move |(_, b)| !self.skip_out_of_reach || box_gap2(b, p) <= limit * limit)
             .map(|(s, _)| s)
     }
 
@@ -434,5 +438,33 @@ mod tests {
             }
         }
         assert!(taken > 10_000, "{taken}");
+    }
+
+    /// The sweep asking only the solids within reach moves the disc exactly as asking every
+    /// solid does, for motions that touch walls, corners and obstacles.
+    #[test]
+    fn skipping_solids_out_of_reach_changes_no_motion() {
+        let r = 0.0285;
+        let mut touched = 0;
+        for world in [
+            WorldSpec::fig4(),
+            WorldSpec::from_toml(crate::world::OBSTACLES).unwrap(),
+        ] {
+            let s = Scene::new(&world);
+            let mut every = s.clone();
+            every.skip_out_of_reach = false;
+            let mut rnd = crate::testing::uniform(0x1b87_3593);
+            for _ in 0..20_000 {
+                let from = Point2::new(rnd(), rnd());
+                if s.clearance(from, r) < 0.0 {
+                    continue;
+                }
+                let delta = Vector2::new(rnd() - 0.5, rnd() - 0.5) * 0.2;
+                let moved = s.sweep(from, delta, r);
+                assert_eq!(moved, every.sweep(from, delta, r), "{from} {delta}");
+                touched += moved.1 as usize;
+            }
+        }
+        assert!(touched > 3_000, "{touched}");
     }
 }
