@@ -99,12 +99,13 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// A camera; panics on a zero-sized image or a field of view outside (0, 180).
+    /// A camera; panics on a zero-sized image, 2^22 rows or more, or a field of view outside
+    /// (0, 180).
     pub fn new(params: CameraParams) -> Self {
         assert!(params.width > 0 && params.height > 0, "camera needs pixels");
         assert!(
-            u32::try_from(params.height).is_ok(),
-            "rows fit a span's u32"
+            params.height < 1 << 22,
+            "rows below 2^22 (a span's u32, `row_index`)"
         );
         assert!(
             params.hfov_deg > 0.0 && params.hfov_deg < 180.0,
