@@ -108,7 +108,44 @@ impl ExperimentConfig {
             self.sim.dt > 0.0 && self.sim.dt.is_finite(),
             "sim.dt must be positive",
         )?;
+        let cam = &self.sim.camera;
+        ensure(
+            cam.width > 0 && cam.height > 0 && cam.height < 1 << 22,
+            "sim.camera needs at least one column and 1 to 2^22 - 1 rows",
+        )?;
+        ensure(
+            cam.hfov_deg > 0.0 && cam.hfov_deg < 180.0,
+            "sim.camera.hfov_deg must lie in (0, 180)",
+        )?;
         khepera::WorldSpec::named_or_file(&self.world)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A camera the renderer would refuse is a configuration error, not a panic.
+    #[test]
+    fn bad_cameras_are_refused() {
+        assert!(ExperimentConfig::default().validate().is_ok());
+        for (w, h, fov) in [
+            (0, 60, 60.0),
+            (80, 0, 60.0),
+            (80, 1 << 22, 60.0),
+            (80, 60, 180.0),
+        ] {
+            let mut c = ExperimentConfig::default();
+            (
+                c.sim.camera.width,
+                c.sim.camera.height,
+                c.sim.camera.hfov_deg,
+            ) = (w, h, fov);
+            assert!(
+                matches!(c.validate(), Err(ExperimentError::Invalid(_))),
+                "{w}x{h}, {fov} degrees"
+            );
+        }
     }
 }
