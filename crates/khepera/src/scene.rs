@@ -203,8 +203,7 @@ impl Scene {
             let mut moved = false;
             for (s, b) in self.solids.iter().zip(&self.aabbs) {
                 // Each solid against where the disc is now (an earlier push may have moved it).
-                let limit = radius + SKIN + REACH_MARGIN;
-                if self.skip_out_of_reach && box_gap2(b, p) > limit * limit {
+                if !self.may_reach(b, p, radius, SKIN) {
                     continue;
                 }
                 let pos = Isometry2::translation(p.x, p.y);
@@ -290,20 +289,28 @@ impl Scene {
         d2.sqrt() - radius
     }
 
-    /// The solids a disc of `radius` at `p` may be within `reach` of: those whose bounding box
-    /// is. A solid left out is farther than `reach` by more than any rounding of parry2d's
-    /// distance, so that a query of it could not have changed the caller's result.
+    /// Whether a disc of `radius` at `p` may be within `reach` of the solid whose bounding box
+    /// is `b`: whether the box is. A solid it is not within reach of is farther than `reach`
+    /// by more than any rounding of parry2d's distance, so that a query of it could not
+    /// change the caller's result.
+    fn may_reach(&self, b: &Aabb, p: Point2<f32>, radius: f32, reach: f32) -> bool {
+        let limit = radius + reach + REACH_MARGIN;
+        // Written so that a NaN position asks the solid, as the queries did without this.
+        !(self.skip_out_of_reach && box_gap2(b, p) > limit * limit)
+    }
+
+    /// The solids a disc of `radius` at `p` may be within `reach` of (see
+    /// [`Scene::may_reach`]).
     fn within<'a>(
         &'a self,
         p: Point2<f32>,
         radius: f32,
         reach: f32,
     ) -> impl Iterator<Item = &'a Solid> + 'a {
-        let limit = radius + reach + REACH_MARGIN;
         self.solids
             .iter()
             .zip(&self.aabbs)
-            .filter(move |(_, b)| !self.skip_out_of_reach || box_gap2(b, p) <= limit * limit)
+            .filter(move |(_, b)| self.may_reach(b, p, radius, reach))
             .map(|(s, _)| s)
     }
 
