@@ -420,27 +420,45 @@ mod tests {
         assert!(s.clearance(p, r) >= 0.0);
     }
 
+    /// The body radius the motion tests use (a Khepera I's).
+    const R: f32 = 0.0285;
+
+    /// Scenes of both built-in worlds.
+    fn both_worlds() -> [Scene; 2] {
+        [
+            WorldSpec::fig4(),
+            WorldSpec::from_toml(crate::world::OBSTACLES).unwrap(),
+        ]
+        .map(|w| Scene::new(&w))
+    }
+
+    /// 20,000 draws of a start anywhere in the arena and a motion of up to `scale` / 2 along
+    /// each axis, from `seed`, keeping the starts clear of every solid.
+    fn free_motions(
+        s: &Scene,
+        seed: u32,
+        scale: f32,
+    ) -> impl Iterator<Item = (Point2<f32>, Vector2<f32>)> + '_ {
+        let mut rnd = crate::testing::uniform(seed);
+        (0..20_000).filter_map(move |_| {
+            let from = Point2::new(rnd(), rnd());
+            if s.clearance(from, R) < 0.0 {
+                return None;
+            }
+            Some((from, Vector2::new(rnd() - 0.5, rnd() - 0.5) * scale))
+        })
+    }
+
     /// Where the free-motion shortcut applies, the sweep gives the very same result.
     #[test]
     fn the_shortcut_moves_as_the_sweep() {
-        let r = 0.0285;
         let mut taken = 0;
-        for world in [
-            WorldSpec::fig4(),
-            WorldSpec::from_toml(crate::world::OBSTACLES).unwrap(),
-        ] {
-            let s = Scene::new(&world);
-            let mut rnd = crate::testing::uniform(0x2545_f491);
-            for _ in 0..20_000 {
-                let from = Point2::new(rnd(), rnd());
-                if s.clearance(from, r) < 0.0 {
-                    continue;
-                }
-                let delta = Vector2::new(rnd() - 0.5, rnd() - 0.5) * 0.08;
-                let fast = s.move_disc(from, delta, r);
-                if s.box_clearance(from, r) > delta.norm() + SKIN {
+        for s in both_worlds() {
+            for (from, delta) in free_motions(&s, 0x2545_f491, 0.08) {
+                let fast = s.move_disc(from, delta, R);
+                if s.box_clearance(from, R) > delta.norm() + SKIN {
                     taken += 1;
-                    assert_eq!(fast, s.sweep(from, delta, r), "{from} {delta}");
+                    assert_eq!(fast, s.sweep(from, delta, R), "{from} {delta}");
                 }
             }
         }
@@ -451,24 +469,13 @@ mod tests {
     /// solid does, for motions that touch walls, corners and obstacles.
     #[test]
     fn skipping_solids_out_of_reach_changes_no_motion() {
-        let r = 0.0285;
         let mut touched = 0;
-        for world in [
-            WorldSpec::fig4(),
-            WorldSpec::from_toml(crate::world::OBSTACLES).unwrap(),
-        ] {
-            let s = Scene::new(&world);
+        for s in both_worlds() {
             let mut every = s.clone();
             every.skip_out_of_reach = false;
-            let mut rnd = crate::testing::uniform(0x1b87_3593);
-            for _ in 0..20_000 {
-                let from = Point2::new(rnd(), rnd());
-                if s.clearance(from, r) < 0.0 {
-                    continue;
-                }
-                let delta = Vector2::new(rnd() - 0.5, rnd() - 0.5) * 0.2;
-                let moved = s.sweep(from, delta, r);
-                assert_eq!(moved, every.sweep(from, delta, r), "{from} {delta}");
+            for (from, delta) in free_motions(&s, 0x1b87_3593, 0.2) {
+                let moved = s.sweep(from, delta, R);
+                assert_eq!(moved, every.sweep(from, delta, R), "{from} {delta}");
                 touched += moved.1 as usize;
             }
         }
