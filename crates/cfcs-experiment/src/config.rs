@@ -108,15 +108,10 @@ impl ExperimentConfig {
             self.sim.dt > 0.0 && self.sim.dt.is_finite(),
             "sim.dt must be positive",
         )?;
-        let cam = &self.sim.camera;
-        ensure(
-            cam.width > 0 && cam.height > 0 && cam.height < 1 << 22,
-            "sim.camera needs at least one column and 1 to 2^22 - 1 rows",
-        )?;
-        ensure(
-            cam.hfov_deg > 0.0 && cam.hfov_deg < 180.0,
-            "sim.camera.hfov_deg must lie in (0, 180)",
-        )?;
+        self.sim
+            .camera
+            .check()
+            .map_err(|e| ExperimentError::Invalid(format!("sim.camera: {e}")))?;
         khepera::WorldSpec::named_or_file(&self.world)?;
         Ok(())
     }

@@ -48,6 +48,27 @@ impl Default for CameraParams {
     }
 }
 
+impl CameraParams {
+    /// Whether a camera can render with these parameters: at least one column, 1 to 2^22 - 1
+    /// rows (a span's `u32` rows and [`row_index`]'s range) and a field of view in (0, 180)
+    /// degrees; the reason if not.
+    pub fn check(&self) -> Result<(), String> {
+        if self.width == 0 || self.height == 0 || self.height >= 1 << 22 {
+            return Err(format!(
+                "camera of {}x{} pixels: it needs at least one column and 1 to 2^22 - 1 rows",
+                self.width, self.height
+            ));
+        }
+        if !(self.hfov_deg > 0.0 && self.hfov_deg < 180.0) {
+            return Err(format!(
+                "camera field of view {} degrees: it must lie in (0, 180)",
+                self.hfov_deg
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A camera with its precomputed column rays and scratch buffers.
 #[derive(Clone, Debug)]
 pub struct Camera {
@@ -99,18 +120,11 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// A camera; panics on a zero-sized image, 2^22 rows or more, or a field of view outside
-    /// (0, 180).
+    /// A camera; panics on parameters [`CameraParams::check`] refuses.
     pub fn new(params: CameraParams) -> Self {
-        assert!(params.width > 0 && params.height > 0, "camera needs pixels");
-        assert!(
-            params.height < 1 << 22,
-            "rows below 2^22 (a span's u32, `row_index`)"
-        );
-        assert!(
-            params.hfov_deg > 0.0 && params.hfov_deg < 180.0,
-            "field of view in (0, 180)"
-        );
+        if let Err(e) = params.check() {
+            panic!("{e}");
+        }
         let half = (params.hfov_deg.to_radians() / 2.0).tan();
         let focal = params.width as f32 / 2.0 / half;
         let columns: Vec<(f32, f32)> = (0..params.width)
