@@ -12,34 +12,29 @@ use khepera::{Outcome, Sim, SimParams, WorldSpec};
 use nalgebra::{Point2, Vector2};
 use parry2d::query::Ray;
 
-fn full_step(sim: &mut Sim, img: &mut [u8], k: &mut u64) {
+#[path = "common/controllers.rs"]
+mod controllers;
+
+/// One full step (IR, camera, motion) driven by `drive`, resetting with the next seed when the
+/// episode ends.
+fn step_with(sim: &mut Sim, img: &mut [u8], k: &mut u64, drive: controllers::Drive) {
     let ir = sim.read_ir();
     sim.render(img);
-    let turn = if ir[2].raw > 300.0 { -1.0 } else { 0.6 };
-    if sim.step(1.0, turn).outcome != Outcome::Running {
+    let (l, r) = drive(sim, &ir);
+    if sim.step(l, r).outcome != Outcome::Running {
         *k += 1;
         sim.reset(*k);
     }
 }
 
-/// A step of a robot seeking the light as a trained learner does (steering towards the
-/// light's bearing, with a wobble), so that the camera sees what it sees in training: walls up
-/// close at the start, the light growing to a large glow at the end.
+/// A full step under the wall-following controller.
+fn full_step(sim: &mut Sim, img: &mut [u8], k: &mut u64) {
+    step_with(sim, img, k, controllers::wall_follow);
+}
+
+/// A full step under the light-seeking controller, whose frames look like training's.
 fn seek_step(sim: &mut Sim, img: &mut [u8], k: &mut u64) {
-    let ir = sim.read_ir();
-    sim.render(img);
-    let wobble = 0.4 * ((sim.steps() as f32) * 0.7).sin();
-    let b = (sim.bearing_to_light() + wobble).clamp(-1.0, 1.0);
-    let blocked = ir[2].raw.max(ir[3].raw) > 500.0;
-    let (l, r) = if blocked {
-        (-0.5, 0.5)
-    } else {
-        (1.0 - b, 1.0 + b)
-    };
-    if sim.step(l.min(1.0), r.min(1.0)).outcome != Outcome::Running {
-        *k += 1;
-        sim.reset(*k);
-    }
+    step_with(sim, img, k, controllers::seek);
 }
 
 fn bench(c: &mut Criterion) {

@@ -5,23 +5,26 @@
 //!
 //! `cargo run --release -p khepera --example enki_load -- [seconds] [width height] [seek]`
 //!
-//! With `seek`, the robot steers towards the light as `benches/sim_step.rs`'s
-//! `full_step_60x80_seek` does, so that the camera sees what it sees in training (the light
-//! growing to a large glow) instead of walls.
+//! With `seek`, the robot steers towards the light as in `benches/sim_step.rs`'s
+//! `full_step_60x80_seek` (the same controllers, `benches/common/controllers.rs`), so that the
+//! camera sees what it sees in training (the light growing to a large glow) instead of walls.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use khepera::{Outcome, Sim, SimParams, WorldSpec};
 
+#[path = "../benches/common/controllers.rs"]
+mod controllers;
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let seconds: f64 = args.first().map_or(2.0, |s| s.parse().expect("seconds"));
     let width: usize = args.get(1).map_or(50, |s| s.parse().expect("width"));
     let height: usize = args.get(2).map_or(1, |s| s.parse().expect("height"));
-    let seek = match args.get(3).map(String::as_str) {
-        None => false,
-        Some("seek") => true,
+    let (seek, drive): (bool, controllers::Drive) = match args.get(3).map(String::as_str) {
+        None => (false, controllers::wall_follow),
+        Some("seek") => (true, controllers::seek),
         Some(other) => panic!("unknown controller {other:?} (only `seek`)"),
     };
     let mut params = SimParams {
@@ -39,17 +42,7 @@ fn main() {
         for _ in 0..1000 {
             let ir = sim.read_ir();
             sim.render(&mut img);
-            let (l, r) = if seek {
-                let wobble = 0.4 * ((sim.steps() as f32) * 0.7).sin();
-                let b = (sim.bearing_to_light() + wobble).clamp(-1.0, 1.0);
-                if ir[2].raw.max(ir[3].raw) > 500.0 {
-                    (-0.5, 0.5)
-                } else {
-                    ((1.0 - b).min(1.0), (1.0 + b).min(1.0))
-                }
-            } else {
-                (1.0, if ir[2].raw > 300.0 { -1.0 } else { 0.6 })
-            };
+            let (l, r) = drive(&sim, &ir);
             if sim.step(l, r).outcome != Outcome::Running {
                 episodes += 1;
                 sim.reset(episodes);
