@@ -227,14 +227,8 @@ impl Camera {
             let (ex, ey) = (px - light[0], py - light[1]);
             il.factor(ex * ex + ey * ey)
         };
-        // The first row whose centre is at or below `v`, in 0..=h.
-        let row_of = |v: f32| (ceil(v - 0.5).max(0) as usize).min(h);
-        let split = row_of(horizon);
-        // Per column: the ray's solids as spans, and the floor term of the squared distance
-        // to the light of a ground point `along` metres down the ray:
-        // |cam + along * dir - L|^2 = A + along * (B_c + along).
-        let (ex, ey) = (pose.x - light[0], pose.y - light[1]);
-        let a_term = ex * ex + ey * ey;
+        // The first row at or below the horizon.
+        let split = row_index(horizon, h) as usize;
         for (c, &(a, _)) in self.columns.iter().enumerate() {
             let (dyr, dxr) = (pose.theta + a).sin_cos();
             self.dir_x[c] = dxr;
@@ -280,6 +274,10 @@ impl Camera {
                 colour_out[c] = ch(cr) | ch(cg) << 8 | ch(cb) << 16;
             }
         }
+        // Per column, the floor term of the squared distance to the light of a ground point
+        // `along` metres down the ray: |cam + along * dir - L|^2 = A + along * (B_c + along).
+        let (ex, ey) = (pose.x - light[0], pose.y - light[1]);
+        let a_term = ex * ex + ey * ey;
         for ((b, &dxr), &dyr) in self.b_terms.iter_mut().zip(&self.dir_x).zip(&self.dir_y) {
             *b = 2.0 * (dxr * ex + dyr * ey);
         }
@@ -567,7 +565,7 @@ fn byte(x: f32) -> u32 {
     shifted.to_bits().wrapping_sub(rounded_up) & 0xff
 }
 
-/// The first of `h` rows whose centre is at or below `v`, in 0..=h: the renderer's `row_of`,
+/// The first of `h` rows whose centre is at or below `v`, in 0..=h:
 /// `(ceil(v - 0.5).max(0) as usize).min(h)`, with a NaN giving 0 as there, in arithmetic that
 /// vectorises on any x86-64 (no saturating cast). `h` is below 2^22.
 #[inline(always)]
@@ -783,7 +781,8 @@ mod tests {
         assert!(byte(f32::NAN) < 256 && byte(-1.0) < 256 && byte(1e9) < 256);
     }
 
-    /// `row_index` is the renderer's `row_of` for every value, infinities and NaN included.
+    /// `row_index` is `(ceil(v - 0.5).max(0) as usize).min(h)` for every value, infinities and
+    /// NaN included.
     #[test]
     fn row_index_is_row_of() {
         for h in [1usize, 2, 59, 60, 61, 1000] {
