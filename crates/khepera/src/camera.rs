@@ -540,29 +540,32 @@ fn render_dispatched(
     }
 }
 
-/// `floor(x.clamp(0, FLOOR_LUT - 1))` as a table index, in arithmetic that vectorises on any
-/// x86-64 (a float-to-int cast saturates, which compiles to scalar code, and SSE2 has no
-/// vector floor). Adding 2^23 rounds to the nearest integer and leaves it in the low mantissa
-/// bits; one less when that rounded up gives the floor. A NaN gives some index in range.
+/// `floor(x.clamp(0, MAX))` for `MAX` one less than a power of two up to 2^22, in arithmetic
+/// that vectorises on any x86-64 (a float-to-int cast saturates, which compiles to scalar
+/// code, and SSE2 has no vector floor). Adding 2^23 rounds to the nearest integer and leaves it
+/// in the low mantissa bits; one less when that rounded up gives the floor. A NaN gives some
+/// value in 0..=MAX.
 #[inline(always)]
-fn lut_index(x: f32) -> u32 {
+fn clamped_floor<const MAX: u32>(x: f32) -> u32 {
     const TWO_23: f32 = 8_388_608.0;
-    const _: () = assert!(FLOOR_LUT.is_power_of_two() && FLOOR_LUT <= 1 << 22);
-    let y = x.clamp(0.0, (FLOOR_LUT - 1) as f32);
+    const { assert!((MAX + 1).is_power_of_two() && MAX < 1 << 22) };
+    let y = x.clamp(0.0, MAX as f32);
     let shifted = y + TWO_23;
     let rounded_up = (shifted - TWO_23 > y) as u32;
-    shifted.to_bits().wrapping_sub(rounded_up) & (FLOOR_LUT as u32 - 1)
+    shifted.to_bits().wrapping_sub(rounded_up) & MAX
 }
 
-/// `floor(x)` for `x` in [0, 255], and some byte for any other `x`, in arithmetic that
-/// vectorises on any x86-64 (as [`lut_index`]).
+/// `floor(x.clamp(0, FLOOR_LUT - 1))` as a table index (see [`clamped_floor`]).
+#[inline(always)]
+fn lut_index(x: f32) -> u32 {
+    clamped_floor::<{ FLOOR_LUT as u32 - 1 }>(x)
+}
+
+/// `floor(x.clamp(0, 255))`, the saturating cast to `u8` of any `x` in [0, 256) (see
+/// [`clamped_floor`]).
 #[inline(always)]
 fn byte(x: f32) -> u32 {
-    const TWO_23: f32 = 8_388_608.0;
-    let y = x.clamp(0.0, 255.0);
-    let shifted = y + TWO_23;
-    let rounded_up = (shifted - TWO_23 > y) as u32;
-    shifted.to_bits().wrapping_sub(rounded_up) & 0xff
+    clamped_floor::<255>(x)
 }
 
 /// The first of `h` rows whose centre is at or below `v`, in 0..=h:
