@@ -14,7 +14,7 @@ pub const TILE: usize = 8;
 
 /// Tiles of padding after each row of [`ImageSummary`], so that the matching can read a
 /// fixed-width group of tiles from any tile of a row.
-pub const SUMMARY_PAD: usize = 3;
+pub const SUMMARY_PAD: usize = 7;
 
 /// An 8-bit RGB image, row-major, (0, 0) top-left, three bytes per pixel (ROS `rgb8`).
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -61,8 +61,6 @@ pub struct PyramidScratch {
     candidates: Vec<(f32, u32)>,
     /// Per tile column of the support, the scaled column distance bound.
     tile_dx: Vec<f32>,
-    /// Per pixel column of the support, the scaled column distance.
-    pixel_dx: Vec<f32>,
     /// Normalised pixel centres of every column and every row, for the image size in
     /// `centres_for`: the divisions of [`Prepared::dx`] and [`Prepared::dy`], done once.
     column_centres: Vec<f32>,
@@ -97,8 +95,9 @@ fn support(centre: f32, half: f32, n: usize) -> Option<(usize, usize)> {
     (lo <= hi).then_some((lo as usize, hi as usize))
 }
 
-/// Tiles bounded together: one SSE vector of `f32`.
-const LANES: usize = 4;
+/// Tiles bounded together: one AVX vector of `f32` (two SSE vectors on older CPUs); the
+/// support of the default pyramid spans six or seven tiles across.
+const LANES: usize = 8;
 
 /// The larger of two values, as one `maxss`/`maxps` (no NaN handling: none reach it).
 #[inline(always)]
@@ -273,7 +272,6 @@ impl Pyramid {
         let PyramidScratch {
             candidates,
             tile_dx,
-            pixel_dx,
             column_centres: cx,
             row_centres: cy,
             ..
@@ -284,7 +282,7 @@ impl Pyramid {
             let (c0, c1) = ((tx * TILE).max(x_lo), (tx * TILE + TILE - 1).min(x_hi));
             to_interval(self.u, cx[c0], cx[c1]) * pr.inv_u
         }));
-        // Lanes of four tiles; a lane past the support has an infinite distance.
+        // Lanes of eight tiles (one AVX vector); a lane past the support has an infinite distance.
         let groups = tile_dx.len().div_ceil(LANES);
         tile_dx.resize(groups * LANES, f32::INFINITY);
         let [gr, gg, gb] = pr.g255;
@@ -314,7 +312,7 @@ impl Pyramid {
                     lane(&sum.hi[2], at),
                 );
                 let dx = lane(tile_dx, g * LANES);
-                // Each step over the four lanes at once, so that the compiler vectorises across
+                // Each step over the eight lanes at once, so that the compiler vectorises across
                 // tiles (one closure per lane vectorised across the three channels instead),
                 // and the t-norm and the flag as selects rather than branches per lane.
                 let mut pos_bound = [0.0f32; LANES];
@@ -336,7 +334,7 @@ impl Pyramid {
                     // Flag a tile that cannot hold a positive value as -1.
                     bounds[l] = if (p > 0.0) & (c > 0.0) { bound } else { -1.0 };
                 }
-                // Most groups hold no candidate: one test of all four lanes first.
+                // Most groups hold no candidate: one test of all eight lanes first.
                 if bounds.iter().all(|&b| b < keep) {
                     continue;
                 }
@@ -358,9 +356,6 @@ impl Pyramid {
         };
         candidates.swap(0, first);
 
-        // Scaled column distances of the support's pixel columns, once per call.
-        pixel_dx.clear();
-        pixel_dx.extend(cx[x_lo..=x_hi].iter().map(|&c| pr.dx(c)));
         let rgb = img.rgb();
         let mut best = -1.0f32;
         for &(bound, tile) in candidates.iter() {
@@ -373,7 +368,11 @@ impl Pyramid {
             // The tile's columns as a full lane of TILE; a lane past them has an infinite
             // distance, so a position membership of minus infinity.
             let mut dxs = [f32::INFINITY; TILE];
-            dxs[..=c1 - c0].copy_from_slice(&pixel_dx[c0 - x_lo..=c1 - x_lo]);
+            for (d, &c) in dxs.iter_mut().zip(&cx[c0..=c1]) {
+                *d = pr.dx(c);
+            }
+            // The tile's maximum per lane, folded into the best once the tile is done.
+            let mut tile_best = [best; TILE];
             for y in r0..=r1 {
                 let dy = pr.dy(cy[y]);
                 if 1.0 - dy <= best || 1.0 - dy < floor {
@@ -389,15 +388,14 @@ impl Pyramid {
                     }
                 }
                 // Lane-wise steps and selects, as for the tile bounds.
-                let mut vals = [0.0f32; TILE];
                 for i in 0..TILE {
                     let pos = 1.0 - fmax(dxs[i], dy);
                     let col = pr.colour_of([ch[0][i], ch[1][i], ch[2][i]]);
                     let v = t_norm(product, pos, col);
-                    vals[i] = if col > 0.0 { v } else { -1.0 };
+                    tile_best[i] = fmax(tile_best[i], if col > 0.0 { v } else { -1.0 });
                 }
-                best = vals.iter().fold(best, |a, &v| fmax(a, v));
             }
+            best = tile_best.iter().fold(best, |a, &v| fmax(a, v));
         }
         best.max(0.0)
     }
