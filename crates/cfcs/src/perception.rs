@@ -206,7 +206,6 @@ impl ImageSummary {
             .map(|j| j * CHUNK)
             .chain((row_bytes % CHUNK != 0 && row_bytes > CHUNK).then(|| row_bytes - CHUNK));
         for (ty, band) in image.rgb.chunks(row_bytes * TILE).enumerate() {
-            let rows = band.len() / row_bytes;
             if row_bytes < CHUNK {
                 acc_lo[..row_bytes].copy_from_slice(&band[..row_bytes]);
                 acc_hi[..row_bytes].copy_from_slice(&band[..row_bytes]);
@@ -218,14 +217,16 @@ impl ImageSummary {
                 }
             }
             for at in starts.clone() {
-                let chunk = |r: usize| -> &[u8; CHUNK] {
-                    band[r * row_bytes + at..][..CHUNK]
-                        .try_into()
-                        .expect("a chunk")
+                // Checked once here, so that the rows' loop has no bounds check.
+                assert!(at + CHUNK <= row_bytes, "a chunk lies within its row");
+                let chunk = |row: &[u8]| -> [u8; CHUNK] {
+                    row[at..at + CHUNK].try_into().expect("a chunk")
                 };
-                let (mut lo, mut hi) = (*chunk(0), *chunk(0));
-                for r in 1..rows {
-                    let b = chunk(r);
+                let mut band_rows = band.chunks_exact(row_bytes);
+                let first = chunk(band_rows.next().expect("a band has a row"));
+                let (mut lo, mut hi) = (first, first);
+                for row in band_rows {
+                    let b = chunk(row);
                     for i in 0..CHUNK {
                         lo[i] = lo[i].min(b[i]);
                         hi[i] = hi[i].max(b[i]);
