@@ -246,9 +246,9 @@ impl Learner {
         };
         let explanation = explain.then(|| self.explanation(p, &decision));
         if self.s.learning {
-            let r = self.s.rules.get_mut(rule);
-            r.stats.activations += 1;
-            let uid = r.stats.uid;
+            let stats = self.s.rules.stats_mut(rule);
+            stats.activations += 1;
+            let uid = stats.uid;
             self.s.episode.fire(rule, uid);
             if self.s.config.rule_ga.parents == Parents::Niche
                 && !self.s.active.contains(&(rule, uid))

@@ -251,8 +251,9 @@ impl Matcher {
     }
 
     /// The strongest rule scoring at least `threshold` (> 0); ties to the higher score, then
-    /// the lower index. Rules are visited by decreasing strength, and the scan ends at the first
-    /// rule weaker than the one found. Inlined as [`Matcher::best_bid`] is.
+    /// the lower index. Rules are visited by decreasing strength ([`RuleBase::by_strength`]),
+    /// and the scan ends at the first rule weaker than the one found. Inlined as
+    /// [`Matcher::best_bid`] is.
     #[inline(always)]
     fn strongest_above(
         &mut self,
@@ -260,32 +261,22 @@ impl Matcher {
         p: &Perception,
         threshold: f32,
     ) -> Option<(usize, MatchDegree)> {
-        let mut order = std::mem::take(&mut self.by_bound);
-        order.clear();
-        for (i, rule) in rules.rules().iter().enumerate() {
-            let ir = self.ir_degree(rule, p);
-            if ir >= threshold {
-                order.push(Candidate {
-                    key: rule.strength,
-                    ir,
-                    index: i,
-                });
-            }
-        }
-        let mut order = BinaryHeap::from(order);
         let mut best: Option<(usize, MatchDegree)> = None;
-        while let Some(Candidate {
-            key: strength,
-            ir,
-            index: i,
-        }) = order.pop()
-        {
-            if best.is_some_and(|(j, _)| rules[j].strength > strength) {
+        for &i in rules.by_strength() {
+            let (i, rule) = (i as usize, &rules[i as usize]);
+            if best.is_some_and(|(j, _)| rules[j].strength > rule.strength) {
                 break;
+            }
+            let ir = self.ir_degree(rule, p);
+            if !matches!(
+                ir.partial_cmp(&threshold),
+                Some(Ordering::Greater | Ordering::Equal)
+            ) {
+                continue; // below the threshold (or NaN, which no reading gives)
             }
             // Among equal strengths only a higher score than the best found can win.
             let needed = best.map_or(threshold, |(_, d)| d.total.max(threshold));
-            let camera = rules[i].condition.camera.degree_above(
+            let camera = rule.condition.camera.degree_above(
                 p,
                 &self.shape,
                 self.camera_floor(needed, ir),
@@ -296,7 +287,6 @@ impl Matcher {
                 best = Some((i, MatchDegree { ir, camera, total }));
             }
         }
-        self.by_bound = order.into_vec();
         best
     }
 }

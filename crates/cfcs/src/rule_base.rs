@@ -2,6 +2,7 @@
 //! form for export, import and hand-written rules.
 
 use std::ops::Index;
+use std::sync::OnceLock;
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -9,13 +10,28 @@ use thiserror::Error;
 use crate::fuzzy::IrGene;
 use crate::perception::IR_SENSORS;
 use crate::pyramid::Pyramid;
-use crate::rule::{Action, Condition, Rule};
+use crate::rule::{Action, Condition, Rule, RuleStats};
 
 /// A fixed-size population of rules. Rules are replaced in place, so an index stays valid for
 /// the life of the learner (the SLGA's alleles rely on it).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RuleBase {
     rules: Vec<Rule>,
+    /// Derived from the strengths, for the matching's scan by strength; not part of the state.
+    #[serde(skip)]
+    by_strength: StrengthOrder,
+}
+
+/// Rule indices by decreasing strength, ties to the lower index: built on first use and
+/// dropped by every change that may touch a strength. Equal rule bases are equal whether
+/// or not theirs is built.
+#[derive(Clone, Debug, Default)]
+struct StrengthOrder(OnceLock<Vec<u32>>);
+
+impl PartialEq for StrengthOrder {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 /// A rule file that cannot be used.
@@ -106,7 +122,10 @@ impl RuleFile {
 impl RuleBase {
     /// Wraps rules; the count is fixed from here on.
     pub fn new(rules: Vec<Rule>) -> Self {
-        Self { rules }
+        Self {
+            rules,
+            by_strength: StrengthOrder::default(),
+        }
     }
 
     /// Number of rules.
@@ -126,12 +145,38 @@ impl RuleBase {
 
     /// Mutable access to one rule (strength, statistics).
     pub fn get_mut(&mut self, i: usize) -> &mut Rule {
+        self.by_strength = StrengthOrder::default();
         &mut self.rules[i]
+    }
+
+    /// Mutable access to one rule's statistics only, which leaves the strength order built
+    /// (the learner counts a firing at every step).
+    pub fn stats_mut(&mut self, i: usize) -> &mut RuleStats {
+        &mut self.rules[i].stats
     }
 
     /// Replaces rule `i` in place.
     pub fn replace(&mut self, i: usize, rule: Rule) {
+        self.by_strength = StrengthOrder::default();
         self.rules[i] = rule;
+    }
+
+    /// Every rule index by decreasing strength (`f64::total_cmp`), ties to the lower index:
+    /// the order in which [`Selection::Strongest`](crate::config::Selection::Strongest)
+    /// visits the rules. Sorted once after each change of the rule base, so that a decision
+    /// step reads it without sorting: strengths change at episode ends, not within one.
+    pub fn by_strength(&self) -> &[u32] {
+        self.by_strength.0.get_or_init(|| {
+            let mut order: Vec<u32> = (0..self.rules.len() as u32).collect();
+            order.sort_by(|&a, &b| {
+                let (a, b) = (a as usize, b as usize);
+                self.rules[b]
+                    .strength
+                    .total_cmp(&self.rules[a].strength)
+                    .then(a.cmp(&b))
+            });
+            order
+        })
     }
 
     /// Mean strength (0 for an empty base).
@@ -192,6 +237,42 @@ mod tests {
              "action": {"left": -1.0, "right": 1.0}, "strength": 3.5}
         ]
     }"##;
+
+    /// The strength order follows every change that may touch a strength, survives a
+    /// change of statistics only, and is no part of equality or of the serialised state.
+    #[test]
+    fn strength_order_follows_the_strengths() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let cfg = crate::config::RuleBaseConfig::default();
+        let strengths = [1.0, 3.0, -0.0, 3.0, 0.0, 2.0];
+        let mut rules = RuleBase::new(
+            strengths
+                .iter()
+                .enumerate()
+                .map(|(i, &s)| {
+                    let mut r = Rule::random(&mut rng, &cfg, i as u64, 0);
+                    r.strength = s;
+                    r
+                })
+                .collect(),
+        );
+        let unbuilt = rules.clone();
+        assert_eq!(rules.by_strength(), [1, 3, 5, 0, 4, 2]);
+        assert_eq!(rules, unbuilt, "a built order is no part of equality");
+        rules.stats_mut(2).activations += 1;
+        assert_eq!(rules.by_strength(), [1, 3, 5, 0, 4, 2]);
+        rules.get_mut(2).strength = 5.0;
+        assert_eq!(rules.by_strength(), [2, 1, 3, 5, 0, 4]);
+        let mut weak = rules[1];
+        weak.strength = -1.0;
+        rules.replace(1, weak);
+        assert_eq!(rules.by_strength(), [2, 3, 5, 0, 4, 1]);
+        let json = serde_json::to_string(&rules).unwrap();
+        assert!(!json.contains("by_strength"), "{json}");
+        let back: RuleBase = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.by_strength(), [2, 3, 5, 0, 4, 1]);
+    }
 
     #[test]
     fn hand_written_file_parses() {

@@ -400,7 +400,7 @@ proptest! {
         };
         let bid = kind > 0;
         cfg.rules.dont_care_prob = 0.8;
-        let rules = RuleBase::new((0..60).map(|i| {
+        let mut rules = RuleBase::new((0..60).map(|i| {
             let mut r = Rule::random(&mut rng, &cfg.rules, i, 0);
             // Many strength ties, some below the floor.
             r.strength = rng.random_range(-1..3) as f64 * if bid { 1.5 } else { 1.0 };
@@ -422,6 +422,17 @@ proptest! {
             let hint = rng.random_range(0..70); // sometimes out of range: ignored
             prop_assert_eq!(m.best_match_hinted(&rules, &p, Some(hint)).map(|(i, _)| i), fast);
             prop_assert!(all.iter().all(|d| (0.0..=1.0).contains(&d.total)));
+            // Strengths change between decisions (as at an episode's end): the scan by
+            // strength follows them.
+            for _ in 0..10 {
+                let i = rng.random_range(0..rules.len());
+                rules.get_mut(i).strength = rng.random_range(-1..4) as f64;
+            }
+            if rng.random_bool(0.5) {
+                let mut r = Rule::random(&mut rng, &cfg.rules, 99, 0);
+                r.strength = 3.0;
+                rules.replace(rng.random_range(0..rules.len()), r);
+            }
         }
     }
 
