@@ -37,31 +37,53 @@ pub(crate) fn pack_row(px: &[u32], row: &mut [u8]) {
     }
 }
 
-/// [`pack_row`] with AVX2: eight pixels a step, each step one load, two shuffles and a
-/// store of 16 and one of 8 bytes.
+/// [`pack_row`] with AVX2: 32 pixels a step, four loads, four byte shuffles, four word
+/// permutations, three blends and three whole 32-byte stores; then eight pixels a step, and
+/// the portable loop for the rest.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
 pub(crate) fn pack_row_avx2(px: &[u32], row: &mut [u8]) {
     use std::arch::x86_64::{
-        __m256i, _mm256_permutevar8x32_epi32, _mm256_setr_epi32, _mm256_setr_epi8,
-        _mm256_shuffle_epi8,
+        __m256i, _mm256_blend_epi32, _mm256_permutevar8x32_epi32, _mm256_setr_epi32,
+        _mm256_setr_epi8, _mm256_shuffle_epi8,
     };
-    // Within each 128-bit lane, the rgb bytes of its four pixels to the lane's low 12 bytes;
-    // then the lanes' 12-byte runs side by side.
+    // Within each 128-bit lane, the rgb bytes of its four pixels to the lane's low 12 bytes,
+    // three words: words 0, 1, 2 and 4, 5, 6 of a vector hold eight pixels' 24 bytes.
     #[rustfmt::skip]
     let bytes = _mm256_setr_epi8(
         0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1,
         0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1,
     );
-    let words = _mm256_setr_epi32(0, 1, 2, 4, 5, 6, 3, 7);
-    let mut eights = px.chunks_exact(8);
-    let mut outs = row.chunks_exact_mut(24);
+    // 32 pixels are 24 words, three stores of eight: the four vectors' six words each, placed
+    // where their stores take them (a word a blend does not take is any).
+    let to_words = [
+        _mm256_setr_epi32(0, 1, 2, 4, 5, 6, 0, 0),
+        _mm256_setr_epi32(2, 4, 5, 6, 0, 0, 0, 1),
+        _mm256_setr_epi32(5, 6, 0, 0, 0, 1, 2, 4),
+        _mm256_setr_epi32(0, 0, 0, 1, 2, 4, 5, 6),
+    ];
+    let mut blocks = px.chunks_exact(32);
+    let mut outs = row.chunks_exact_mut(96);
+    for (block, out) in (&mut blocks).zip(&mut outs) {
+        let v: [__m256i; 4] = bytemuck::cast(<[u32; 32]>::try_from(block).expect("32 pixels"));
+        let [a, b, c, d] = std::array::from_fn(|i| {
+            _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(v[i], bytes), to_words[i])
+        });
+        let packed: [u8; 96] = bytemuck::cast([
+            _mm256_blend_epi32::<0b1100_0000>(a, b),
+            _mm256_blend_epi32::<0b1111_0000>(b, c),
+            _mm256_blend_epi32::<0b1111_1100>(c, d),
+        ]);
+        out.copy_from_slice(&packed);
+    }
+    let mut eights = blocks.remainder().chunks_exact(8);
+    let mut outs = outs.into_remainder().chunks_exact_mut(24);
     for (eight, out) in (&mut eights).zip(&mut outs) {
         let v: __m256i = bytemuck::cast(<[u32; 8]>::try_from(eight).expect("eight pixels"));
         let packed: [u8; 32] = bytemuck::cast(_mm256_permutevar8x32_epi32(
             _mm256_shuffle_epi8(v, bytes),
-            words,
+            to_words[0],
         ));
         out.copy_from_slice(&packed[..24]);
     }
