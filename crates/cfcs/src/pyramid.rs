@@ -85,13 +85,18 @@ fn centre(i: usize, n: f32) -> f32 {
     (i as f32 + 0.5) / n
 }
 
-/// The pixel index range `[lo, hi]` whose centres lie strictly inside `centre +- half` on an
-/// axis of `n` pixels, or `None`.
+/// A pixel index range `[lo, hi]` that holds every pixel whose centre lies strictly inside
+/// `centre +- half` on an axis of `n` pixels, or `None` when there is none: that range
+/// widened by one pixel each way, because the membership is computed as
+/// `1 - |c - centre| / half`, whose rounding can leave a pixel the range's own arithmetic puts
+/// just outside with a membership of some 1e-7 (the pixels the widening adds have
+/// memberships of at most that, or none, and the search gives them their exact value).
 #[inline]
 fn support(centre: f32, half: f32, n: usize) -> Option<(usize, usize)> {
     let nf = n as f32;
-    let lo = ((centre - half) * nf - 0.5).ceil().max(0.0);
-    let hi = ((centre + half) * nf - 0.5).floor().min(nf - 1.0);
+    let lo = ((centre - half) * nf - 0.5).ceil() - 1.0;
+    let hi = ((centre + half) * nf - 0.5).floor() + 1.0;
+    let (lo, hi) = (lo.max(0.0), hi.min(nf - 1.0));
     (lo <= hi).then_some((lo as usize, hi as usize))
 }
 
@@ -522,6 +527,68 @@ mod tests {
                             pyr.degree_above_frame(&p, &sh, floor, &mut b).to_bits(),
                             "{t:?} blob {k} pyramid {i} floor {floor}"
                         );
+                    }
+                }
+            }
+        }
+    }
+
+    /// On camera-like images (a dark background and a few coloured blocks: most pyramids'
+    /// colours are nowhere in their support), the degree is exact above every floor and below
+    /// the floor otherwise, as the plain scan says. It found the support's edge pixels with a
+    /// membership of about 1e-7 dropped (case 182, product t-norm).
+    #[test]
+    fn exact_above_the_floor_on_block_images() {
+        let mut z = 0x2545_F491u32;
+        let mut next = move || {
+            z ^= z << 13;
+            z ^= z >> 17;
+            z ^= z << 5;
+            z
+        };
+        let mut s = PyramidScratch::default();
+        for case in 0..300 {
+            let (w, h) = (80, 60);
+            let mut img = Image::black(w, h);
+            let mut colours = vec![[0u8; 3]];
+            for _ in 0..1 + case % 4 {
+                let c = [next() as u8, next() as u8, next() as u8];
+                let (x0, y0) = (next() as usize % w, next() as usize % h);
+                for y in y0..(y0 + 1 + next() as usize % 20).min(h) {
+                    for x in x0..(x0 + 1 + next() as usize % 30).min(w) {
+                        img.set_pixel(x, y, c);
+                    }
+                }
+                colours.push(c);
+            }
+            let p = Perception::new([0.0; 6], img).unwrap();
+            for t in [TNorm::Min, TNorm::Product] {
+                let sh = shape(t);
+                for _ in 0..20 {
+                    // A colour near one of the image's, or anywhere.
+                    let near = colours[next() as usize % colours.len()];
+                    let colour: [f32; 3] = if next() % 2 == 0 {
+                        near.map(|c| (c as f32 + (next() % 120) as f32 - 60.0).clamp(0.0, 255.0))
+                    } else {
+                        [0; 3].map(|_: u8| (next() % 256) as f32)
+                    };
+                    let pyr = Pyramid {
+                        u: (next() % 1001) as f32 / 1000.0,
+                        v: (next() % 1001) as f32 / 1000.0,
+                        colour: colour.map(|c| c / 255.0),
+                    };
+                    let exact = pyr.degree_naive(&p, &sh);
+                    let (f1, f2) = (
+                        (next() % 501) as f32 / 1000.0,
+                        (next() % 1001) as f32 / 1000.0,
+                    );
+                    for floor in [0.0, f1, f2] {
+                        let d = pyr.degree_above(&p, &sh, floor, &mut s);
+                        if exact >= floor {
+                            assert_eq!(d, exact, "case {case} {t:?} floor {floor} {pyr:?}");
+                        } else {
+                            assert!(d < floor, "case {case} {t:?} floor {floor} {pyr:?}");
+                        }
                     }
                 }
             }
