@@ -137,6 +137,10 @@ pub struct ImageSummary {
     pub lo: [Vec<f32>; 3],
     /// Per channel, the maximum of tile `(tx, ty)` at `ty * stride + tx`, as a 0..=255 value.
     pub hi: [Vec<f32>; 3],
+    /// The same boxes tile by tile, tile `(tx, ty)` at `ty * tiles_x + tx`: the three minima,
+    /// the three maxima negated, then two zeros, so that the box of a union of tiles is their
+    /// element-wise minimum (one vector instruction a tile).
+    pub boxes: Vec<[f32; 8]>,
     /// Rows of the reduction: minimum and maximum accumulators and their ping-pong partners.
     scratch: [Vec<u8>; 4],
 }
@@ -144,8 +148,14 @@ pub struct ImageSummary {
 impl PartialEq for ImageSummary {
     /// Equal boxes (the scratch rows do not count).
     fn eq(&self, o: &Self) -> bool {
-        (self.tiles_x, self.tiles_y, self.stride, &self.lo, &self.hi)
-            == (o.tiles_x, o.tiles_y, o.stride, &o.lo, &o.hi)
+        (
+            self.tiles_x,
+            self.tiles_y,
+            self.stride,
+            &self.lo,
+            &self.hi,
+            &self.boxes,
+        ) == (o.tiles_x, o.tiles_y, o.stride, &o.lo, &o.hi, &o.boxes)
     }
 }
 
@@ -158,6 +168,7 @@ impl ImageSummary {
             stride: 0,
             lo: Default::default(),
             hi: Default::default(),
+            boxes: Vec::new(),
             scratch: Default::default(),
         };
         s.update(image);
@@ -185,6 +196,7 @@ impl ImageSummary {
             self.lo[k].resize(n, 0.0);
             self.hi[k].resize(n, 0.0);
         }
+        self.boxes.resize(tiles_x * tiles_y, [0.0; 8]);
         // Element-wise min/max of whole rows over each band of TILE rows, then within each
         // tile by halving: pixel `i` folds in pixel `i + 1`, then `i + 2`, then `i + 4`, so
         // that the first pixel of each tile holds the extremes of all eight. Every pass is one
@@ -245,11 +257,13 @@ impl ImageSummary {
             if full < tiles_x {
                 let tail = full * TILE * 3..row_bytes;
                 let (l, h) = (&acc_lo[tail.clone()], &acc_hi[tail]);
+                let tile = &mut self.boxes[ty * tiles_x + full];
                 for k in 0..3 {
                     let lo = l.iter().skip(k).step_by(3).fold(255, |a, &b| a.min(b));
                     let hi = h.iter().skip(k).step_by(3).fold(0, |a, &b| a.max(b));
                     self.lo[k][at + full] = f32::from(lo);
                     self.hi[k][at + full] = f32::from(hi);
+                    (tile[k], tile[3 + k]) = (f32::from(lo), -f32::from(hi));
                 }
             }
             fold(acc_lo, tmp_lo, 3, folded, u8::min);
@@ -258,18 +272,22 @@ impl ImageSummary {
             fold(tmp_hi, acc_hi, 6, folded, u8::max);
             fold(acc_lo, tmp_lo, 12, folded, u8::min);
             fold(acc_hi, tmp_hi, 12, folded, u8::max);
-            // Each full tile's extremes sit in its first pixel: read tile by tile, the three
-            // channels at once (a chunk per tile, not a strided iterator per channel).
-            for (dst, src) in [(&mut self.lo, &*tmp_lo), (&mut self.hi, &*tmp_hi)] {
-                let [d0, d1, d2] = dst.each_mut().map(|d| &mut d[at..at + full]);
-                for (((a, b), c), px) in d0
-                    .iter_mut()
-                    .zip(d1.iter_mut())
-                    .zip(d2.iter_mut())
-                    .zip(src.chunks_exact(TILE * 3))
-                {
-                    (*a, *b, *c) = (px[0].into(), px[1].into(), px[2].into());
-                }
+            // Each full tile's extremes sit in its first pixel: read tile by tile, the six
+            // values at once (a chunk per tile, not a strided iterator per channel), into the
+            // channel arrays and the tile's box.
+            let [l0, l1, l2] = self.lo.each_mut().map(|d| &mut d[at..at + full]);
+            let [h0, h1, h2] = self.hi.each_mut().map(|d| &mut d[at..at + full]);
+            let boxes = &mut self.boxes[ty * tiles_x..ty * tiles_x + full];
+            for (t, (lo, hi)) in tmp_lo
+                .chunks_exact(TILE * 3)
+                .zip(tmp_hi.chunks_exact(TILE * 3))
+                .take(full)
+                .enumerate()
+            {
+                let [a0, a1, a2, b0, b1, b2] =
+                    [lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]].map(f32::from);
+                (l0[t], l1[t], l2[t], h0[t], h1[t], h2[t]) = (a0, a1, a2, b0, b1, b2);
+                boxes[t] = [a0, a1, a2, -b0, -b1, -b2, 0.0, 0.0];
             }
         }
     }
@@ -427,6 +445,11 @@ mod tests {
                         s.tile_box(ty * s.tiles_x + tx),
                         (lo, hi),
                         "{w}x{h} tile {tx},{ty}"
+                    );
+                    assert_eq!(
+                        s.boxes[ty * s.tiles_x + tx],
+                        [lo[0], lo[1], lo[2], -hi[0], -hi[1], -hi[2], 0.0, 0.0],
+                        "{w}x{h} tile {tx},{ty} bytes"
                     );
                 }
             }

@@ -272,6 +272,33 @@ impl Pyramid {
         let product = shape.t_norm == TNorm::Product;
         let (tx_lo, tx_hi) = (x_lo / TILE, x_hi / TILE);
 
+        let [gr, gg, gb] = pr.g255;
+        // A candidate's bound reaches the floor and is not the -1 flag.
+        let keep = floor.max(0.0);
+        // The colour box of the whole support, the element-wise minimum of its tiles' boxes, bounds every tile's colour membership (a tile's bound is at most its colour
+        // membership): when even it cannot reach `keep`, no tile is a candidate. Most rules'
+        // colours are nowhere in their support, so most calls end here.
+        let (ty_lo, ty_hi) = (y_lo / TILE, y_hi / TILE);
+        let mut union = [f32::INFINITY; 8];
+        for ty in ty_lo..=ty_hi {
+            let row = &sum.boxes[ty * sum.tiles_x..(ty + 1) * sum.tiles_x];
+            for b in &row[tx_lo..=tx_hi] {
+                for (u, &v) in union.iter_mut().zip(b) {
+                    *u = fmin(*u, v);
+                }
+            }
+        }
+        let [lr, lg, lb, hr, hg, hb, _, _] = union;
+        let [hr, hg, hb] = [-hr, -hg, -hb];
+        let dc = fmax(
+            fmax(fmax(lr - gr, gr - hr), fmax(lg - gg, gg - hg)),
+            fmax(fmax(lb - gb, gb - hb), 0.0),
+        );
+        let col_bound = 1.0 - dc * pr.inv_cw;
+        if !(col_bound > 0.0 && col_bound >= keep) {
+            return 0.0; // what the search below returns when no tile is a candidate
+        }
+
         // Bounds of every tile of the support, a row of tiles at a time with straight-line
         // arithmetic over the channel arrays (vectorised), keeping those that reach `floor`.
         let PyramidScratch {
@@ -290,15 +317,12 @@ impl Pyramid {
         // Lanes of eight tiles (one AVX vector); a lane past the support has an infinite distance.
         let groups = tile_dx.len().div_ceil(LANES);
         tile_dx.resize(groups * LANES, f32::INFINITY);
-        let [gr, gg, gb] = pr.g255;
-        // A candidate's bound reaches the floor and is not the -1 flag.
-        let keep = floor.max(0.0);
         let lane = |v: &[f32], at: usize| -> [f32; LANES] {
             v[at..at + LANES]
                 .try_into()
                 .expect("summary rows are padded")
         };
-        for ty in y_lo / TILE..=y_hi / TILE {
+        for ty in ty_lo..=ty_hi {
             let (r0, r1) = ((ty * TILE).max(y_lo), (ty * TILE + TILE - 1).min(y_hi));
             let dy = to_interval(self.v, cy[r0], cy[r1]) * pr.inv_v;
             if 1.0 - dy < floor {
