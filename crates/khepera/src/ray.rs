@@ -72,7 +72,9 @@ impl Primitive {
     }
 
     /// The times of impact of a fan of rays from one `origin`, the ray `k` along
-    /// `(dx[k], dy[k])`, within `max`, into `out[k]` (+inf for no hit).
+    /// `(dx[k], dy[k])`, within `max`, into `out[k]` (+inf for no hit). Inlined as
+    /// [`Scene::cast_fan`](crate::scene::Scene::cast_fan) is.
+    #[inline(always)]
     pub fn cast_fan(&self, origin: Point2<f32>, dx: &[f32], dy: &[f32], max: f32, out: &mut [f32]) {
         let n = out.len();
         let (dx, dy) = (&dx[..n], &dy[..n]);

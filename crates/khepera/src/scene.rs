@@ -155,7 +155,9 @@ impl Scene {
     /// A fan of rays from one `origin`, the ray `k` along `(dx[k], dy[k])`: the time of impact
     /// on solid `i` of ray `k` into `out[i * n + k]` (+inf beyond `max` or for no hit), with
     /// `n = dx.len()`: every solid each ray enters, computed solid by solid over all rays at
-    /// once (the camera's columns).
+    /// once (the camera's columns). Inlined, so that the camera's version for each target
+    /// has its own (the kernels vectorise across rays).
+    #[inline(always)]
     pub fn cast_fan(
         &self,
         origin: Point2<f32>,
