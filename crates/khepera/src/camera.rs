@@ -88,8 +88,6 @@ pub struct Camera {
     inv_cos: Vec<f32>,
     /// Per column, the linear term of the floor's squared distance to the light (per frame).
     b_terms: Vec<f32>,
-    /// Scratch: the floor table index of each pixel of one row.
-    row_index: Vec<u32>,
     /// Lit floor colour by squared distance to the light, for the world in `floor_key`, each
     /// entry padded to four bytes so that a pixel is one store; a fixed-size table so that a
     /// masked index needs no bounds check.
@@ -143,7 +141,6 @@ impl Camera {
             focal,
             inv_cos,
             b_terms: vec![0.0; params.width],
-            row_index: vec![0; params.width],
             floor_lut: Box::new([0; FLOOR_LUT]),
             sky_px: 0,
             dir_x: vec![0.0; params.width],
@@ -352,19 +349,30 @@ impl Camera {
                 px.fill(self.sky_px);
             } else if y >= floor_start {
                 let depth = self.floor_depth[y];
-                for ((idx, &inv_cos), &b) in self
-                    .row_index
-                    .iter_mut()
-                    .zip(&self.inv_cos)
-                    .zip(&self.b_terms)
-                {
+                let lut = &*self.floor_lut;
+                // Eight table indices at a time in a vector, then their eight lookups, which
+                // read the indices out of the vector rather than through memory.
+                let index = |inv_cos: f32, b: f32| {
                     let along = depth * inv_cos;
                     let d2 = a_term + along * (b + along);
-                    *idx = lut_index(d2 * lut_scale + 0.5);
+                    lut_index(d2 * lut_scale + 0.5) as usize & (FLOOR_LUT - 1)
+                };
+                let mut eights = px.chunks_exact_mut(8);
+                let mut inv_cos = self.inv_cos.chunks_exact(8);
+                let mut b_terms = self.b_terms.chunks_exact(8);
+                for ((p, ic), b) in (&mut eights).zip(&mut inv_cos).zip(&mut b_terms) {
+                    let i: [usize; 8] = std::array::from_fn(|j| index(ic[j], b[j]));
+                    for j in 0..8 {
+                        p[j] = lut[i[j]];
+                    }
                 }
-                let lut = &*self.floor_lut;
-                for (p, &i) in px.iter_mut().zip(&self.row_index) {
-                    *p = lut[i as usize & (FLOOR_LUT - 1)];
+                for ((p, &ic), &b) in eights
+                    .into_remainder()
+                    .iter_mut()
+                    .zip(inv_cos.remainder())
+                    .zip(b_terms.remainder())
+                {
+                    *p = lut[index(ic, b)];
                 }
             }
             // Rows between the horizon and `floor_start` are covered in every column by a
