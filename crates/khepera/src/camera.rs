@@ -107,6 +107,9 @@ pub struct Camera {
     row_px: [Vec<u32>; 2],
     /// Scratch: the solids one column's ray enters, as their entries in `per_solid`.
     order: Vec<u32>,
+    /// Scratch, per column: how many solids the ray enters, and the entry in `per_solid` of
+    /// the last of them.
+    entered: [Vec<u32>; 2],
     /// Per solid and column, what the solid shows there (per frame).
     per_solid: PerSolid,
     /// Scratch: the light's glow over one row's run, per pixel and per byte, and the light's
@@ -153,6 +156,7 @@ impl Camera {
             spans: Vec::new(),
             span_count: vec![0; params.width],
             order: Vec::new(),
+            entered: [vec![0; params.width], vec![0; params.width]],
             per_solid: PerSolid::default(),
             layers: Layers::default(),
             row_px: [vec![0; params.width], vec![0; params.width]],
@@ -281,7 +285,39 @@ impl Camera {
         let order = &mut self.order;
         order.resize(n, 0);
         let toi = &self.toi[..n * w];
+        // Per column, how many solids the ray enters and the last one's entry, solid by solid
+        // over all columns at once (a loop that vectorises): a column whose ray enters one
+        // solid, the common case, shows just that solid, as the general path below would
+        // find.
+        let [count, last] = self.entered.each_mut().map(|v| &mut v[..w]);
+        count.fill(0);
+        for i in 0..n {
+            for (c, &t) in toi[i * w..(i + 1) * w].iter().enumerate() {
+                // Entered unless beyond `max` (a NaN counts as entered, as below).
+                let e = 1 - u32::from(t > max);
+                count[c] += e;
+                last[c] = if e == 1 { (i * w + c) as u32 } else { last[c] };
+            }
+        }
         for c in 0..w {
+            if count[c] == 1 {
+                let at = last[c] as usize;
+                let (r0, r1) = (per.r0[at], per.r1[at]);
+                let span = Span {
+                    z: per.z[at],
+                    rows: (r0, r1),
+                    colour: per.colour[at],
+                };
+                self.spans[c * n] = span;
+                self.span_count[c] = 1;
+                self.floor_from[c] = if r0 as usize <= split {
+                    split.max(r1 as usize)
+                } else {
+                    split
+                };
+                self.layers.set_column(c, std::slice::from_ref(&span));
+                continue;
+            }
             // The solids the ray enters, as their entries in `per`, in painter's order: far to
             // near, so that nearer solids cover farther ones (a stable insertion sort; a column
             // enters one to three solids).
