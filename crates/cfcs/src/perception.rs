@@ -183,32 +183,27 @@ impl ImageSummary {
     /// The body of [`ImageSummary::update`], inlined into each target's version
     /// (`update_dispatched`). Called directly, it is the baseline version that the
     /// tests compare the dispatched one with.
+    ///
+    /// `tiles` finds each full tile's extremes from its band's rows reduced to one (the
+    /// minima and maxima, padded to `folded` + [`CHUNK`] bytes; they and the other two
+    /// scratch rows are its to overwrite): [`tiles_by_folds`] or, on AVX2, [`tiles_avx2`].
     #[inline(always)]
-    fn update_frame(&mut self, image: &Image) {
-        let tiles_x = image.width.div_ceil(TILE);
-        let tiles_y = image.height.div_ceil(TILE);
-        let stride = tiles_x + SUMMARY_PAD;
-        let n = stride * tiles_y;
-        self.tiles_x = tiles_x;
-        self.tiles_y = tiles_y;
-        self.stride = stride;
-        for k in 0..3 {
-            self.lo[k].resize(n, 0.0);
-            self.hi[k].resize(n, 0.0);
-        }
-        self.boxes.resize(tiles_x * tiles_y, [0.0; 8]);
-        // Element-wise min/max of whole rows over each band of TILE rows, then within each
-        // tile by halving: pixel `i` folds in pixel `i + 1`, then `i + 2`, then `i + 4`, so
-        // that the first pixel of each tile holds the extremes of all eight. Every pass is one
-        // loop over a row of bytes, which the compiler vectorises.
+    fn update_frame(
+        &mut self,
+        image: &Image,
+        tiles: impl Fn(&mut [Vec<u8>; 4], usize, BandTiles<'_>),
+    ) {
+        let (tiles_x, stride) = self.lay_out(image);
+        // Element-wise min/max of whole rows over each band of TILE rows, then the tile stage
+        // within each tile.
         let row_bytes = image.width * 3;
         let full = image.width / TILE;
-        // The scratch rows are padded, so that the halving runs over whole chunks: the padding
-        // and the bytes near a row's end come out mixed with it, but no tile reads them (a full
-        // tile's first pixel reads at most its own 24 bytes; the partial tile is read before).
+        // The scratch rows are padded, so that the halving by folds runs over whole chunks:
+        // the padding and the bytes near a row's end come out mixed with it, but no tile reads
+        // them (a full tile's first pixel reads at most its own 24 bytes; the partial tile is
+        // read before).
         let folded = row_bytes.next_multiple_of(CHUNK);
-        let [acc_lo, acc_hi, tmp_lo, tmp_hi] = &mut self.scratch;
-        for row in [&mut *acc_lo, &mut *acc_hi, &mut *tmp_lo, &mut *tmp_hi] {
+        for row in &mut self.scratch {
             row.resize(folded + CHUNK, 0);
         }
         // Chunks of a row's bytes are reduced over the band's rows in registers; a row that is
@@ -218,6 +213,7 @@ impl ImageSummary {
             .map(|j| j * CHUNK)
             .chain((row_bytes % CHUNK != 0 && row_bytes > CHUNK).then(|| row_bytes - CHUNK));
         for (ty, band) in image.rgb.chunks(row_bytes * TILE).enumerate() {
+            let [acc_lo, acc_hi, _, _] = &mut self.scratch;
             if row_bytes < CHUNK {
                 acc_lo[..row_bytes].copy_from_slice(&band[..row_bytes]);
                 acc_hi[..row_bytes].copy_from_slice(&band[..row_bytes]);
@@ -266,30 +262,33 @@ impl ImageSummary {
                     (tile[k], tile[3 + k]) = (f32::from(lo), -f32::from(hi));
                 }
             }
-            fold(acc_lo, tmp_lo, 3, folded, u8::min);
-            fold(acc_hi, tmp_hi, 3, folded, u8::max);
-            fold(tmp_lo, acc_lo, 6, folded, u8::min);
-            fold(tmp_hi, acc_hi, 6, folded, u8::max);
-            fold(acc_lo, tmp_lo, 12, folded, u8::min);
-            fold(acc_hi, tmp_hi, 12, folded, u8::max);
-            // Each full tile's extremes sit in its first pixel: read tile by tile, the six
-            // values at once (a chunk per tile, not a strided iterator per channel), into the
-            // channel arrays and the tile's box.
             let [l0, l1, l2] = self.lo.each_mut().map(|d| &mut d[at..at + full]);
             let [h0, h1, h2] = self.hi.each_mut().map(|d| &mut d[at..at + full]);
-            let boxes = &mut self.boxes[ty * tiles_x..ty * tiles_x + full];
-            for (t, (lo, hi)) in tmp_lo
-                .chunks_exact(TILE * 3)
-                .zip(tmp_hi.chunks_exact(TILE * 3))
-                .take(full)
-                .enumerate()
-            {
-                let [a0, a1, a2, b0, b1, b2] =
-                    [lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]].map(f32::from);
-                (l0[t], l1[t], l2[t], h0[t], h1[t], h2[t]) = (a0, a1, a2, b0, b1, b2);
-                boxes[t] = [a0, a1, a2, -b0, -b1, -b2, 0.0, 0.0];
-            }
+            let out = BandTiles {
+                lo: [l0, l1, l2],
+                hi: [h0, h1, h2],
+                boxes: &mut self.boxes[ty * tiles_x..ty * tiles_x + full],
+            };
+            tiles(&mut self.scratch, folded, out);
         }
+    }
+
+    /// Sizes the summary for `image`: its tiles across and its row stride.
+    #[inline(always)]
+    fn lay_out(&mut self, image: &Image) -> (usize, usize) {
+        let tiles_x = image.width.div_ceil(TILE);
+        let tiles_y = image.height.div_ceil(TILE);
+        let stride = tiles_x + SUMMARY_PAD;
+        let n = stride * tiles_y;
+        self.tiles_x = tiles_x;
+        self.tiles_y = tiles_y;
+        self.stride = stride;
+        for k in 0..3 {
+            self.lo[k].resize(n, 0.0);
+            self.hi[k].resize(n, 0.0);
+        }
+        self.boxes.resize(tiles_x * tiles_y, [0.0; 8]);
+        (tiles_x, stride)
     }
 
     /// The colour box of tile `t` (row-major index over `tiles_x` tiles per row):
@@ -300,6 +299,87 @@ impl ImageSummary {
             [self.lo[0][t], self.lo[1][t], self.lo[2][t]],
             [self.hi[0][t], self.hi[1][t], self.hi[2][t]],
         )
+    }
+}
+
+/// Where the tile stage of [`ImageSummary::update`] writes a band's full tiles: their
+/// entries in the channel arrays and their boxes.
+struct BandTiles<'a> {
+    lo: [&'a mut [f32]; 3],
+    hi: [&'a mut [f32]; 3],
+    boxes: &'a mut [[f32; 8]],
+}
+
+impl BandTiles<'_> {
+    /// Tile `t`'s minima and maxima.
+    #[inline(always)]
+    fn set(&mut self, t: usize, lo: [u8; 3], hi: [u8; 3]) {
+        let [a0, a1, a2] = lo.map(f32::from);
+        let [b0, b1, b2] = hi.map(f32::from);
+        let [l0, l1, l2] = &mut self.lo;
+        let [h0, h1, h2] = &mut self.hi;
+        (l0[t], l1[t], l2[t], h0[t], h1[t], h2[t]) = (a0, a1, a2, b0, b1, b2);
+        self.boxes[t] = [a0, a1, a2, -b0, -b1, -b2, 0.0, 0.0];
+    }
+}
+
+/// The tile stage by halving whole rows: pixel `i` folds in pixel `i + 1`, then `i + 2`,
+/// then `i + 4`, so that the first pixel of each tile holds the extremes of all eight. Every
+/// pass is one loop over a row of bytes, which the compiler vectorises.
+#[inline(always)]
+fn tiles_by_folds(scratch: &mut [Vec<u8>; 4], folded: usize, mut out: BandTiles<'_>) {
+    let [acc_lo, acc_hi, tmp_lo, tmp_hi] = scratch;
+    fold(acc_lo, tmp_lo, 3, folded, u8::min);
+    fold(acc_hi, tmp_hi, 3, folded, u8::max);
+    fold(tmp_lo, acc_lo, 6, folded, u8::min);
+    fold(tmp_hi, acc_hi, 6, folded, u8::max);
+    fold(acc_lo, tmp_lo, 12, folded, u8::min);
+    fold(acc_hi, tmp_hi, 12, folded, u8::max);
+    // Each full tile's extremes sit in its first pixel: read tile by tile, the six values at
+    // once (a chunk per tile, not a strided iterator per channel).
+    let full = out.boxes.len();
+    for (t, (lo, hi)) in tmp_lo
+        .chunks_exact(TILE * 3)
+        .zip(tmp_hi.chunks_exact(TILE * 3))
+        .take(full)
+        .enumerate()
+    {
+        out.set(t, [lo[0], lo[1], lo[2]], [hi[0], hi[1], hi[2]]);
+    }
+}
+
+/// The tile stage with AVX2, the same extremes: each tile's 24 bytes as the 16 from its start
+/// and the 16 from its ninth byte, halved in registers by byte shifts (pixels 0-3 with 4-7,
+/// then 0-1 with 2-3, then 0 with 1). Reachable only from code compiled for AVX2
+/// (`update_dispatched`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn tiles_avx2(scratch: &mut [Vec<u8>; 4], _folded: usize, mut out: BandTiles<'_>) {
+    use std::arch::x86_64::{
+        __m128i, _mm_cvtepu8_epi32, _mm_max_epu8, _mm_min_epu8, _mm_srli_si128,
+    };
+    let [acc_lo, acc_hi, _, _] = scratch;
+    let full = out.boxes.len();
+    let load = |bytes: &[u8], at: usize| -> __m128i {
+        bytemuck::cast(<[u8; 16]>::try_from(&bytes[at..at + 16]).expect("16 bytes"))
+    };
+    let first_three = |v: __m128i| -> [u8; 3] {
+        let b: [u32; 4] = bytemuck::cast(_mm_cvtepu8_epi32(v));
+        [b[0], b[1], b[2]].map(|c| c as u8)
+    };
+    for t in 0..full {
+        let o = t * TILE * 3;
+        // Pixels 0-3 are bytes 0-11 of the first load, pixels 4-7 bytes 4-15 of the second.
+        let (la, lb) = (load(acc_lo, o), load(acc_lo, o + 8));
+        let lo = _mm_min_epu8(la, _mm_srli_si128::<4>(lb));
+        let lo = _mm_min_epu8(lo, _mm_srli_si128::<6>(lo));
+        let lo = _mm_min_epu8(lo, _mm_srli_si128::<3>(lo));
+        let (ha, hb) = (load(acc_hi, o), load(acc_hi, o + 8));
+        let hi = _mm_max_epu8(ha, _mm_srli_si128::<4>(hb));
+        let hi = _mm_max_epu8(hi, _mm_srli_si128::<6>(hi));
+        let hi = _mm_max_epu8(hi, _mm_srli_si128::<3>(hi));
+        out.set(t, first_three(lo), first_three(hi));
     }
 }
 
@@ -376,7 +456,10 @@ fn sanitise_ir(ir: [f32; IR_SENSORS]) -> Result<[f32; IR_SENSORS], PerceptionErr
 /// ARCHITECTURE, "Targets"): the same results on every target.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn update_dispatched(this: &mut ImageSummary, image: &Image) {
-    this.update_frame(image)
+    multiversion::target::match_target! {
+        "x86_64+avx2" => this.update_frame(image, |s, f, out| tiles_avx2(s, f, out)),
+        _ => this.update_frame(image, tiles_by_folds),
+    }
 }
 
 #[cfg(test)]
@@ -424,7 +507,7 @@ mod tests {
             let s = ImageSummary::of(&img);
             // The summary chosen for this machine's CPU equals the baseline one.
             let mut baseline = ImageSummary::of(&Image::black(1, 1));
-            baseline.update_frame(&img);
+            baseline.update_frame(&img, tiles_by_folds);
             assert_eq!(
                 baseline, s,
                 "{w}x{h}: dispatched and baseline summaries differ"
