@@ -133,7 +133,10 @@ impl Scene {
     }
 
     /// The nearest hit of the ray from `origin` along the unit vector `dir` within `max`, as
-    /// (distance, solid index); of solids hit at the same distance, the last.
+    /// (distance, solid index); of solids hit at the same distance, the last. Only the solids
+    /// within `max` of `origin` are asked (see [`Scene::may_reach`]): a hit within `max` lies
+    /// in the solid, so its bounding box is that near (an IR sensor's 5 cm reach few of
+    /// them).
     #[inline]
     pub fn cast_ray(
         &self,
@@ -143,7 +146,10 @@ impl Scene {
     ) -> Option<(f32, usize)> {
         let mut best: Option<(f32, usize)> = None;
         let mut limit = max;
-        for (i, p) in self.prims.iter().enumerate() {
+        for (i, (p, b)) in self.prims.iter().zip(&self.aabbs).enumerate() {
+            if !self.may_reach(b, origin, 0.0, max) {
+                continue;
+            }
             if let Some(toi) = p.cast(origin, dir, limit) {
                 best = Some((toi, i));
                 limit = toi;
@@ -465,6 +471,28 @@ mod tests {
             }
         }
         assert!(taken > 10_000, "{taken}");
+    }
+
+    /// Casting rays at only the solids within reach gives the same hits as casting at every
+    /// solid, for the IR sensors' reach and longer ones.
+    #[test]
+    fn skipping_solids_out_of_reach_changes_no_ray() {
+        let mut hits = 0;
+        for s in both_worlds() {
+            let mut every = s.clone();
+            every.skip_out_of_reach = false;
+            for (from, d) in free_motions(&s, 0x68e3_1da4, 2.0) {
+                let Some(dir) = d.try_normalize(0.0) else {
+                    continue;
+                };
+                for max in [0.05, 0.2, 3.0] {
+                    let hit = s.cast_ray(from, dir, max);
+                    assert_eq!(hit, every.cast_ray(from, dir, max), "{from} {dir} {max}");
+                    hits += usize::from(hit.is_some());
+                }
+            }
+        }
+        assert!(hits > 20_000, "{hits}");
     }
 
     /// The sweep asking only the solids within reach moves the disc exactly as asking every
