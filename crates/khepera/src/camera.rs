@@ -88,6 +88,8 @@ pub struct Camera {
     inv_cos: Vec<f32>,
     /// Per column, the linear term of the floor's squared distance to the light (per frame).
     b_terms: Vec<f32>,
+    /// Scratch: the floor table index of each pixel of one row.
+    row_index: Vec<u32>,
     /// Lit floor colour by squared distance to the light, for the world in `floor_key`, each
     /// entry padded to four bytes so that a pixel is one store; a fixed-size table so that a
     /// masked index needs no bounds check.
@@ -107,8 +109,9 @@ pub struct Camera {
     row_px: [Vec<u32>; 2],
     /// Scratch: the solids one column's ray enters, as their entries in `per_solid`.
     order: Vec<u32>,
-    /// Scratch, per column: how many solids the ray enters, and what the last of them shows.
-    entered: Entered,
+    /// Scratch, per column: how many solids the ray enters, and the entry in `per_solid` of
+    /// the last of them.
+    entered: [Vec<u32>; 2],
     /// Per solid and column, what the solid shows there (per frame).
     per_solid: PerSolid,
     /// Scratch: the light's glow over one row's run, per pixel and per byte, and the light's
@@ -143,6 +146,7 @@ impl Camera {
             focal,
             inv_cos,
             b_terms: vec![0.0; params.width],
+            row_index: vec![0; params.width],
             floor_lut: Box::new([0; FLOOR_LUT]),
             sky_px: 0,
             dir_x: vec![0.0; params.width],
@@ -155,7 +159,7 @@ impl Camera {
             spans: Vec::new(),
             span_count: vec![0; params.width],
             order: Vec::new(),
-            entered: Entered::default(),
+            entered: [vec![0; params.width], vec![0; params.width]],
             per_solid: PerSolid::default(),
             layers: Layers::default(),
             row_px: [vec![0; params.width], vec![0; params.width]],
@@ -284,78 +288,37 @@ impl Camera {
         let order = &mut self.order;
         order.resize(n, 0);
         let toi = &self.toi[..n * w];
-        // Per column, how many solids the ray enters and what the last one entered shows, solid
-        // by solid over all columns at once (loops that vectorise). A column whose ray enters
-        // one solid, the common case, shows just that solid, as the general path below would
-        // find: its span, its layer and its floor are set here for all such columns at once.
-        let one = &mut self.entered;
-        one.resize(w);
-        one.count.fill(0);
-        {
-            let Entered {
-                count,
-                z: one_z,
-                r0: one_r0,
-                r1: one_r1,
-                colour: one_colour,
-            } = one;
-            let (count, one_z, one_r0, one_r1, one_colour) = (
-                &mut count[..w],
-                &mut one_z[..w],
-                &mut one_r0[..w],
-                &mut one_r1[..w],
-                &mut one_colour[..w],
-            );
-            for i in 0..n {
-                let at = i * w..(i + 1) * w;
-                let (t, z, r0, r1, colour) = (
-                    &toi[at.clone()],
-                    &per.z[at.clone()],
-                    &per.r0[at.clone()],
-                    &per.r1[at.clone()],
-                    &per.colour[at],
-                );
-                for c in 0..w {
-                    // Entered unless beyond `max` (a NaN counts as entered, as below). Masks,
-                    // not selects, which LLVM makes branches here.
-                    let beyond = t[c] > max;
-                    count[c] += 1 - u32::from(beyond);
-                    let keep = u32::from(beyond).wrapping_neg();
-                    let pick = |old: u32, new: u32| (old & keep) | (new & !keep);
-                    one_z[c] = f32::from_bits(pick(one_z[c].to_bits(), z[c].to_bits()));
-                    one_r0[c] = pick(one_r0[c], r0[c]);
-                    one_r1[c] = pick(one_r1[c], r1[c]);
-                    one_colour[c] = pick(one_colour[c], colour[c]);
-                }
-            }
-        }
-        self.layers
-            .set_single_spans(&one.count, &one.r0, &one.r1, &one.colour);
-        let (span_count, floor_from) = (&mut self.span_count[..w], &mut self.floor_from[..w]);
-        for (c, (&k, (&r0, &r1))) in one.count[..w]
-            .iter()
-            .zip(one.r0[..w].iter().zip(&one.r1[..w]))
-            .enumerate()
-        {
-            let single = k == 1;
-            let (r0, r1) = (r0 as usize, r1 as usize);
-            let floor = if r0 <= split { split.max(r1) } else { split };
-            span_count[c] = if single { 1 } else { span_count[c] };
-            floor_from[c] = if single { floor } else { floor_from[c] };
-        }
-        if n > 0 {
-            // Every column's first span (the general path below overwrites the others').
-            let (z, r0, r1, colour) = (&one.z[..w], &one.r0[..w], &one.r1[..w], &one.colour[..w]);
-            for (c, span) in self.spans.iter_mut().step_by(n).take(w).enumerate() {
-                *span = Span {
-                    z: z[c],
-                    rows: (r0[c], r1[c]),
-                    colour: colour[c],
-                };
+        // Per column, how many solids the ray enters and the last one's entry, solid by solid
+        // over all columns at once (a loop that vectorises): a column whose ray enters one
+        // solid, the common case, shows just that solid, as the general path below would
+        // find.
+        let [count, last] = self.entered.each_mut().map(|v| &mut v[..w]);
+        count.fill(0);
+        for i in 0..n {
+            for (c, &t) in toi[i * w..(i + 1) * w].iter().enumerate() {
+                // Entered unless beyond `max` (a NaN counts as entered, as below).
+                let e = 1 - u32::from(t > max);
+                count[c] += e;
+                last[c] = if e == 1 { (i * w + c) as u32 } else { last[c] };
             }
         }
         for c in 0..w {
-            if one.count[c] == 1 {
+            if count[c] == 1 {
+                let at = last[c] as usize;
+                let (r0, r1) = (per.r0[at], per.r1[at]);
+                let span = Span {
+                    z: per.z[at],
+                    rows: (r0, r1),
+                    colour: per.colour[at],
+                };
+                self.spans[c * n] = span;
+                self.span_count[c] = 1;
+                self.floor_from[c] = if r0 as usize <= split {
+                    split.max(r1 as usize)
+                } else {
+                    split
+                };
+                self.layers.set_column(c, std::slice::from_ref(&span));
                 continue;
             }
             // The solids the ray enters, as their entries in `per`, in painter's order: far to
@@ -425,30 +388,19 @@ impl Camera {
                 px.fill(self.sky_px);
             } else if y >= floor_start {
                 let depth = self.floor_depth[y];
-                let lut = &*self.floor_lut;
-                // Eight table indices at a time in a vector, then their eight lookups, which
-                // read the indices out of the vector rather than through memory.
-                let index = |inv_cos: f32, b: f32| {
+                for ((idx, &inv_cos), &b) in self
+                    .row_index
+                    .iter_mut()
+                    .zip(&self.inv_cos)
+                    .zip(&self.b_terms)
+                {
                     let along = depth * inv_cos;
                     let d2 = a_term + along * (b + along);
-                    lut_index(d2 * lut_scale + 0.5) as usize & (FLOOR_LUT - 1)
-                };
-                let mut eights = px.chunks_exact_mut(8);
-                let mut inv_cos = self.inv_cos.chunks_exact(8);
-                let mut b_terms = self.b_terms.chunks_exact(8);
-                for ((p, ic), b) in (&mut eights).zip(&mut inv_cos).zip(&mut b_terms) {
-                    let i: [usize; 8] = std::array::from_fn(|j| index(ic[j], b[j]));
-                    for j in 0..8 {
-                        p[j] = lut[i[j]];
-                    }
+                    *idx = lut_index(d2 * lut_scale + 0.5);
                 }
-                for ((p, &ic), &b) in eights
-                    .into_remainder()
-                    .iter_mut()
-                    .zip(inv_cos.remainder())
-                    .zip(b_terms.remainder())
-                {
-                    *p = lut[index(ic, b)];
+                let lut = &*self.floor_lut;
+                for (p, &i) in px.iter_mut().zip(&self.row_index) {
+                    *p = lut[i as usize & (FLOOR_LUT - 1)];
                 }
             }
             // Rows between the horizon and `floor_start` are covered in every column by a
@@ -668,28 +620,6 @@ fn row_index(v: f32, h: usize) -> u32 {
     ceil.max(0) as u32
 }
 
-/// Per column (per frame), how many solids the ray enters, and the depth, rows and colour of
-/// the last one entered.
-#[derive(Clone, Debug, Default)]
-struct Entered {
-    count: Vec<u32>,
-    z: Vec<f32>,
-    r0: Vec<u32>,
-    r1: Vec<u32>,
-    colour: Vec<u32>,
-}
-
-impl Entered {
-    /// Room for `w` columns.
-    fn resize(&mut self, w: usize) {
-        self.count.resize(w, 0);
-        self.z.resize(w, 0.0);
-        for v in [&mut self.r0, &mut self.r1, &mut self.colour] {
-            v.resize(w, 0);
-        }
-    }
-}
-
 /// Per solid and column (per frame), what the solid shows in the column if the column's ray
 /// enters it: depth, first row and one past its last, and lit, shaded colour as a pixel.
 #[derive(Clone, Debug, Default)]
@@ -782,35 +712,6 @@ impl Layers {
         self.rows.clear();
         self.rows.resize(n, (u32::MAX, 0));
         self.depth = 0;
-    }
-
-    /// The spans of the columns whose `count` is 1, each the column's only one: its first
-    /// row, one past its last, and colour (a loop over all columns that vectorises; the
-    /// other columns' first layer is left as it is).
-    #[inline(always)]
-    fn set_single_spans(&mut self, count: &[u32], r0: &[u32], r1: &[u32], colour: &[u32]) {
-        let w = self.width;
-        let (count, r0, r1, colour) = (&count[..w], &r0[..w], &r1[..w], &colour[..w]);
-        let (start, end, out) = (
-            &mut self.start[..w],
-            &mut self.end[..w],
-            &mut self.colour[..w],
-        );
-        let (mut lo, mut hi, mut any) = (u32::MAX, 0, 0);
-        for c in 0..w {
-            let single = count[c] == 1;
-            start[c] = if single { r0[c] as i32 } else { start[c] };
-            end[c] = if single { r1[c] as i32 } else { end[c] };
-            out[c] = if single { colour[c] } else { out[c] };
-            lo = lo.min(if single { r0[c] } else { u32::MAX });
-            hi = hi.max(if single { r1[c] } else { 0 });
-            any |= u32::from(single);
-        }
-        if any == 1 {
-            let rows = &mut self.rows[0];
-            *rows = (rows.0.min(lo), rows.1.max(hi));
-            self.depth = self.depth.max(1);
-        }
     }
 
     /// Column `c`'s visible spans, far first.
