@@ -19,7 +19,8 @@
 //! exactly by branch and bound over the 8x8 tiles of [`ImageSummary`]: a tile's best possible
 //! value is `T(p at its nearest pixel centre, s at its colour box's nearest point)`; tiles are
 //! visited best bound first and the search stops when no remaining bound beats the best value
-//! found (or the caller's floor).
+//! found (or the caller's floor). Before any tile, the colour box of the whole support (the
+//! union of its tiles' boxes) bounds them all, and ends most calls below the floor.
 
 use serde::{Deserialize, Serialize};
 
@@ -275,7 +276,8 @@ impl Pyramid {
         let [gr, gg, gb] = pr.g255;
         // A candidate's bound reaches the floor and is not the -1 flag.
         let keep = floor.max(0.0);
-        // The colour box of the whole support, the element-wise minimum of its tiles' boxes, bounds every tile's colour membership (a tile's bound is at most its colour
+        // The colour box of the whole support, the element-wise minimum of its tiles' boxes,
+        // bounds every tile's colour membership (a tile's bound is at most its colour
         // membership): when even it cannot reach `keep`, no tile is a candidate. Most rules'
         // colours are nowhere in their support, so most calls end here.
         let (ty_lo, ty_hi) = (y_lo / TILE, y_hi / TILE);
@@ -314,7 +316,8 @@ impl Pyramid {
             let (c0, c1) = ((tx * TILE).max(x_lo), (tx * TILE + TILE - 1).min(x_hi));
             to_interval(self.u, cx[c0], cx[c1]) * pr.inv_u
         }));
-        // Lanes of eight tiles (one AVX vector); a lane past the support has an infinite distance.
+        // Lanes of eight tiles (one AVX vector); a lane past the support has an infinite
+        // distance.
         let groups = tile_dx.len().div_ceil(LANES);
         tile_dx.resize(groups * LANES, f32::INFINITY);
         let lane = |v: &[f32], at: usize| -> [f32; LANES] {
