@@ -184,14 +184,14 @@ impl ImageSummary {
     /// (`update_dispatched`). Called directly, it is the baseline version that the
     /// tests compare the dispatched one with.
     ///
-    /// `tiles` finds each full tile's extremes from its band's rows reduced to one (the
-    /// minima and maxima, padded to `folded` + [`CHUNK`] bytes; they and the other two
+    /// `tiles` finds the extremes of a band's `full` whole tiles from its rows reduced to one
+    /// (the minima and maxima, padded to `folded` + [`CHUNK`] bytes; they and the other two
     /// scratch rows are its to overwrite): [`tiles_by_folds`] or, on AVX2, [`tiles_avx2`].
     #[inline(always)]
     fn update_frame(
         &mut self,
         image: &Image,
-        tiles: impl Fn(&mut [Vec<u8>; 4], usize, BandTiles<'_>),
+        tiles: impl Fn(&mut [Vec<u8>; 4], usize, usize, BandTiles<'_>),
     ) {
         let (tiles_x, stride) = self.lay_out(image);
         // Element-wise min/max of whole rows over each band of TILE rows, then the tile stage
@@ -249,27 +249,22 @@ impl ImageSummary {
                 self.lo[k][at + tiles_x..at + stride].fill(255.0);
                 self.hi[k][at + tiles_x..at + stride].fill(0.0);
             }
+            let [l0, l1, l2] = self.lo.each_mut().map(|d| &mut d[at..at + tiles_x]);
+            let [h0, h1, h2] = self.hi.each_mut().map(|d| &mut d[at..at + tiles_x]);
+            let mut out = BandTiles {
+                lo: [l0, l1, l2],
+                hi: [h0, h1, h2],
+                boxes: &mut self.boxes[ty * tiles_x..(ty + 1) * tiles_x],
+            };
             // A partial last tile, before the halving mixes its pixels into the others.
             if full < tiles_x {
                 let tail = full * TILE * 3..row_bytes;
                 let (l, h) = (&acc_lo[tail.clone()], &acc_hi[tail]);
-                let tile = &mut self.boxes[ty * tiles_x + full];
-                for k in 0..3 {
-                    let lo = l.iter().skip(k).step_by(3).fold(255, |a, &b| a.min(b));
-                    let hi = h.iter().skip(k).step_by(3).fold(0, |a, &b| a.max(b));
-                    self.lo[k][at + full] = f32::from(lo);
-                    self.hi[k][at + full] = f32::from(hi);
-                    (tile[k], tile[3 + k]) = (f32::from(lo), -f32::from(hi));
-                }
+                let lo = [0, 1, 2].map(|k| l.iter().skip(k).step_by(3).fold(255, |a, &b| a.min(b)));
+                let hi = [0, 1, 2].map(|k| h.iter().skip(k).step_by(3).fold(0, |a, &b| a.max(b)));
+                out.set(full, lo, hi);
             }
-            let [l0, l1, l2] = self.lo.each_mut().map(|d| &mut d[at..at + full]);
-            let [h0, h1, h2] = self.hi.each_mut().map(|d| &mut d[at..at + full]);
-            let out = BandTiles {
-                lo: [l0, l1, l2],
-                hi: [h0, h1, h2],
-                boxes: &mut self.boxes[ty * tiles_x..ty * tiles_x + full],
-            };
-            tiles(&mut self.scratch, folded, out);
+            tiles(&mut self.scratch, folded, full, out);
         }
     }
 
@@ -291,6 +286,28 @@ impl ImageSummary {
         (tiles_x, stride)
     }
 
+    /// The colour box of the tiles `tx` x `ty` together, channel-wise minimum and maximum:
+    /// the element-wise minimum of their [`ImageSummary::boxes`], one vector instruction a
+    /// tile.
+    #[inline(always)]
+    pub fn union_box(
+        &self,
+        tx: std::ops::RangeInclusive<usize>,
+        ty: std::ops::RangeInclusive<usize>,
+    ) -> ([f32; 3], [f32; 3]) {
+        let mut union = [f32::INFINITY; 8];
+        for y in *ty.start()..*ty.end() + 1 {
+            let row = &self.boxes[y * self.tiles_x..(y + 1) * self.tiles_x];
+            for b in &row[tx.clone()] {
+                for (u, &v) in union.iter_mut().zip(b) {
+                    *u = if *u < v { *u } else { v };
+                }
+            }
+        }
+        let [l0, l1, l2, h0, h1, h2, _, _] = union;
+        ([l0, l1, l2], [-h0, -h1, -h2])
+    }
+
     /// The colour box of tile `t` (row-major index over `tiles_x` tiles per row):
     /// channel-wise minimum and maximum.
     pub fn tile_box(&self, t: usize) -> ([f32; 3], [f32; 3]) {
@@ -302,8 +319,8 @@ impl ImageSummary {
     }
 }
 
-/// Where the tile stage of [`ImageSummary::update`] writes a band's full tiles: their
-/// entries in the channel arrays and their boxes.
+/// Where [`ImageSummary::update`] writes a band's tiles: their entries in the channel arrays
+/// and their boxes, in the one layout [`ImageSummary::union_box`] reads.
 struct BandTiles<'a> {
     lo: [&'a mut [f32]; 3],
     hi: [&'a mut [f32]; 3],
@@ -327,7 +344,7 @@ impl BandTiles<'_> {
 /// then `i + 4`, so that the first pixel of each tile holds the extremes of all eight. Every
 /// pass is one loop over a row of bytes, which the compiler vectorises.
 #[inline(always)]
-fn tiles_by_folds(scratch: &mut [Vec<u8>; 4], folded: usize, mut out: BandTiles<'_>) {
+fn tiles_by_folds(scratch: &mut [Vec<u8>; 4], folded: usize, full: usize, mut out: BandTiles<'_>) {
     let [acc_lo, acc_hi, tmp_lo, tmp_hi] = scratch;
     fold(acc_lo, tmp_lo, 3, folded, u8::min);
     fold(acc_hi, tmp_hi, 3, folded, u8::max);
@@ -337,7 +354,6 @@ fn tiles_by_folds(scratch: &mut [Vec<u8>; 4], folded: usize, mut out: BandTiles<
     fold(acc_hi, tmp_hi, 12, folded, u8::max);
     // Each full tile's extremes sit in its first pixel: read tile by tile, the six values at
     // once (a chunk per tile, not a strided iterator per channel).
-    let full = out.boxes.len();
     for (t, (lo, hi)) in tmp_lo
         .chunks_exact(TILE * 3)
         .zip(tmp_hi.chunks_exact(TILE * 3))
@@ -355,12 +371,11 @@ fn tiles_by_folds(scratch: &mut [Vec<u8>; 4], folded: usize, mut out: BandTiles<
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-fn tiles_avx2(scratch: &mut [Vec<u8>; 4], _folded: usize, mut out: BandTiles<'_>) {
+fn tiles_avx2(scratch: &mut [Vec<u8>; 4], _folded: usize, full: usize, mut out: BandTiles<'_>) {
     use std::arch::x86_64::{
         __m128i, _mm_cvtepu8_epi32, _mm_max_epu8, _mm_min_epu8, _mm_srli_si128,
     };
     let [acc_lo, acc_hi, _, _] = scratch;
-    let full = out.boxes.len();
     let load = |bytes: &[u8], at: usize| -> __m128i {
         bytemuck::cast(<[u8; 16]>::try_from(&bytes[at..at + 16]).expect("16 bytes"))
     };
@@ -457,7 +472,7 @@ fn sanitise_ir(ir: [f32; IR_SENSORS]) -> Result<[f32; IR_SENSORS], PerceptionErr
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn update_dispatched(this: &mut ImageSummary, image: &Image) {
     multiversion::target::match_target! {
-        "x86_64+avx2" => this.update_frame(image, |s, f, out| tiles_avx2(s, f, out)),
+        "x86_64+avx2" => this.update_frame(image, |s, f, n, out| tiles_avx2(s, f, n, out)),
         _ => this.update_frame(image, tiles_by_folds),
     }
 }

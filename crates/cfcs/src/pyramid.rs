@@ -281,17 +281,7 @@ impl Pyramid {
         // membership): when even it cannot reach `keep`, no tile is a candidate. Most rules'
         // colours are nowhere in their support, so most calls end here.
         let (ty_lo, ty_hi) = (y_lo / TILE, y_hi / TILE);
-        let mut union = [f32::INFINITY; 8];
-        for ty in ty_lo..=ty_hi {
-            let row = &sum.boxes[ty * sum.tiles_x..(ty + 1) * sum.tiles_x];
-            for b in &row[tx_lo..=tx_hi] {
-                for (u, &v) in union.iter_mut().zip(b) {
-                    *u = fmin(*u, v);
-                }
-            }
-        }
-        let [lr, lg, lb, hr, hg, hb, _, _] = union;
-        let [hr, hg, hb] = [-hr, -hg, -hb];
+        let ([lr, lg, lb], [hr, hg, hb]) = sum.union_box(tx_lo..=tx_hi, ty_lo..=ty_hi);
         let dc = fmax(
             fmax(fmax(lr - gr, gr - hr), fmax(lg - gg, gg - hg)),
             fmax(fmax(lb - gb, gb - hb), 0.0),
