@@ -338,14 +338,12 @@ impl Learner {
 
     /// The strongest rule (lowest index on ties): the default that fires when nothing matches.
     fn strongest(&self) -> usize {
-        (0..self.s.rules.len())
-            .max_by(|&a, &b| {
-                self.s.rules[a]
-                    .strength
-                    .total_cmp(&self.s.rules[b].strength)
-                    .then(b.cmp(&a))
-            })
-            .expect("rule base is never empty")
+        *self
+            .s
+            .rules
+            .by_strength()
+            .first()
+            .expect("rule base is never empty") as usize
     }
 
     /// The GA block of Fig. 2.

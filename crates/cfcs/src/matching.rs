@@ -47,7 +47,7 @@ pub struct Matcher {
     t_norm: TNorm,
     selection: Selection,
     scratch: PyramidScratch,
-    /// Scan order: (bound on the bid or strength, IR degree, index).
+    /// Scan order of the bids: (bound on the bid, IR degree, index).
     by_bound: Vec<Candidate>,
 }
 
@@ -295,7 +295,7 @@ impl Matcher {
 /// A total order, so the heap yields the rules in the sorted order whatever its layout.
 #[derive(Clone, Copy, Debug)]
 struct Candidate {
-    /// The bound (or strength) the scan goes down by.
+    /// The bound on the bid the scan goes down by.
     key: f64,
     /// The rule's IR degree.
     ir: f32,
