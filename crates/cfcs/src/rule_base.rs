@@ -215,6 +215,29 @@ impl RuleBase {
     }
 }
 
+#[cfg(test)]
+impl RuleBase {
+    /// For tests: random rules (the default rule base configuration, ids in index order) with
+    /// the given strengths, drawn from `rng`.
+    pub(crate) fn with_strengths<R: rand::Rng>(
+        rng: &mut R,
+        strengths: impl IntoIterator<Item = f64>,
+    ) -> Self {
+        let cfg = crate::config::RuleBaseConfig::default();
+        Self::new(
+            strengths
+                .into_iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    let mut r = Rule::random(rng, &cfg, i as u64, 0);
+                    r.strength = s;
+                    r
+                })
+                .collect(),
+        )
+    }
+}
+
 impl Index<usize> for RuleBase {
     type Output = Rule;
     fn index(&self, i: usize) -> &Rule {
@@ -244,19 +267,7 @@ mod tests {
     fn strength_order_follows_the_strengths() {
         use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let cfg = crate::config::RuleBaseConfig::default();
-        let strengths = [1.0, 3.0, -0.0, 3.0, 0.0, 2.0];
-        let mut rules = RuleBase::new(
-            strengths
-                .iter()
-                .enumerate()
-                .map(|(i, &s)| {
-                    let mut r = Rule::random(&mut rng, &cfg, i as u64, 0);
-                    r.strength = s;
-                    r
-                })
-                .collect(),
-        );
+        let mut rules = RuleBase::with_strengths(&mut rng, [1.0, 3.0, -0.0, 3.0, 0.0, 2.0]);
         let unbuilt = rules.clone();
         assert_eq!(rules.by_strength(), [1, 3, 5, 0, 4, 2]);
         assert_eq!(rules, unbuilt, "a built order is no part of equality");

@@ -245,16 +245,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn base(rng: &mut ChaCha8Rng, n: usize) -> RuleBase {
-        let cfg = RuleBaseConfig::default();
-        RuleBase::new(
-            (0..n)
-                .map(|i| {
-                    let mut r = Rule::random(rng, &cfg, i as u64, 0);
-                    r.strength = i as f64;
-                    r
-                })
-                .collect(),
-        )
+        RuleBase::with_strengths(rng, (0..n).map(|i| i as f64))
     }
 
     #[test]

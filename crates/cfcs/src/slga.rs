@@ -185,8 +185,6 @@ impl Slga {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::RuleBaseConfig;
-    use crate::rule::Rule;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -195,18 +193,7 @@ mod tests {
     #[test]
     fn paper_fig3_example() {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let cfg = RuleBaseConfig::default();
-        let rules = RuleBase::new(
-            [5.0, 15.0, 10.0, 20.0]
-                .iter()
-                .enumerate()
-                .map(|(i, &s)| {
-                    let mut r = Rule::random(&mut rng, &cfg, i as u64, 0);
-                    r.strength = s;
-                    r
-                })
-                .collect(),
-        );
+        let rules = RuleBase::with_strengths(&mut rng, [5.0, 15.0, 10.0, 20.0]);
         let mut slga = Slga {
             population: vec![
                 Individual {
