@@ -440,6 +440,15 @@ mod tests {
         .map(|w| Scene::new(&w))
     }
 
+    /// Each built-in world's scene and a copy of it whose queries ask every solid.
+    fn filtered_and_every() -> [(Scene, Scene); 2] {
+        both_worlds().map(|s| {
+            let mut every = s.clone();
+            every.skip_out_of_reach = false;
+            (s, every)
+        })
+    }
+
     /// 20,000 draws of a start anywhere in the arena and a motion of up to `scale` / 2 along
     /// each axis, from `seed`, keeping the starts clear of every solid.
     fn free_motions(
@@ -478,9 +487,7 @@ mod tests {
     #[test]
     fn skipping_solids_out_of_reach_changes_no_ray() {
         let mut hits = 0;
-        for s in both_worlds() {
-            let mut every = s.clone();
-            every.skip_out_of_reach = false;
+        for (s, every) in filtered_and_every() {
             for (from, d) in free_motions(&s, 0x68e3_1da4, 2.0) {
                 let Some(dir) = d.try_normalize(0.0) else {
                     continue;
@@ -500,9 +507,7 @@ mod tests {
     #[test]
     fn skipping_solids_out_of_reach_changes_no_motion() {
         let mut touched = 0;
-        for s in both_worlds() {
-            let mut every = s.clone();
-            every.skip_out_of_reach = false;
+        for (s, every) in filtered_and_every() {
             for (from, delta) in free_motions(&s, 0x1b87_3593, 0.2) {
                 let moved = s.sweep(from, delta, R);
                 assert_eq!(moved, every.sweep(from, delta, R), "{from} {delta}");
