@@ -5,6 +5,9 @@
 //!
 //! `cargo run --release -p khepera --example enki_load -- [seconds] [width height] [seek]`
 //!
+//! A first argument `@N` runs exactly `N` steps instead (in thousands rounded up), so that
+//! instruction counts (`valgrind --tool=callgrind`) compare equal work.
+//!
 //! With `seek`, the robot steers towards the light as in `benches/sim_step.rs`'s
 //! `full_step_60x80_seek` (the same controllers, `benches/common/controllers.rs`), so that the
 //! camera sees what it sees in training (the light growing to a large glow) instead of walls.
@@ -19,7 +22,10 @@ mod controllers;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let seconds: f64 = args.first().map_or(2.0, |s| s.parse().expect("seconds"));
+    let (seconds, max_steps): (f64, u64) = match args.first() {
+        Some(s) if s.starts_with('@') => (f64::INFINITY, s[1..].parse().expect("steps")),
+        s => (s.map_or(2.0, |s| s.parse().expect("seconds")), u64::MAX),
+    };
     let width: usize = args.get(1).map_or(50, |s| s.parse().expect("width"));
     let height: usize = args.get(2).map_or(1, |s| s.parse().expect("height"));
     let (seek, drive): (bool, controllers::Drive) = match args.get(3).map(String::as_str) {
@@ -37,8 +43,8 @@ fn main() {
     let mut img = vec![0u8; width * height * 3];
     let (mut steps, mut episodes) = (0u64, 0u64);
     let start = Instant::now();
-    let budget = Duration::from_secs_f64(seconds);
-    while start.elapsed() < budget {
+    let budget = Duration::try_from_secs_f64(seconds).unwrap_or(Duration::MAX);
+    while start.elapsed() < budget && steps < max_steps {
         for _ in 0..1000 {
             let ir = sim.read_ir();
             sim.render(&mut img);
