@@ -559,6 +559,39 @@ mod tests {
     }
 
     #[test]
+    fn union_box_is_the_union_of_its_tiles() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for (w, h) in [(80, 60), (20, 10), (8, 8), (17, 33)] {
+            let rgb = (0..w * h * 3).map(|_| rng.random::<u8>()).collect();
+            let s = ImageSummary::of(&Image::from_rgb(w, h, rgb).unwrap());
+            for x0 in 0..s.tiles_x {
+                for x1 in x0..s.tiles_x {
+                    for y0 in 0..s.tiles_y {
+                        for y1 in y0..s.tiles_y {
+                            let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+                            for ty in y0..=y1 {
+                                for tx in x0..=x1 {
+                                    let (l, u) = s.tile_box(ty * s.tiles_x + tx);
+                                    for k in 0..3 {
+                                        lo[k] = lo[k].min(l[k]);
+                                        hi[k] = hi[k].max(u[k]);
+                                    }
+                                }
+                            }
+                            assert_eq!(
+                                s.union_box(x0..=x1, y0..=y1),
+                                (lo, hi),
+                                "{w}x{h} tiles {x0}..={x1} x {y0}..={y1}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn summary_boxes_bound_their_pixels() {
         let mut img = Image::black(20, 10);
         img.set_pixel(3, 2, [200, 10, 30]);

@@ -251,6 +251,9 @@ impl Pyramid {
     /// The body of [`Pyramid::degree_above`], inlined into each target's version
     /// (`degree_above_dispatched`). Called directly, it is the baseline version that the
     /// tests compare the dispatched one with.
+    ///
+    /// `planar` spreads a row of a tile's pixels into channel lanes: [`planar_by_pixels`] or,
+    /// on AVX2, [`planar_avx2`].
     #[inline(always)]
     fn degree_above_frame(
         &self,
@@ -258,6 +261,7 @@ impl Pyramid {
         shape: &PyramidShape,
         floor: f32,
         scratch: &mut PyramidScratch,
+        planar: impl Fn(&[u8], usize, usize, &mut [[f32; TILE]; 3]),
     ) -> f32 {
         let img = p.image();
         let sum = p.summary();
@@ -395,20 +399,15 @@ impl Pyramid {
             }
             // The tile's maximum per lane, folded into the best once the tile is done.
             let mut tile_best = [best; TILE];
-            for y in r0..=r1 {
-                let dy = pr.dy(cy[y]);
+            for (&cy, y) in cy[r0..=r1].iter().zip(r0..) {
+                let dy = pr.dy(cy);
                 if 1.0 - dy <= best || 1.0 - dy < floor {
                     continue;
                 }
                 // Every pixel of the row at once, without branches: the skips of a pixel-by-
                 // pixel scan only save work, they never change the maximum.
                 let mut ch = [[0.0f32; TILE]; 3];
-                let row = &rgb[(y * w + c0) * 3..(y * w + c1 + 1) * 3];
-                for (i, px) in row.chunks_exact(3).enumerate() {
-                    for k in 0..3 {
-                        ch[k][i] = f32::from(px[k]);
-                    }
-                }
+                planar(rgb, (y * w + c0) * 3, c1 + 1 - c0, &mut ch);
                 // Lane-wise steps and selects, as for the tile bounds.
                 for i in 0..TILE {
                     let pos = 1.0 - fmax(dxs[i], dy);
@@ -433,7 +432,54 @@ fn degree_above_dispatched(
     floor: f32,
     scratch: &mut PyramidScratch,
 ) -> f32 {
-    this.degree_above_frame(p, shape, floor, scratch)
+    multiversion::target::match_target! {
+        "x86_64+avx2" => this.degree_above_frame(p, shape, floor, scratch, |rgb, at, n, ch| {
+            planar_avx2(rgb, at, n, ch)
+        }),
+        _ => this.degree_above_frame(p, shape, floor, scratch, planar_by_pixels),
+    }
+}
+
+/// The `n` (at most [`TILE`]) rgb8 pixels from byte `at` of `rgb` as channel lanes, `ch[k][i]`
+/// channel `k` of pixel `i` as a float; the lanes past `n` are left as they are.
+#[inline(always)]
+fn planar_by_pixels(rgb: &[u8], at: usize, n: usize, ch: &mut [[f32; TILE]; 3]) {
+    for (i, px) in rgb[at..at + 3 * n].chunks_exact(3).enumerate() {
+        for k in 0..3 {
+            ch[k][i] = f32::from(px[k]);
+        }
+    }
+}
+
+/// [`planar_by_pixels`] with AVX2: the eight pixels from `at` spread by two byte shuffles and
+/// converted eight at a time. The lanes past `n` then hold the pixels that follow in the
+/// image, which the matching gives an infinite distance (their values never count); near the
+/// buffer's end it is [`planar_by_pixels`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn planar_avx2(rgb: &[u8], at: usize, n: usize, ch: &mut [[f32; TILE]; 3]) {
+    use std::arch::x86_64::{
+        __m128i, __m256i, _mm256_cvtepi32_ps, _mm256_set_m128i, _mm256_shuffle_epi8,
+    };
+    let Some(bytes) = rgb.get(at..at + 3 * TILE) else {
+        return planar_by_pixels(rgb, at, n, ch);
+    };
+    // The low lane holds bytes 0-15 (pixels 0-3 at 3i + k), the high lane bytes 8-23 (pixels
+    // 4-7 at 3i + k - 8); each shuffle puts one channel's byte in the low byte of each of the
+    // eight 32-bit lanes and zeroes the rest (index -1).
+    let lo: __m128i = bytemuck::cast(<[u8; 16]>::try_from(&bytes[..16]).expect("16 bytes"));
+    let hi: __m128i = bytemuck::cast(<[u8; 16]>::try_from(&bytes[8..]).expect("16 bytes"));
+    let v = _mm256_set_m128i(hi, lo);
+    for (k, lane) in ch.iter_mut().enumerate() {
+        let mut index = [-1i8; 32];
+        for i in 0..4 {
+            index[4 * i] = (3 * i + k) as i8;
+            index[16 + 4 * i] = (3 * i + 4 + k) as i8;
+        }
+        let words = _mm256_shuffle_epi8(v, bytemuck::cast::<[i8; 32], __m256i>(index));
+        *lane = bytemuck::cast(_mm256_cvtepi32_ps(words));
+    }
 }
 
 #[cfg(test)]
@@ -541,7 +587,8 @@ mod tests {
                     for floor in [0.0, 0.2, 0.5, 0.9] {
                         assert_eq!(
                             pyr.degree_above(&p, &sh, floor, &mut a).to_bits(),
-                            pyr.degree_above_frame(&p, &sh, floor, &mut b).to_bits(),
+                            pyr.degree_above_frame(&p, &sh, floor, &mut b, planar_by_pixels)
+                                .to_bits(),
                             "{t:?} blob {k} pyramid {i} floor {floor}"
                         );
                     }
@@ -553,7 +600,8 @@ mod tests {
     /// On camera-like images (a dark background and a few coloured blocks: most pyramids'
     /// colours are nowhere in their support), the degree is exact above every floor and below
     /// the floor otherwise, as the plain scan says. It found the support's edge pixels with a
-    /// membership of about 1e-7 dropped (case 182, product t-norm).
+    /// membership of about 1e-7 dropped (case 182, product t-norm). The cases from 300 on are
+    /// of sizes whose last tile of a row is partial, which the AVX2 pixel loads pass over.
     #[test]
     fn exact_above_the_floor_on_block_images() {
         let mut z = 0x2545_F491u32;
@@ -564,8 +612,12 @@ mod tests {
             z
         };
         let mut s = PyramidScratch::default();
-        for case in 0..300 {
-            let (w, h) = (80, 60);
+        for case in 0..400 {
+            let (w, h) = if case < 300 {
+                (80, 60)
+            } else {
+                [(21, 13), (37, 9), (13, 30), (82, 61)][case % 4]
+            };
             let mut img = Image::black(w, h);
             let mut colours = vec![[0u8; 3]];
             for _ in 0..1 + case % 4 {
