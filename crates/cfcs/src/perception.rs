@@ -224,7 +224,31 @@ impl ImageSummary {
                     }
                 }
             }
-            for at in starts.clone() {
+            // A whole band's rows as a fixed number of slices of one length, so that the loop
+            // over them unrolls and needs no bounds check.
+            if let Some(rows) = band
+                .get(..row_bytes * TILE)
+                .map(|b| std::array::from_fn::<_, TILE, _>(|r| &b[r * row_bytes..][..row_bytes]))
+            {
+                for at in starts.clone() {
+                    assert!(at + CHUNK <= row_bytes, "a chunk lies within its row");
+                    let chunk = |row: &[u8]| -> [u8; CHUNK] {
+                        row[at..at + CHUNK].try_into().expect("a chunk")
+                    };
+                    let first = chunk(rows[0]);
+                    let (mut lo, mut hi) = (first, first);
+                    for row in &rows[1..] {
+                        let b = chunk(row);
+                        for i in 0..CHUNK {
+                            lo[i] = lo[i].min(b[i]);
+                            hi[i] = hi[i].max(b[i]);
+                        }
+                    }
+                    acc_lo[at..at + CHUNK].copy_from_slice(&lo);
+                    acc_hi[at..at + CHUNK].copy_from_slice(&hi);
+                }
+            }
+            for at in starts.clone().filter(|_| band.len() < row_bytes * TILE) {
                 // Checked once here, so that the rows' loop has no bounds check.
                 assert!(at + CHUNK <= row_bytes, "a chunk lies within its row");
                 let chunk = |row: &[u8]| -> [u8; CHUNK] {
