@@ -357,6 +357,14 @@ impl BandTiles<'_> {
     fn set(&mut self, t: usize, lo: [u8; 3], hi: [u8; 3]) {
         let [a0, a1, a2] = lo.map(f32::from);
         let [b0, b1, b2] = hi.map(f32::from);
+        self.set_floats(t, [a0, a1, a2, 0.0, b0, b1, b2, 0.0]);
+    }
+
+    /// Tile `t`'s minima and maxima as floats, `[lo r, g, b, _, hi r, g, b, _]` (the form an
+    /// AVX2 conversion gives; the two unused lanes may hold anything finite).
+    #[inline(always)]
+    fn set_floats(&mut self, t: usize, v: [f32; 8]) {
+        let [a0, a1, a2, _, b0, b1, b2, _] = v;
         let [l0, l1, l2] = &mut self.lo;
         let [h0, h1, h2] = &mut self.hi;
         (l0[t], l1[t], l2[t], h0[t], h1[t], h2[t]) = (a0, a1, a2, b0, b1, b2);
@@ -397,15 +405,12 @@ fn tiles_by_folds(scratch: &mut [Vec<u8>; 4], folded: usize, full: usize, mut ou
 #[inline]
 fn tiles_avx2(scratch: &mut [Vec<u8>; 4], _folded: usize, full: usize, mut out: BandTiles<'_>) {
     use std::arch::x86_64::{
-        __m128i, _mm_cvtepu8_epi32, _mm_max_epu8, _mm_min_epu8, _mm_srli_si128,
+        __m128i, _mm256_cvtepi32_ps, _mm256_cvtepu8_epi32, _mm_max_epu8, _mm_min_epu8,
+        _mm_srli_si128, _mm_unpacklo_epi32,
     };
     let [acc_lo, acc_hi, _, _] = scratch;
     let load = |bytes: &[u8], at: usize| -> __m128i {
         bytemuck::cast(<[u8; 16]>::try_from(&bytes[at..at + 16]).expect("16 bytes"))
-    };
-    let first_three = |v: __m128i| -> [u8; 3] {
-        let b: [u32; 4] = bytemuck::cast(_mm_cvtepu8_epi32(v));
-        [b[0], b[1], b[2]].map(|c| c as u8)
     };
     for t in 0..full {
         let o = t * TILE * 3;
@@ -418,7 +423,9 @@ fn tiles_avx2(scratch: &mut [Vec<u8>; 4], _folded: usize, full: usize, mut out: 
         let hi = _mm_max_epu8(ha, _mm_srli_si128::<4>(hb));
         let hi = _mm_max_epu8(hi, _mm_srli_si128::<6>(hi));
         let hi = _mm_max_epu8(hi, _mm_srli_si128::<3>(hi));
-        out.set(t, first_three(lo), first_three(hi));
+        // Bytes 0-2 of each are the tile's extremes: both as eight floats at once.
+        let both = _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_unpacklo_epi32(lo, hi)));
+        out.set_floats(t, bytemuck::cast(both));
     }
 }
 
