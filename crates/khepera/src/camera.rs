@@ -245,11 +245,18 @@ impl Camera {
         self.layers.clear(w, n);
         // Per solid, over all columns at once (loops the compiler vectorises): the depth,
         // rows and lit, shaded colour the solid would show in each column, whether the
-        // column's ray enters it or not.
+        // column's ray enters it or not. A solid no column's ray enters (a NaN counts as
+        // entered, as below) is skipped: nothing below reads its entries.
         let per = &mut self.per_solid;
         per.resize(n * w);
         for (i, solid) in solids.iter().enumerate() {
             let at = i * w..(i + 1) * w;
+            if self.toi[at.clone()]
+                .iter()
+                .fold(true, |none, &t| none & (t > max))
+            {
+                continue;
+            }
             let (toi, z_out, r0_out, r1_out, colour_out) = (
                 &self.toi[at.clone()],
                 &mut per.z[at.clone()],
