@@ -485,39 +485,44 @@ impl Camera {
         );
         let lc = world.light.colour;
         let (r2, glow2) = (r * r, glow * glow);
-        let d2_at = |x: usize, py: f32| {
-            let px = x as f32 + 0.5 - cx;
-            px * px + py * py
-        };
         if x0 >= x1 || y0 >= y1 {
             return;
         }
+        scratch.prepare(w, lc);
+        // The squared distance of a pixel centre `px * px + py * py` with `px * px` computed
+        // once per column.
+        for (x, p2) in scratch.px2.iter_mut().enumerate().take(x1).skip(x0) {
+            let px = x as f32 + 0.5 - cx;
+            *p2 = px * px;
+        }
+        let px2 = &scratch.px2[..];
+        let d2_at = |x: usize, py2: f32| px2[x] + py2;
         // Per column of the glow's box, whether a solid nearer than the light stands in it.
         let nearer = |x: usize| self.column_spans(x, n).iter().any(|s| s.z < forward);
         let any_nearer = (x0..x1).any(nearer);
         let mid = (cx.max(0.0) as usize).clamp(x0, x1 - 1);
-        scratch.prepare(w, lc);
         for y in y0..y1 {
             let py = y as f32 + 0.5 - cy;
+            let py2 = py * py;
             // The glow's pixels in this row: d2 grows with the distance from `cx`, so they are
             // one run, found from the nearest column outwards.
-            if d2_at(mid, py) >= glow2 {
+            if d2_at(mid, py2) >= glow2 {
                 continue;
             }
             // Start from the run's analytic ends and settle them with the exact test.
             let half = (glow2 - py * py).max(0.0).sqrt();
             let mut lo = (ceil((cx - half - 0.5).max(0.0)) as usize).clamp(x0, mid);
-            while lo > x0 && d2_at(lo - 1, py) < glow2 {
+            while lo > x0 && d2_at(lo - 1, py2) < glow2 {
                 lo -= 1;
             }
-            while d2_at(lo, py) >= glow2 {
+            while d2_at(lo, py2) >= glow2 {
                 lo += 1; // stops at `mid` at the latest
             }
             let mut hi = ((cx + half - 0.5).max(0.0) as usize + 1).clamp(mid + 1, x1);
-            while hi < x1 && d2_at(hi, py) < glow2 {
+            while hi < x1 && d2_at(hi, py2) < glow2 {
                 hi += 1;
             }
-            while d2_at(hi - 1, py) >= glow2 {
+            while d2_at(hi - 1, py2) >= glow2 {
                 hi -= 1; // stops at `mid + 1` at the latest
             }
             // Alpha in 1/256 over the run, in a loop the compiler vectorises (the square root
@@ -527,7 +532,7 @@ impl Camera {
             // solid's rows).
             let alpha = &mut scratch.alpha[..hi - lo];
             for (j, a) in alpha.iter_mut().enumerate() {
-                let d2 = d2_at(lo + j, py);
+                let d2 = d2_at(lo + j, py2);
                 let t = 1.0 - (d2.sqrt() - r) / (glow - r);
                 // In [0, 204]: t is in [0, 1] outside the disc (and the cast of `byte`
                 // is exact below 256; inside the disc the value is not used).
@@ -651,6 +656,8 @@ impl PerSolid {
 /// the light's colour repeated over a row's bytes.
 #[derive(Clone, Debug, Default)]
 struct GlowScratch {
+    /// Per column, the squared distance from the light's centre along the row.
+    px2: Vec<f32>,
     alpha: Vec<u16>,
     spread: Vec<u16>,
     light: Vec<u16>,
@@ -661,6 +668,7 @@ impl GlowScratch {
     /// Room for a row of `w` pixels of a light of colour `lc`.
     fn prepare(&mut self, w: usize, lc: Rgb) {
         if self.light.len() != 3 * w || self.light_colour != Some(lc) {
+            self.px2 = vec![0.0; w];
             self.alpha = vec![0; w];
             self.spread = vec![0; 3 * w];
             self.light = (0..3 * w).map(|i| lc[i % 3] as u16).collect();
