@@ -225,47 +225,16 @@ impl ImageSummary {
                 }
             }
             // A whole band's rows as a fixed number of slices of one length, so that the loop
-            // over them unrolls and needs no bounds check.
-            if let Some(rows) = band
+            // over them unrolls and needs no bounds check; a partial band as its rows.
+            let whole = band
                 .get(..row_bytes * TILE)
-                .map(|b| std::array::from_fn::<_, TILE, _>(|r| &b[r * row_bytes..][..row_bytes]))
-            {
-                for at in starts.clone() {
-                    assert!(at + CHUNK <= row_bytes, "a chunk lies within its row");
-                    let chunk = |row: &[u8]| -> [u8; CHUNK] {
-                        row[at..at + CHUNK].try_into().expect("a chunk")
-                    };
-                    let first = chunk(rows[0]);
-                    let (mut lo, mut hi) = (first, first);
-                    for row in &rows[1..] {
-                        let b = chunk(row);
-                        for i in 0..CHUNK {
-                            lo[i] = lo[i].min(b[i]);
-                            hi[i] = hi[i].max(b[i]);
-                        }
-                    }
-                    acc_lo[at..at + CHUNK].copy_from_slice(&lo);
-                    acc_hi[at..at + CHUNK].copy_from_slice(&hi);
-                }
-            }
-            for at in starts.clone().filter(|_| band.len() < row_bytes * TILE) {
-                // Checked once here, so that the rows' loop has no bounds check.
-                assert!(at + CHUNK <= row_bytes, "a chunk lies within its row");
-                let chunk = |row: &[u8]| -> [u8; CHUNK] {
-                    row[at..at + CHUNK].try_into().expect("a chunk")
-                };
-                let mut band_rows = band.chunks_exact(row_bytes);
-                let first = chunk(band_rows.next().expect("a band has a row"));
-                let (mut lo, mut hi) = (first, first);
-                for row in band_rows {
-                    let b = chunk(row);
-                    for i in 0..CHUNK {
-                        lo[i] = lo[i].min(b[i]);
-                        hi[i] = hi[i].max(b[i]);
-                    }
-                }
-                acc_lo[at..at + CHUNK].copy_from_slice(&lo);
-                acc_hi[at..at + CHUNK].copy_from_slice(&hi);
+                .map(|b| std::array::from_fn::<_, TILE, _>(|r| &b[r * row_bytes..][..row_bytes]));
+            let acc = (&mut acc_lo[..], &mut acc_hi[..]);
+            match whole {
+                Some(rows) => reduce_chunks(starts.clone(), row_bytes, acc, || rows.into_iter()),
+                None => reduce_chunks(starts.clone(), row_bytes, acc, || {
+                    band.chunks_exact(row_bytes)
+                }),
             }
             let at = ty * stride;
             // Padding: an empty box (the matching reads it only in lanes it masks out).
@@ -340,6 +309,36 @@ impl ImageSummary {
             [self.lo[0][t], self.lo[1][t], self.lo[2][t]],
             [self.hi[0][t], self.hi[1][t], self.hi[2][t]],
         )
+    }
+}
+
+/// Each chunk of a band from `starts` reduced over the band's rows (`rows()`, at least one,
+/// each `row_bytes` long) in registers, element-wise minima into `acc.0` and maxima into
+/// `acc.1` at the chunk's place.
+#[inline(always)]
+fn reduce_chunks<'a, I: Iterator<Item = &'a [u8]>>(
+    starts: impl Iterator<Item = usize>,
+    row_bytes: usize,
+    acc: (&mut [u8], &mut [u8]),
+    rows: impl Fn() -> I,
+) {
+    for at in starts {
+        // Checked once here, so that the rows' loop has no bounds check.
+        assert!(at + CHUNK <= row_bytes, "a chunk lies within its row");
+        let chunk =
+            |row: &[u8]| -> [u8; CHUNK] { row[at..at + CHUNK].try_into().expect("a chunk") };
+        let mut rows = rows();
+        let first = chunk(rows.next().expect("a band has a row"));
+        let (mut lo, mut hi) = (first, first);
+        for row in rows {
+            let b = chunk(row);
+            for i in 0..CHUNK {
+                lo[i] = lo[i].min(b[i]);
+                hi[i] = hi[i].max(b[i]);
+            }
+        }
+        acc.0[at..at + CHUNK].copy_from_slice(&lo);
+        acc.1[at..at + CHUNK].copy_from_slice(&hi);
     }
 }
 
