@@ -491,7 +491,7 @@ impl Camera {
         scratch.prepare(w, lc);
         // The squared distance of a pixel centre `px * px + py * py` with `px * px` computed
         // once per column.
-        for (x, p2) in scratch.px2.iter_mut().enumerate().take(x1).skip(x0) {
+        for (p2, x) in scratch.px2[x0..x1].iter_mut().zip(x0..) {
             let px = x as f32 + 0.5 - cx;
             *p2 = px * px;
         }
