@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Lock-step speed over DDS against in-process training and a bare ros2-client ping-pong, all
-# measured in the same run (release builds, one private network namespace if possible).
-# Prints steps per second of each and their ratios. `./tests/bench-dds.sh [ROUNDS]` (default 3).
+# Lock-step speed over DDS against in-process training, a bare ros2-client ping-pong (one
+# Float64 each way) and a step ping-pong (a lock-step step's messages and QoS alone: 8 Range and
+# one 60x80 Image out, one Twist back, no simulation or learning), all measured in the same run
+# (release builds, one private network namespace if possible). Prints steps per second of each
+# and their ratios. `./tests/bench-dds.sh [ROUNDS]` (default 3).
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$ROOT"
@@ -13,7 +15,7 @@ interval_episodes = 50
 max_intervals = 4
 TOML
 B="$ROOT/target/release"
-# Rounds of (ping-pong, lock-step), interleaved: this machine's DDS speed drifts by 10-40 %
+# Rounds of (ping-pong, step ping-pong, lock-step), interleaved: this machine's DDS speed drifts by 10-40 %
 # within minutes, so a ratio is only taken within a round, and the median round is reported.
 ROUNDS="${1:-3}"
 body() {
@@ -22,6 +24,9 @@ body() {
   for r in $(seq "$ROUNDS"); do
     "$B/examples/pingpong" pong >/dev/null 2>&1 & P=$!
     "$B/examples/pingpong" ping 5000 | tee "$T/ping.$r.txt"
+    wait $P || true
+    "$B/examples/pingpong" step-pong >/dev/null 2>&1 & P=$!
+    "$B/examples/pingpong" step-ping 5000 | tee "$T/step.$r.txt"
     wait $P || true
     "$PY" sim_py/launch.py --config "$T/bench.toml" --seed 1 --out "$T/ros.$r" --no-figures --bin-dir "$B" >"$T/launch.$r.txt" 2>&1
   done
@@ -34,17 +39,23 @@ rows = []
 for r in range(1, rounds + 1):
     ros = json.load(open(f"{t}/ros.{r}/summary.json"))["run"]
     dds = ros["steps"] / ros["seconds"]
-    ping = float(re.search(r"rate (\d+)/s", open(f"{t}/ping.{r}.txt").read()).group(1))
+    rate = lambda f: float(re.search(r"rate (\d+)/s", open(f"{t}/{f}.{r}.txt").read()).group(1))
+    ping, step = rate("ping"), rate("step")
     same = open(f"{t}/ros.{r}/episodes.csv").read() == open(f"{t}/inproc/episodes.csv").read()
-    rows.append((dds / ping, dds, ping, same))
+    rows.append((dds / ping, dds, ping, step, same))
     print(f"round {r}: lock-step over DDS {ros['steps']} steps in {ros['seconds']:.1f} s = {dds:.0f} steps/s; "
-          f"bare ping-pong {ping:.0f} round trips/s; ratio {dds / ping:.2f}")
-ratio, dds, ping, _ = sorted(rows)[len(rows) // 2]
+          f"bare ping-pong {ping:.0f} round trips/s; step ping-pong {step:.0f} steps/s; "
+          f"ratios {dds / ping:.2f} (lock-step/ping-pong), {step / ping:.2f} (step/ping-pong), "
+          f"{dds / step:.2f} (lock-step/step)")
+ratio, dds, ping, step, _ = sorted(rows)[len(rows) // 2]
 print(f"in process (one core): {inproc:.0f} steps/s")
-print(f"median round: lock-step {dds:.0f} steps/s, ping-pong {ping:.0f} round trips/s")
+print(f"median round: lock-step {dds:.0f} steps/s, ping-pong {ping:.0f} round trips/s, "
+      f"step ping-pong {step:.0f} steps/s")
 print(f"ratios: DDS/in-process {dds / inproc:.3f}, DDS/ping-pong {ratio:.2f} "
-      f"(rounds: {', '.join(f'{x[0]:.2f}' for x in rows)})")
-print(f"episode outcomes identical to in process: {all(x[3] for x in rows)}")
+      f"(rounds: {', '.join(f'{x[0]:.2f}' for x in rows)}); step ping-pong/ping-pong "
+      f"{', '.join(f'{x[3] / x[2]:.2f}' for x in rows)}; lock-step/step ping-pong "
+      f"{', '.join(f'{x[1] / x[3]:.2f}' for x in rows)}")
+print(f"episode outcomes identical to in process: {all(x[4] for x in rows)}")
 PYEOF
 }
 if command -v ip >/dev/null && unshare -rn true 2>/dev/null; then
