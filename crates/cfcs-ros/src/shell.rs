@@ -201,16 +201,17 @@ impl SimPublishers {
     }
 
     fn sensors(&mut self, s: Sensors, now: Instant) {
+        // The perception first (the brain waits for it), then odometry and the clock.
+        for (p, r) in self.ranges.iter().zip(s.ranges) {
+            let _ = p.publish(r);
+        }
+        let _ = self.image.publish(s.image);
+        let _ = self.odom.publish(s.odom);
         // Every node built on ros2-client reads /clock in its spinner, this one included, so
         // each message wakes the spinners; a step's perception carries its stamp regardless.
         if self.clock_rate.due(now) {
             let _ = self.clock.publish(s.clock);
         }
-        let _ = self.odom.publish(s.odom);
-        for (p, r) in self.ranges.iter().zip(s.ranges) {
-            let _ = p.publish(r);
-        }
-        let _ = self.image.publish(s.image);
     }
 
     /// Publishes and logs what the simulator's logic asked for (a full history waits 100 ms at
