@@ -15,8 +15,9 @@ interval_episodes = 50
 max_intervals = 4
 TOML
 B="$ROOT/target/release"
-# Rounds of (ping-pong, step ping-pong, lock-step), interleaved: this machine's DDS speed drifts by 10-40 %
-# within minutes, so a ratio is only taken within a round, and the median round is reported.
+# Rounds of (ping-pong, step ping-pong, lock-step), interleaved: this machine's DDS speed
+# drifts by 10-40 % within minutes, so a ratio is only taken within a round, and the median
+# round is reported.
 ROUNDS="${1:-3}"
 body() {
   export ROS_DOMAIN_ID=77 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST

@@ -178,8 +178,11 @@ async fn step_ping(mut sh: Shell, n: usize) -> anyhow::Result<()> {
         t0.elapsed().as_secs_f64(),
     );
     println!("steps sent again after 0.5 s without an answer: {resent}");
-    send(STOP);
-    tokio::time::sleep(Duration::from_millis(200)).await;
+    // Best effort: the stop is sent a few times, so that the pong ends even if one is lost.
+    for _ in 0..4 {
+        send(STOP);
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
     Ok(())
 }
 
