@@ -23,6 +23,17 @@ use futures::StreamExt;
 /// The image's stamp that ends a step ping-pong.
 const STOP: i32 = i32::MAX;
 
+/// How long a ping waits for its pong's first answer before giving up.
+const HANDSHAKE: Duration = Duration::from_secs(30);
+
+/// The error of a ping whose pong never answered.
+fn no_pong(role: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "no answer in {} s: is `pingpong {role}` running on this ROS_DOMAIN_ID?",
+        HANDSHAKE.as_secs()
+    )
+}
+
 fn main() -> anyhow::Result<()> {
     let argv: Vec<String> = std::env::args().skip(1).collect();
     let role = argv.first().cloned().unwrap_or_default();
@@ -64,7 +75,11 @@ async fn float_ping_pong(mut sh: Shell, ping: bool, n: usize) -> anyhow::Result<
         return Ok(());
     }
     // Handshake: send 0 until the first echo comes back.
+    let deadline = Instant::now() + HANDSHAKE;
     loop {
+        if Instant::now() > deadline {
+            return Err(no_pong("pong"));
+        }
         let _ = publisher.publish(Float64 { data: 0.0 });
         if let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(200), s.next()).await {
             break;
@@ -135,7 +150,11 @@ async fn step_ping(mut sh: Shell, n: usize) -> anyhow::Result<()> {
     let answered = |t: &Twist, i: i32| t.linear.x == f64::from(i);
     // Handshake: step 0 until its answer comes back (best-effort readers drop what is sent
     // before they match).
+    let deadline = Instant::now() + HANDSHAKE;
     'hand: loop {
+        if Instant::now() > deadline {
+            return Err(no_pong("step-pong"));
+        }
         send(0);
         let until = tokio::time::sleep(Duration::from_millis(200));
         tokio::pin!(until);
