@@ -18,7 +18,7 @@ use cfcs_ros::dds::{reliable, sensor_data};
 use cfcs_ros::msg::{Float64, Header, Image, Range, Time, Twist, Vector3};
 use cfcs_ros::params::ParamTable;
 use cfcs_ros::shell::Shell;
-use futures::StreamExt;
+use futures::{Stream, StreamExt};
 
 /// The image's stamp that ends a step ping-pong.
 const STOP: i32 = i32::MAX;
@@ -26,10 +26,33 @@ const STOP: i32 = i32::MAX;
 /// How long a ping waits for its pong's first answer before giving up.
 const HANDSHAKE: Duration = Duration::from_secs(30);
 
-/// The error of a ping whose pong never answered.
-fn no_pong(role: &str) -> anyhow::Error {
-    anyhow::anyhow!(
-        "no answer in {} s: is `pingpong {role}` running on this ROS_DOMAIN_ID?",
+/// A ping's handshake: `send` its first message every 200 ms until `answers` yields one that
+/// `answered` accepts, for at most [`HANDSHAKE`] (then an error naming the `pong` role to
+/// start).
+async fn handshake<M, I, E>(
+    answers: &mut (impl Stream<Item = Result<(M, I), E>> + Unpin),
+    mut send: impl FnMut(),
+    answered: impl Fn(&M) -> bool,
+    pong: &str,
+) -> anyhow::Result<()> {
+    let deadline = Instant::now() + HANDSHAKE;
+    while Instant::now() <= deadline {
+        send();
+        let until = tokio::time::sleep(Duration::from_millis(200));
+        tokio::pin!(until);
+        loop {
+            tokio::select! {
+                _ = &mut until => break,
+                m = answers.next() => match m {
+                    Some(Ok((m, _))) if answered(&m) => return Ok(()),
+                    Some(_) => {}
+                    None => break,
+                },
+            }
+        }
+    }
+    anyhow::bail!(
+        "no answer in {} s: is `pingpong {pong}` running on this ROS_DOMAIN_ID?",
         HANDSHAKE.as_secs()
     )
 }
@@ -74,17 +97,13 @@ async fn float_ping_pong(mut sh: Shell, ping: bool, n: usize) -> anyhow::Result<
         }
         return Ok(());
     }
-    // Handshake: send 0 until the first echo comes back.
-    let deadline = Instant::now() + HANDSHAKE;
-    loop {
-        if Instant::now() > deadline {
-            return Err(no_pong("pong"));
-        }
-        let _ = publisher.publish(Float64 { data: 0.0 });
-        if let Ok(Some(_)) = tokio::time::timeout(Duration::from_millis(200), s.next()).await {
-            break;
-        }
-    }
+    handshake(
+        &mut s,
+        || drop(publisher.publish(Float64 { data: 0.0 })),
+        |_| true,
+        "pong",
+    )
+    .await?;
     let mut rtt = Vec::with_capacity(n);
     let t0 = Instant::now();
     for i in 1..=n {
@@ -148,27 +167,8 @@ async fn step_ping(mut sh: Shell, n: usize) -> anyhow::Result<()> {
         });
     };
     let answered = |t: &Twist, i: i32| t.linear.x == f64::from(i);
-    // Handshake: step 0 until its answer comes back (best-effort readers drop what is sent
-    // before they match).
-    let deadline = Instant::now() + HANDSHAKE;
-    'hand: loop {
-        if Instant::now() > deadline {
-            return Err(no_pong("step-pong"));
-        }
-        send(0);
-        let until = tokio::time::sleep(Duration::from_millis(200));
-        tokio::pin!(until);
-        loop {
-            tokio::select! {
-                _ = &mut until => break,
-                m = cmds.next() => if let Some(Ok((t, _))) = m {
-                    if answered(&t, 0) {
-                        break 'hand;
-                    }
-                },
-            }
-        }
-    }
+    // Step 0 (best-effort readers drop what is sent before they match).
+    handshake(&mut cmds, || send(0), |t| answered(t, 0), "step-pong").await?;
     let mut rtt = Vec::with_capacity(n);
     let mut resent = 0;
     let t0 = Instant::now();
