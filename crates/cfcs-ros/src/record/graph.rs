@@ -29,6 +29,8 @@ pub struct InProcess<W: Write + Seek> {
     command: (f32, f32),
     last: Option<Decision>,
     matched: u32,
+    /// The simulator's frames, unprefixed as with the node's default `frame_prefix`.
+    frames: messages::Frames,
     error: Option<RecordError>,
 }
 
@@ -47,6 +49,7 @@ impl<W: Write + Seek> InProcess<W> {
             command: (0.0, 0.0),
             last: None,
             matched: 0,
+            frames: messages::Frames::new(""),
             error: None,
         }
     }
@@ -106,20 +109,20 @@ impl<W: Write + Seek> Observer for InProcess<W> {
         self.wheels(sim);
         self.command = (0.0, 0.0);
         let seed = episode_seed(self.run_seed, episode);
-        let st = messages::episode_status(sim, episode, seed, "", self.now());
+        let st = messages::episode_status(sim, episode, seed, &self.frames, self.now());
         self.put("/episode_status", &st);
     }
 
     fn sensed(&mut self, sim: &Sim, ir: &[IrReading; IR_COUNT], rgb: &[u8]) {
         let w = self.wheels(sim);
-        let s = messages::sensors(sim, ir, rgb, self.command, &w, "", self.now());
+        let s = messages::sensors(sim, ir, rgb, self.command, &w, &self.frames, self.now());
         // The order of `SimPublishers::sensors`.
-        self.put("/clock", &s.clock);
-        self.put("/odom", &s.odom);
         for (i, r) in s.ranges.iter().enumerate() {
             self.put(&format!("/ir{i}"), r);
         }
         self.put("/camera/image_raw", &s.image);
+        self.put("/odom", &s.odom);
+        self.put("/clock", &s.clock);
     }
 
     fn decide(&mut self, learner: &mut Learner, p: &Perception) -> Decision {
@@ -152,7 +155,7 @@ impl<W: Write + Seek> Observer for InProcess<W> {
         self.clock_nanos += self.step_nanos;
         if sim.outcome() != Outcome::Running {
             let clock = crate::msg::Clock { clock: self.now() };
-            let odom = messages::odometry(sim, self.command, &w, "", self.now());
+            let odom = messages::odometry(sim, self.command, &w, &self.frames, self.now());
             self.put("/clock", &clock);
             self.put("/odom", &odom);
         }
@@ -160,7 +163,7 @@ impl<W: Write + Seek> Observer for InProcess<W> {
 
     fn ended(&mut self, sim: &Sim, learner: &Learner, episode: u64) {
         let seed = episode_seed(self.run_seed, episode);
-        let st = messages::episode_status(sim, episode, seed, "", self.now());
+        let st = messages::episode_status(sim, episode, seed, &self.frames, self.now());
         self.put("/episode_status", &st);
         // The brain stamps it with the perception it answered last, one step before the end.
         let last = Time::from_nanos(self.clock_nanos - self.step_nanos);

@@ -1,6 +1,6 @@
 //! The simulator's messages of a world state: what `khepera_sim` publishes for a step (the
 //! eight ranges, the image, odometry, the clock) and for an episode (its status). Free
-//! functions of the simulator and the node's frame prefix and clock, so that the in-process
+//! functions of the simulator and the node's frames and clock, so that the in-process
 //! recorder (`crate::record`) writes the very messages the node publishes.
 
 use khepera::{IrReading, Outcome, Sim, SimParams, IR_COUNT};
@@ -25,11 +25,34 @@ pub fn launch_nanos(p: &SimParams) -> u64 {
     step_nanos(p)
 }
 
-/// A header in frame `prefix` + `frame`.
-pub fn header(prefix: &str, frame: &str, stamp: Time) -> Header {
+/// The frame ids of the simulator's messages under a frame prefix (`robot1/`: `robot1/ir0`,
+/// ..., `robot1/camera`, `robot1/odom`, `robot1/base_link`), formatted once rather than per
+/// message.
+#[derive(Clone, Debug)]
+pub struct Frames {
+    ir: [String; IR_COUNT],
+    camera: String,
+    odom: String,
+    base_link: String,
+}
+
+impl Frames {
+    /// The frames under `prefix` (empty: none).
+    pub fn new(prefix: &str) -> Self {
+        Self {
+            ir: std::array::from_fn(|i| format!("{prefix}ir{i}")),
+            camera: format!("{prefix}camera"),
+            odom: format!("{prefix}odom"),
+            base_link: format!("{prefix}base_link"),
+        }
+    }
+}
+
+/// A header in frame `frame`.
+fn header(frame: &str, stamp: Time) -> Header {
     Header {
         stamp,
-        frame_id: format!("{prefix}{frame}"),
+        frame_id: frame.to_owned(),
     }
 }
 
@@ -41,18 +64,18 @@ pub fn sensors(
     rgb: &[u8],
     command: (f32, f32),
     wheels: &Wheels,
-    prefix: &str,
+    frames: &Frames,
     stamp: Time,
 ) -> Sensors {
     let p = sim.params();
     let ranges = (0..IR_COUNT)
-        .map(|i| range_msg(&p.ir, ir[i].raw, header(prefix, &format!("ir{i}"), stamp)))
+        .map(|i| range_msg(&p.ir, ir[i].raw, header(&frames.ir[i], stamp)))
         .collect();
     let (w, h) = (p.camera.width, p.camera.height);
     Sensors {
         ranges,
-        image: image_msg(w, h, rgb, header(prefix, "camera", stamp)),
-        odom: odometry(sim, command, wheels, prefix, stamp),
+        image: image_msg(w, h, rgb, header(&frames.camera, stamp)),
+        odom: odometry(sim, command, wheels, frames, stamp),
         clock: Clock { clock: stamp },
     }
 }
@@ -62,14 +85,14 @@ pub fn odometry(
     sim: &Sim,
     command: (f32, f32),
     wheels: &Wheels,
-    prefix: &str,
+    frames: &Frames,
     stamp: Time,
 ) -> Odometry {
     let pose = sim.pose();
     let twist = wheels.to_twist(command.0, command.1);
     Odometry {
-        header: header(prefix, "odom", stamp),
-        child_frame_id: format!("{prefix}base_link"),
+        header: header(&frames.odom, stamp),
+        child_frame_id: frames.base_link.clone(),
         pose: PoseWithCovariance {
             pose: Pose {
                 position: Point {
@@ -102,11 +125,11 @@ pub fn episode_status(
     sim: &Sim,
     episode: u64,
     seed: u64,
-    prefix: &str,
+    frames: &Frames,
     stamp: Time,
 ) -> EpisodeStatus {
     EpisodeStatus {
-        header: header(prefix, "odom", stamp),
+        header: header(&frames.odom, stamp),
         episode,
         seed,
         outcome: match sim.outcome() {

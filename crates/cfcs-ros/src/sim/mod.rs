@@ -12,7 +12,7 @@ pub mod params;
 use std::time::{Duration, Instant};
 
 use cfcs_experiment::config::ExperimentConfig;
-use khepera::{Outcome, Sim, SimParams, WorldSpec};
+use khepera::{IrReading, Outcome, Sim, SimParams, WorldSpec, IR_COUNT};
 use ros2_client::ros2::LogLevel;
 
 use crate::args::Value;
@@ -104,7 +104,7 @@ pub enum Phase {
 }
 
 /// Everything published for one step.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Sensors {
     /// The eight IR ranges, `ir0`..`ir7`.
     pub ranges: Vec<Range>,
@@ -181,11 +181,13 @@ pub struct SimNode {
     seed: u64,
     clock_nanos: u64,
     step_nanos: u64,
+    /// The camera's last image (of the sensors in `last`).
     image: Vec<u8>,
-    last: Option<Sensors>,
+    /// What the sensors published last were built from (lock-step resends them unchanged).
+    last: Option<Sensed>,
     command: (f32, f32),
     command_at: Option<std::time::Instant>,
-    frame_prefix: String,
+    frames: messages::Frames,
     /// Who asked for the episode under way, and which one: (client, run seed, episode).
     reset_by: Option<([u8; 16], u64, u64)>,
     /// Lock-step: the writer whose commands step the world (the first to command, kept across
@@ -200,6 +202,16 @@ pub struct SimNode {
     name: String,
     last_sent: Option<Instant>,
     throttle: Throttle,
+}
+
+/// What one step's sensors are built from besides the camera's image: the IR readings, the
+/// wheel command in force and the time, so that a resend rebuilds the very messages without
+/// keeping a copy of them (and without sensing again, which would draw new IR noise).
+#[derive(Clone, Copy, Debug)]
+struct Sensed {
+    ir: [IrReading; IR_COUNT],
+    command: (f32, f32),
+    stamp: Time,
 }
 
 /// The GUID prefix (the participant's part) of a 16-byte endpoint or participant id.
@@ -254,7 +266,7 @@ impl SimNode {
             last: None,
             command: (0.0, 0.0),
             command_at: None,
-            frame_prefix: node.frame_prefix.clone(),
+            frames: messages::Frames::new(&node.frame_prefix),
             reset_by: None,
             paired: None,
             brain_participants: Default::default(),
@@ -358,8 +370,8 @@ impl SimNode {
                 ClockMode::RealTime => match self.tick(now, self.node.cmd_timeout) {
                     Some(effect) => self.effect(effect, now, &mut out),
                     None => {
-                        if let Some(s) = &self.last {
-                            out.publish(SimPublish::Sensors(Box::new(s.clone())));
+                        if let Some(s) = self.last_sensors() {
+                            out.publish(SimPublish::Sensors(Box::new(s)));
                         }
                     }
                 },
@@ -368,8 +380,8 @@ impl SimNode {
                         .last_sent
                         .is_none_or(|t| now.duration_since(t) >= self.node.resend_period);
                     if self.phase == Phase::Running && due {
-                        if let Some(s) = &self.last {
-                            out.publish(SimPublish::Sensors(Box::new(s.clone())));
+                        if let Some(s) = self.last_sensors() {
+                            out.publish(SimPublish::Sensors(Box::new(s)));
                             self.counters.resends += 1;
                             self.last_sent = Some(now);
                         }
@@ -464,9 +476,9 @@ impl SimNode {
         self.wheels
     }
 
-    /// The sensors published last (lock-step resends them unchanged).
-    pub fn last_sensors(&self) -> Option<&Sensors> {
-        self.last.as_ref()
+    /// The sensors published last, rebuilt (lock-step resends them unchanged).
+    pub fn last_sensors(&self) -> Option<Sensors> {
+        self.last.map(|s| self.messages(&s))
     }
 
     /// Starts episode `episode` of the run seeded `run_seed` (world seed as in process).
@@ -500,30 +512,33 @@ impl SimNode {
 
     /// The episode status now.
     pub fn status(&self) -> EpisodeStatus {
-        messages::episode_status(
-            &self.sim,
-            self.episode,
-            self.seed,
-            &self.frame_prefix,
-            self.now(),
-        )
+        messages::episode_status(&self.sim, self.episode, self.seed, &self.frames, self.now())
     }
 
     /// Reads the sensors in the in-process order (IR, then camera) and builds the messages.
     fn sense(&mut self) -> Sensors {
         let ir = self.sim.read_ir();
         self.sim.render(&mut self.image);
-        let s = messages::sensors(
+        let sensed = Sensed {
+            ir,
+            command: self.command,
+            stamp: self.now(),
+        };
+        self.last = Some(sensed);
+        self.messages(&sensed)
+    }
+
+    /// The messages of what was sensed (with the camera's last image).
+    fn messages(&self, s: &Sensed) -> Sensors {
+        messages::sensors(
             &self.sim,
-            &ir,
+            &s.ir,
             &self.image,
-            self.command,
+            s.command,
             &self.wheels,
-            &self.frame_prefix,
-            self.now(),
-        );
-        self.last = Some(s.clone());
-        s
+            &self.frames,
+            s.stamp,
+        )
     }
 
     /// The ground-truth odometry now.
@@ -532,7 +547,7 @@ impl SimNode {
             &self.sim,
             self.command,
             &self.wheels,
-            &self.frame_prefix,
+            &self.frames,
             self.now(),
         )
     }
@@ -825,6 +840,40 @@ mod tests {
             "not again before another period"
         );
         assert_eq!(c.tick_period(), Duration::from_millis(250));
+    }
+
+    /// A resend is the very messages of the step sent (rebuilt, not sensed again), their
+    /// frames under the node's prefix.
+    #[test]
+    fn a_resend_repeats_the_step_messages_exactly() {
+        let node = SimNodeParams {
+            clock_mode: ClockMode::LockStep,
+            frame_prefix: "robot1/".into(),
+            ..SimNodeParams::defaults()
+        };
+        let world = WorldSpec::named_or_file("fig4").unwrap();
+        let mut c = SimNode::new(world, SimParams::default(), node, "/khepera_sim");
+        let t0 = Instant::now();
+        c.reset(2, 1);
+        let go = c.wheels().to_twist(0.5, 0.2);
+        let out = c.handle(SimEvent::Command(go, [3; 16]), t0);
+        let [SimPublish::Sensors(sent)] = &out.publish[..] else {
+            panic!("a step's sensors: {:?}", out.publish)
+        };
+        let late = c.handle(SimEvent::Tick, t0 + c.node.resend_period);
+        let [SimPublish::Sensors(again)] = &late.publish[..] else {
+            panic!("sent again: {:?}", late.publish)
+        };
+        assert_eq!(again, sent);
+        assert_eq!(c.last_sensors().as_ref(), Some(&**sent));
+        assert_eq!(sent.ranges[3].header.frame_id, "robot1/ir3");
+        assert_eq!(sent.image.header.frame_id, "robot1/camera");
+        let odom = &sent.odom;
+        assert_eq!(
+            (odom.header.frame_id.as_str(), odom.child_frame_id.as_str()),
+            ("robot1/odom", "robot1/base_link")
+        );
+        assert!(odom.twist.twist.linear.x > 0.0, "the command in force");
     }
 
     /// Ticks a real-time node (wheels stopped) until its episode ends; the ending tick's outputs.
