@@ -233,11 +233,7 @@ impl Camera {
         };
         // The first row at or below the horizon.
         let split = row_index(horizon, h) as usize;
-        for (c, &(a, _)) in self.columns.iter().enumerate() {
-            let (dyr, dxr) = (pose.theta + a).sin_cos();
-            self.dir_x[c] = dxr;
-            self.dir_y[c] = dyr;
-        }
+        fan_directions(pose.theta, &self.columns, &mut self.dir_x, &mut self.dir_y);
         scene.cast_fan(origin, &self.dir_x, &self.dir_y, max, &mut self.toi);
         let solids = scene.solids();
         let n = solids.len();
@@ -569,6 +565,23 @@ impl Camera {
     }
 }
 
+/// The world direction of each column's ray for a robot heading `theta`: the cosine into
+/// `dir_x`, the sine into `dir_y`.
+///
+/// Not inlined into the renderer, and so compiled for baseline x86-64 only: here LLVM pairs an
+/// angle's `sin` and `cos` into one call of the C library's `sincosf`, which it does not do
+/// inside a target's version of [`render_dispatched`] (two calls, `sinf` and `cosf`, 10 % of
+/// the 50x1 step's instructions). glibc's `sincosf` returns `sinf`'s and `cosf`'s bits for
+/// every `f32` (the test `sincosf_is_sinf_and_cosf`), so the pixels are the same either way.
+#[inline(never)]
+fn fan_directions(theta: f32, columns: &[(f32, f32)], dir_x: &mut [f32], dir_y: &mut [f32]) {
+    for ((&(a, _), x), y) in columns.iter().zip(dir_x).zip(dir_y) {
+        let (s, c) = (theta + a).sin_cos();
+        *x = c;
+        *y = s;
+    }
+}
+
 /// [`Camera::render`], compiled once per target and chosen at run time on the first call (see
 /// ARCHITECTURE, "Targets"): the same pixels on every target.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
@@ -789,6 +802,55 @@ fn scale(c: Rgb, f: f32) -> Rgb {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The sine and cosine of `x` by two separate calls, which LLVM cannot pair into one
+    /// `sincosf`: the values the renderer computed before [`fan_directions`].
+    fn sin_and_cos_apart(x: f32) -> (f32, f32) {
+        (std::hint::black_box(x).sin(), std::hint::black_box(x).cos())
+    }
+
+    /// glibc's `sincosf` gives the bits of its `sinf` and `cosf`, for every 251st `f32` bit
+    /// pattern (all of them agree: an exhaustive C loop over the 2^32 patterns, in glibc
+    /// 2.36's FMA and SSE2 versions alike), NaNs included.
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    #[test]
+    fn sincosf_is_sinf_and_cosf() {
+        extern "C" {
+            fn sincosf(x: f32, sin: *mut f32, cos: *mut f32);
+        }
+        for bits in (0..=u32::MAX).step_by(251) {
+            let x = f32::from_bits(bits);
+            let (mut s, mut c) = (0.0f32, 0.0f32);
+            // SAFETY: glibc's sincosf writes one f32 through each pointer, both valid.
+            unsafe { sincosf(x, &mut s, &mut c) };
+            let (s0, c0) = sin_and_cos_apart(x);
+            assert_eq!(
+                (s.to_bits(), c.to_bits()),
+                (s0.to_bits(), c0.to_bits()),
+                "x = {x:e} ({bits:#010x})"
+            );
+        }
+    }
+
+    /// The fan's directions are the sine and cosine computed apart, whatever LLVM makes of
+    /// them, for headings all around and the default camera's columns.
+    #[test]
+    fn fan_directions_are_sin_and_cos() {
+        let cam = Camera::new(CameraParams::default());
+        let w = cam.columns.len();
+        let (mut dx, mut dy) = (vec![0.0; w], vec![0.0; w]);
+        for k in -2000..=2000 {
+            let theta = k as f32 * 0.0017;
+            fan_directions(theta, &cam.columns, &mut dx, &mut dy);
+            for (c, &(a, _)) in cam.columns.iter().enumerate() {
+                let (s, co) = sin_and_cos_apart(theta + a);
+                assert_eq!(
+                    (dy[c].to_bits(), dx[c].to_bits()),
+                    (s.to_bits(), co.to_bits())
+                );
+            }
+        }
+    }
 
     /// The table index is exactly the saturating cast of the clamped value, ties included.
     #[test]
