@@ -109,9 +109,8 @@ pub struct Camera {
     row_px: [Vec<u32>; 2],
     /// Scratch: the solids one column's ray enters, as their entries in `per_solid`.
     order: Vec<u32>,
-    /// Scratch, per column: how many solids the ray enters, and the entry in `per_solid` of
-    /// the last of them.
-    entered: [Vec<u32>; 2],
+    /// Scratch, per column: how many solids the ray enters, and what the last of them shows.
+    entered: Entered,
     /// Per solid and column, what the solid shows there (per frame).
     per_solid: PerSolid,
     /// Scratch: the light's glow over one row's run, per pixel and per byte, and the light's
@@ -159,7 +158,7 @@ impl Camera {
             spans: Vec::new(),
             span_count: vec![0; params.width],
             order: Vec::new(),
-            entered: [vec![0; params.width], vec![0; params.width]],
+            entered: Entered::default(),
             per_solid: PerSolid::default(),
             layers: Layers::default(),
             row_px: [vec![0; params.width], vec![0; params.width]],
@@ -237,6 +236,11 @@ impl Camera {
         scene.cast_fan(origin, &self.dir_x, &self.dir_y, max, &mut self.toi);
         let solids = scene.solids();
         let n = solids.len();
+        // The columns rounded up to whole vectors of eight, for the pass over solids below:
+        // the tables it reads run that far past their last solid's last column (no solid's
+        // ray enters there), so that the pass has no scalar remainder.
+        let w8 = w.next_multiple_of(8);
+        self.toi.resize(n * w + (w8 - w), f32::INFINITY);
         self.spans.resize(w * n, Span::default());
         self.layers.clear(w, n);
         // Per solid, over all columns at once (loops the compiler vectorises): the depth,
@@ -244,7 +248,7 @@ impl Camera {
         // column's ray enters it or not. A solid no column's ray enters (a NaN counts as
         // entered, as below) is skipped: nothing below reads its entries.
         let per = &mut self.per_solid;
-        per.resize(n * w);
+        per.resize(n * w + (w8 - w));
         for (i, solid) in solids.iter().enumerate() {
             let at = i * w..(i + 1) * w;
             if self.toi[at.clone()]
@@ -291,39 +295,94 @@ impl Camera {
         let order = &mut self.order;
         order.resize(n, 0);
         let toi = &self.toi[..n * w];
-        // Per column, how many solids the ray enters and the last one's entry, solid by solid
-        // over all columns at once (a loop that vectorises): a column whose ray enters one
-        // solid, the common case, shows just that solid, as the general path below would
-        // find.
-        let [count, last] = self.entered.each_mut().map(|v| &mut v[..w]);
+        // Per column, how many solids the ray enters and what the last of them shows there,
+        // solid by solid over all columns at once (loops that vectorise): a column whose ray
+        // enters one solid, the common case, shows just that solid, as the general path below
+        // would find. Its span, floor and first layer are set here for every column, and a
+        // column that enters several solids sets its own below.
+        let entered = &mut self.entered;
+        entered.resize(w8);
+        let count = &mut entered.count[..w8];
+        let [mut one, mut next] = entered.last.each_mut();
         count.fill(0);
+        let toi_padded = &self.toi[..n * w + (w8 - w)];
         for i in 0..n {
-            for (c, &t) in toi[i * w..(i + 1) * w].iter().enumerate() {
-                // Entered unless beyond `max` (a NaN counts as entered, as below).
-                let e = 1 - u32::from(t > max);
-                count[c] += e;
-                last[c] = if e == 1 { (i * w + c) as u32 } else { last[c] };
+            // Columns past `w` read the next solid's first ones, or the padding: results no one
+            // reads.
+            let at = i * w..i * w + w8;
+            let (t, r0, r1, z, colour) = (
+                &toi_padded[at.clone()],
+                &per.r0[at.clone()],
+                &per.r1[at.clone()],
+                &per.z[at.clone()],
+                &per.colour[at],
+            );
+            let (from, to) = (&*one, &mut *next);
+            let (to_r0, to_r1, to_z, to_colour) = (
+                &mut to.r0[..w8],
+                &mut to.r1[..w8],
+                &mut to.z[..w8],
+                &mut to.colour[..w8],
+            );
+            let (from_r0, from_r1, from_z, from_colour) = (
+                &from.r0[..w8],
+                &from.r1[..w8],
+                &from.z[..w8],
+                &from.colour[..w8],
+            );
+            for c in 0..w8 {
+                // Entered unless beyond `max` (a NaN counts as entered, as below). Masks, not
+                // selects, and into the other buffer, so that the loop vectorises into plain
+                // stores (see `Layers::paint`).
+                let m = u32::from(t[c] > max).wrapping_sub(1);
+                count[c] += m & 1;
+                to_r0[c] = (r0[c] & m) | (from_r0[c] & !m);
+                to_r1[c] = (r1[c] & m) | (from_r1[c] & !m);
+                to_z[c] = f32::from_bits((z[c].to_bits() & m) | (from_z[c].to_bits() & !m));
+                to_colour[c] = (colour[c] & m) | (from_colour[c] & !m);
             }
+            std::mem::swap(&mut one, &mut next);
         }
-        for c in 0..w {
-            if count[c] == 1 {
-                let at = last[c] as usize;
-                let (r0, r1) = (per.r0[at], per.r1[at]);
-                let span = Span {
-                    z: per.z[at],
+        let count = &count[..w];
+        let (one_r0, one_r1, one_z, one_colour) =
+            (&one.r0[..w], &one.r1[..w], &one.z[..w], &one.colour[..w]);
+        for ((((kept, floor), &k), &r0), &r1) in self.span_count[..w]
+            .iter_mut()
+            .zip(&mut self.floor_from[..w])
+            .zip(count)
+            .zip(one_r0)
+            .zip(one_r1)
+        {
+            // A solid whose span starts at or above the horizon hides the floor down to its
+            // bottom.
+            *kept = usize::from(k == 1);
+            *floor = if k == 1 && r0 as usize <= split {
+                split.max(r1 as usize)
+            } else {
+                split
+            };
+        }
+        if n > 0 {
+            let spans = &mut self.spans[..w * n];
+            for ((((span, &z), &r0), &r1), &colour) in spans
+                .iter_mut()
+                .step_by(n)
+                .zip(one_z)
+                .zip(one_r0)
+                .zip(one_r1)
+                .zip(one_colour)
+            {
+                *span = Span {
+                    z,
                     rows: (r0, r1),
-                    colour: per.colour[at],
+                    colour,
                 };
-                self.spans[c * n] = span;
-                self.span_count[c] = 1;
-                self.floor_from[c] = if r0 as usize <= split {
-                    split.max(r1 as usize)
-                } else {
-                    split
-                };
-                self.layers.set_column(c, std::slice::from_ref(&span));
-                continue;
             }
+            self.layers.set_singles(count, one_r0, one_r1, one_colour);
+        }
+        // A column that enters no solid shows none, one that enters one shows it (both set
+        // above).
+        for c in (0..w).filter(|&c| count[c] >= 2) {
             // The solids the ray enters, as their entries in `per`, in painter's order: far to
             // near, so that nearer solids cover farther ones (a stable insertion sort; a column
             // enters one to three solids).
@@ -645,6 +704,36 @@ fn row_index(v: f32, h: usize) -> u32 {
     ceil.max(0) as u32
 }
 
+/// Per column (per frame): how many solids the ray enters, and the rows, depth and colour of
+/// the last of them (see [`PerSolid`]), in one of two buffers that the solids' pass writes in
+/// turn.
+#[derive(Clone, Debug, Default)]
+struct Entered {
+    count: Vec<u32>,
+    last: [LastEntered; 2],
+}
+
+/// See [`Entered`].
+#[derive(Clone, Debug, Default)]
+struct LastEntered {
+    r0: Vec<u32>,
+    r1: Vec<u32>,
+    z: Vec<f32>,
+    colour: Vec<u32>,
+}
+
+impl Entered {
+    fn resize(&mut self, w: usize) {
+        self.count.resize(w, 0);
+        for l in &mut self.last {
+            for v in [&mut l.r0, &mut l.r1, &mut l.colour] {
+                v.resize(w, 0);
+            }
+            l.z.resize(w, 0.0);
+        }
+    }
+}
+
 /// Per solid and column (per frame), what the solid shows in the column if the column's ray
 /// enters it: depth, first row and one past its last, and lit, shaded colour as a pixel.
 #[derive(Clone, Debug, Default)]
@@ -755,6 +844,35 @@ impl Layers {
             *rows = (rows.0.min(r0), rows.1.max(r1));
         }
         self.depth = self.depth.max(spans.len());
+    }
+
+    /// The first layer of every column whose ray enters one solid (`count` 1), with that
+    /// solid's rows and colour, over all columns at once; no span in the others (as
+    /// [`Layers::set_column`] would leave them with one span or none). Needs at least one layer.
+    #[inline(always)]
+    fn set_singles(&mut self, count: &[u32], r0: &[u32], r1: &[u32], colour: &[u32]) {
+        let w = self.width;
+        let (start, end, col) = (
+            &mut self.start[..w],
+            &mut self.end[..w],
+            &mut self.colour[..w],
+        );
+        let (count, r0, r1, colour) = (&count[..w], &r0[..w], &r1[..w], &colour[..w]);
+        let (mut lo, mut hi, mut any) = (u32::MAX, 0u32, 0u32);
+        for c in 0..w {
+            let m = u32::from(count[c] == 1).wrapping_neg();
+            start[c] = (r0[c] & m) as i32;
+            end[c] = (r1[c] & m) as i32;
+            col[c] = colour[c] & m;
+            lo = lo.min(r0[c] | !m);
+            hi = hi.max(r1[c] & m);
+            any |= m;
+        }
+        if any != 0 {
+            let rows = &mut self.rows[0];
+            *rows = (rows.0.min(lo), rows.1.max(hi));
+            self.depth = self.depth.max(1);
+        }
     }
 
     /// Whether some column's span in layer `l` covers row `y`.

@@ -459,3 +459,50 @@ fn camera_images_are_pixel_stable() {
 }
 
 const GOLDEN: u64 = 0xb587_8065_2b82_6941;
+
+/// The same for cameras of other sizes, in both built-in worlds over a coarser grid: Enki's
+/// 50x1 line camera and widths that are not a multiple of eight (the renderer's vector passes
+/// over columns pad or end in a remainder). Hashes taken at 8542b58, before the pass over the
+/// solids that finds each column's single solid.
+#[test]
+fn camera_images_of_other_sizes_are_pixel_stable() {
+    let mut changed = Vec::new();
+    for ((width, height), golden) in [
+        ((50, 1), 0xcb18_eea5_cdcb_65d5u64),
+        ((37, 23), 0x075b_7c28_3dfc_03ea),
+        ((8, 6), 0x0d60_81b3_2eb3_8ab0),
+        ((129, 3), 0xe14a_a8fd_0363_8aaa),
+    ] {
+        let mut hash = 0xcbf2_9ce4_8422_2325u64;
+        for world in [WorldSpec::fig4(), WorldSpec::from_toml(OBSTACLES).unwrap()] {
+            let mut p = quiet();
+            p.camera.width = width;
+            p.camera.height = height;
+            let mut s = Sim::new(world, p);
+            s.reset(1);
+            let mut img = vec![0u8; width * height * 3];
+            for light in [[0.5, 0.85], [0.15, 0.2]] {
+                s.set_light(light);
+                for i in 0..5 {
+                    for j in 0..5 {
+                        for a in 0..6 {
+                            s.set_pose(Pose {
+                                x: 0.05 + 0.21 * i as f32,
+                                y: 0.05 + 0.21 * j as f32,
+                                theta: a as f32 * 1.047 + 0.2,
+                            });
+                            s.render(&mut img);
+                            for &b in &img {
+                                hash = (hash ^ b as u64).wrapping_mul(0x100_0000_01b3);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if hash != golden {
+            changed.push(format!("{width}x{height}: {hash:#x}"));
+        }
+    }
+    assert!(changed.is_empty(), "images changed: {}", changed.join(", "));
+}
