@@ -98,9 +98,10 @@ pub struct Camera {
     sky_row: Vec<u8>,
     sky_px: u32,
     floor_key: Option<(Rgb, Rgb, Illumination)>,
-    /// Per column and solid, the solids the ray enters that show in the image, far first,
-    /// `span_count` of them per column; kept for the light's depth test.
+    /// Scratch: the visible spans of one column that enters several solids, far first.
     spans: Vec<Span>,
+    /// Per column, how many visible spans it shows: its spans in `layers`, which the light's
+    /// depth test reads.
     span_count: Vec<usize>,
     /// The frame's spans as layers over the columns.
     layers: Layers,
@@ -241,7 +242,7 @@ impl Camera {
         // ray enters there), so that the pass has no scalar remainder.
         let w8 = w.next_multiple_of(8);
         self.toi.resize(n * w + (w8 - w), f32::INFINITY);
-        self.spans.resize(w * n, Span::default());
+        self.spans.resize(n, Span::default());
         self.layers.clear(w, n);
         // Per solid, over all columns at once (loops the compiler vectorises): the depth,
         // rows and lit, shaded colour the solid would show in each column, whether the
@@ -363,22 +364,8 @@ impl Camera {
             };
         }
         if n > 0 {
-            let spans = &mut self.spans[..w * n];
-            for ((((span, &z), &r0), &r1), &colour) in spans
-                .iter_mut()
-                .step_by(n)
-                .zip(one_z)
-                .zip(one_r0)
-                .zip(one_r1)
-                .zip(one_colour)
-            {
-                *span = Span {
-                    z,
-                    rows: (r0, r1),
-                    colour,
-                };
-            }
-            self.layers.set_singles(count, one_r0, one_r1, one_colour);
+            self.layers
+                .set_singles(count, one_r0, one_r1, one_z, one_colour);
         }
         // A column that enters no solid shows none, one that enters one shows it (both set
         // above).
@@ -404,7 +391,7 @@ impl Camera {
             }
             // A solid whose rows a nearer one covers shows nowhere (and hides the light nowhere
             // the nearer one does not): dropped.
-            let spans = &mut self.spans[c * n..(c + 1) * n];
+            let spans = &mut self.spans[..n];
             let mut kept = 0;
             let mut floor_from = split;
             for (i, &at) in order.iter().enumerate() {
@@ -476,13 +463,14 @@ impl Camera {
             pack(px, row);
         }
         let mut glow = std::mem::take(&mut self.glow);
-        self.draw_light(world, pose, light, n, &mut glow, out);
+        self.draw_light(world, pose, light, &mut glow, out);
         self.glow = glow;
     }
 
-    /// The visible spans of column `c`, far to near, for a scene of `n` solids.
-    fn column_spans(&self, c: usize, n: usize) -> &[Span] {
-        &self.spans[c * n..c * n + self.span_count[c]]
+    /// Column `c`'s visible spans as (depth, first row, one past the last row), far first.
+    fn column_spans(&self, c: usize) -> impl Iterator<Item = (f32, i32, i32)> + '_ {
+        let (w, l) = (self.layers.width, &self.layers);
+        (0..self.span_count[c]).map(move |k| (l.z[k * w + c], l.start[k * w + c], l.end[k * w + c]))
     }
 
     /// Builds the lit-floor table for `world` unless it is already built for it.
@@ -513,7 +501,6 @@ impl Camera {
         world: &WorldSpec,
         pose: &Pose,
         light: [f32; 2],
-        n: usize,
         scratch: &mut GlowScratch,
         out: &mut [u8],
     ) {
@@ -553,7 +540,7 @@ impl Camera {
         let px2 = &scratch.px2[..];
         let d2_at = |x: usize, py2: f32| px2[x] + py2;
         // Per column of the glow's box, whether a solid nearer than the light stands in it.
-        let nearer = |x: usize| self.column_spans(x, n).iter().any(|s| s.z < forward);
+        let nearer = |x: usize| self.column_spans(x).any(|(z, _, _)| z < forward);
         let any_nearer = (x0..x1).any(nearer);
         let mid = (cx.max(0.0) as usize).clamp(x0, x1 - 1);
         for y in y0..y1 {
@@ -596,10 +583,10 @@ impl Camera {
             }
             if any_nearer {
                 for (x, a) in (lo..hi).zip(alpha.iter_mut()) {
+                    let y = y as i32;
                     let hidden = self
-                        .column_spans(x, n)
-                        .iter()
-                        .any(|s| s.z < forward && s.rows.0 <= y as u32 && (y as u32) < s.rows.1);
+                        .column_spans(x)
+                        .any(|(z, r0, r1)| z < forward && r0 <= y && y < r1);
                     if hidden {
                         *a = 0;
                     }
@@ -811,6 +798,8 @@ struct Layers {
     end: Vec<i32>,
     /// Per layer and column, the span's colour as a pixel (see [`pixel`]).
     colour: Vec<u32>,
+    /// Per layer and column, the span's depth, for the light's depth test.
+    z: Vec<f32>,
     /// Per layer, the rows some column's span in it covers.
     rows: Vec<(u32, u32)>,
     /// Layers in use: the most spans a column shows.
@@ -826,6 +815,7 @@ impl Layers {
             v.resize(n * w, 0);
         }
         self.colour.resize(n * w, 0);
+        self.z.resize(n * w, 0.0);
         self.rows.clear();
         self.rows.resize(n, (u32::MAX, 0));
         self.depth = 0;
@@ -840,6 +830,7 @@ impl Layers {
             self.start[l * w + c] = r0 as i32;
             self.end[l * w + c] = r1 as i32;
             self.colour[l * w + c] = span.colour;
+            self.z[l * w + c] = span.z;
             let rows = &mut self.rows[l];
             *rows = (rows.0.min(r0), rows.1.max(r1));
         }
@@ -847,11 +838,12 @@ impl Layers {
     }
 
     /// The first layer of every column whose ray enters one solid (`count` 1), with that
-    /// solid's rows and colour, over all columns at once; no span in the others (as
+    /// solid's rows, depth and colour, over all columns at once; no span in the others (as
     /// [`Layers::set_column`] would leave them with one span or none). Needs at least one layer.
     #[inline(always)]
-    fn set_singles(&mut self, count: &[u32], r0: &[u32], r1: &[u32], colour: &[u32]) {
+    fn set_singles(&mut self, count: &[u32], r0: &[u32], r1: &[u32], z: &[f32], colour: &[u32]) {
         let w = self.width;
+        self.z[..w].copy_from_slice(&z[..w]);
         let (start, end, col) = (
             &mut self.start[..w],
             &mut self.end[..w],
