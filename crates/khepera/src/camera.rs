@@ -319,29 +319,20 @@ impl Camera {
                 &per.colour[at],
             );
             let (from, to) = (&*one, &mut *next);
-            let (to_r0, to_r1, to_z, to_colour) = (
-                &mut to.r0[..w8],
-                &mut to.r1[..w8],
-                &mut to.z[..w8],
-                &mut to.colour[..w8],
+            select_entered(
+                t,
+                max,
+                (r0, r1, z, colour),
+                count,
+                &from.r0,
+                &from.r1,
+                &from.z,
+                &from.colour,
+                &mut to.r0,
+                &mut to.r1,
+                &mut to.z,
+                &mut to.colour,
             );
-            let (from_r0, from_r1, from_z, from_colour) = (
-                &from.r0[..w8],
-                &from.r1[..w8],
-                &from.z[..w8],
-                &from.colour[..w8],
-            );
-            for c in 0..w8 {
-                // Entered unless beyond `max` (a NaN counts as entered, as below). Masks, not
-                // selects, and into the other buffer, so that the loop vectorises into plain
-                // stores (see `Layers::paint`).
-                let m = u32::from(t[c] > max).wrapping_sub(1);
-                count[c] += m & 1;
-                to_r0[c] = (r0[c] & m) | (from_r0[c] & !m);
-                to_r1[c] = (r1[c] & m) | (from_r1[c] & !m);
-                to_z[c] = f32::from_bits((z[c].to_bits() & m) | (from_z[c].to_bits() & !m));
-                to_colour[c] = (colour[c] & m) | (from_colour[c] & !m);
-            }
             std::mem::swap(&mut one, &mut next);
         }
         let count = &count[..w];
@@ -625,6 +616,53 @@ fn fan_directions(theta: f32, columns: &[(f32, f32)], dir_x: &mut [f32], dir_y: 
         let (s, c) = (theta + a).sin_cos();
         *x = c;
         *y = s;
+    }
+}
+
+/// One solid's step of the pass that finds each column's single solid: per column, whether
+/// its ray enters the solid (time of impact `t` not beyond `max`; a NaN counts as entered),
+/// counted into `count`, and the solid's rows, depth and colour where it does, the `from_*`
+/// ones elsewhere, into the `to_*` ones. Masks, not selects, and into other buffers than the
+/// ones read, so that the loop vectorises into plain stores (see `Layers::paint`); a function
+/// of its own, every slice a parameter, so that LLVM knows them apart (no overlap checks at
+/// run time). Every slice as long as `t`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn select_entered(
+    t: &[f32],
+    max: f32,
+    (r0, r1, z, colour): (&[u32], &[u32], &[f32], &[u32]),
+    count: &mut [u32],
+    from_r0: &[u32],
+    from_r1: &[u32],
+    from_z: &[f32],
+    from_colour: &[u32],
+    to_r0: &mut [u32],
+    to_r1: &mut [u32],
+    to_z: &mut [f32],
+    to_colour: &mut [u32],
+) {
+    let w = t.len();
+    let (count, r0, r1, z, colour) = (&mut count[..w], &r0[..w], &r1[..w], &z[..w], &colour[..w]);
+    let (from_r0, from_r1, from_z, from_colour) = (
+        &from_r0[..w],
+        &from_r1[..w],
+        &from_z[..w],
+        &from_colour[..w],
+    );
+    let (to_r0, to_r1, to_z, to_colour) = (
+        &mut to_r0[..w],
+        &mut to_r1[..w],
+        &mut to_z[..w],
+        &mut to_colour[..w],
+    );
+    for c in 0..w {
+        let m = u32::from(t[c] > max).wrapping_sub(1);
+        count[c] += m & 1;
+        to_r0[c] = (r0[c] & m) | (from_r0[c] & !m);
+        to_r1[c] = (r1[c] & m) | (from_r1[c] & !m);
+        to_z[c] = f32::from_bits((z[c].to_bits() & m) | (from_z[c].to_bits() & !m));
+        to_colour[c] = (colour[c] & m) | (from_colour[c] & !m);
     }
 }
 
