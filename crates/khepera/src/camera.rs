@@ -258,33 +258,27 @@ impl Camera {
             {
                 continue;
             }
-            let (toi, z_out, r0_out, r1_out, colour_out) = (
+            let (above, below) = (self.focal * (solid.height - cam_h), self.focal * cam_h);
+            let look = SolidLook {
+                above,
+                below,
+                horizon,
+                h,
+                colour: solid.colour.map(|v| v as f32),
+                origin: [pose.x, pose.y],
+            };
+            solid_columns(
+                &look,
+                &lit,
                 &self.toi[at.clone()],
+                &self.columns[..w],
+                &self.dir_x[..w],
+                &self.dir_y[..w],
                 &mut per.z[at.clone()],
                 &mut per.r0[at.clone()],
                 &mut per.r1[at.clone()],
                 &mut per.colour[at],
             );
-            let (above, below) = (self.focal * (solid.height - cam_h), self.focal * cam_h);
-            let [cr, cg, cb] = solid.colour.map(|v| v as f32);
-            // Every slice `w` long, so that the loop has no bounds check.
-            let (columns, dir_x, dir_y) = (&self.columns[..w], &self.dir_x[..w], &self.dir_y[..w]);
-            for c in 0..w {
-                let d = toi[c];
-                let z = (d * columns[c].1).max(1e-4);
-                z_out[c] = z;
-                r0_out[c] = row_index(horizon - above / z, h);
-                r1_out[c] = row_index(horizon + below / z, h);
-                let f = lit(pose.x + d * dir_x[c], pose.y + d * dir_y[c]);
-                // The colour darkened with distance, a depth cue (full at 0 m, 55 % at 1.5 m
-                // and beyond), then lit: `scale` twice, channel by channel, with `byte` for
-                // its saturating cast (the same byte wherever the cast does not saturate,
-                // which covers every column whose ray enters the solid: both factors lie in
-                // (0, 1]).
-                let sh = (1.0 - 0.3 * z).clamp(0.55, 1.0);
-                let ch = |v: f32| byte(byte(v * sh + 0.5) as f32 * f + 0.5);
-                colour_out[c] = ch(cr) | ch(cg) << 8 | ch(cb) << 16;
-            }
         }
         // Per column, the floor term of the squared distance to the light of a ground point
         // `along` metres down the ray: |cam + along * dir - L|^2 = A + along * (B_c + along).
@@ -616,6 +610,69 @@ fn fan_directions(theta: f32, columns: &[(f32, f32)], dir_x: &mut [f32], dir_y: 
         let (s, c) = (theta + a).sin_cos();
         *x = c;
         *y = s;
+    }
+}
+
+/// What [`solid_columns`] needs of a solid and the camera: the solid's top above the optical
+/// axis and the axis above the floor, both times the focal length, the horizon's row, the
+/// image's rows, the solid's colour and the camera's position.
+struct SolidLook {
+    above: f32,
+    below: f32,
+    horizon: f32,
+    h: usize,
+    colour: [f32; 3],
+    origin: [f32; 2],
+}
+
+/// The depth, rows and lit, shaded colour a solid would show in each column at time of impact
+/// `toi` down the column's ray, whether the ray enters it or not. A function of its own, every
+/// slice a parameter, so that LLVM knows them apart (see [`select_entered`]). Every slice as
+/// long as `toi`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn solid_columns(
+    look: &SolidLook,
+    lit: &impl Fn(f32, f32) -> f32,
+    toi: &[f32],
+    columns: &[(f32, f32)],
+    dir_x: &[f32],
+    dir_y: &[f32],
+    z_out: &mut [f32],
+    r0_out: &mut [u32],
+    r1_out: &mut [u32],
+    colour_out: &mut [u32],
+) {
+    let w = toi.len();
+    let (columns, dir_x, dir_y) = (&columns[..w], &dir_x[..w], &dir_y[..w]);
+    let (z_out, r0_out, r1_out, colour_out) = (
+        &mut z_out[..w],
+        &mut r0_out[..w],
+        &mut r1_out[..w],
+        &mut colour_out[..w],
+    );
+    let SolidLook {
+        above,
+        below,
+        horizon,
+        h,
+        colour: [cr, cg, cb],
+        origin: [x, y],
+    } = *look;
+    for c in 0..w {
+        let d = toi[c];
+        let z = (d * columns[c].1).max(1e-4);
+        z_out[c] = z;
+        r0_out[c] = row_index(horizon - above / z, h);
+        r1_out[c] = row_index(horizon + below / z, h);
+        let f = lit(x + d * dir_x[c], y + d * dir_y[c]);
+        // The colour darkened with distance, a depth cue (full at 0 m, 55 % at 1.5 m and
+        // beyond), then lit: `scale` twice, channel by channel, with `byte` for its saturating
+        // cast (the same byte wherever the cast does not saturate, which covers every column
+        // whose ray enters the solid: both factors lie in (0, 1]).
+        let sh = (1.0 - 0.3 * z).clamp(0.55, 1.0);
+        let ch = |v: f32| byte(byte(v * sh + 0.5) as f32 * f + 0.5);
+        colour_out[c] = ch(cr) | ch(cg) << 8 | ch(cb) << 16;
     }
 }
 
