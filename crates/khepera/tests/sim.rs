@@ -460,9 +460,9 @@ fn camera_images_are_pixel_stable() {
 
 const GOLDEN: u64 = 0xb587_8065_2b82_6941;
 
-/// The same for cameras of other sizes, in both built-in worlds over a coarser grid: Enki's
-/// 50x1 line camera and widths that are not a multiple of eight (the renderer's vector passes
-/// over columns pad or end in a remainder). Hashes taken at 8542b58, before the pass over the
+/// The same for cameras of other sizes, in both built-in worlds over a coarser grid, the
+/// baseline renderer included: Enki's 50x1 line camera and widths that are not a multiple of
+/// eight (the renderer's vector passes over columns pad or end in a remainder). Hashes taken at 8542b58, before the pass over the
 /// solids that finds each column's single solid.
 #[test]
 fn camera_images_of_other_sizes_are_pixel_stable() {
@@ -481,6 +481,8 @@ fn camera_images_of_other_sizes_are_pixel_stable() {
             let mut s = Sim::new(world, p);
             s.reset(1);
             let mut img = vec![0u8; width * height * 3];
+            let mut baseline = s.camera().clone();
+            let mut reference = img.clone();
             for light in [[0.5, 0.85], [0.15, 0.2]] {
                 s.set_light(light);
                 for i in 0..5 {
@@ -492,6 +494,14 @@ fn camera_images_of_other_sizes_are_pixel_stable() {
                                 theta: a as f32 * 1.047 + 0.2,
                             });
                             s.render(&mut img);
+                            baseline.render_baseline(
+                                s.scene(),
+                                s.world(),
+                                &s.pose(),
+                                s.light(),
+                                &mut reference,
+                            );
+                            assert!(img == reference, "{width}x{height}: renderers differ");
                             for &b in &img {
                                 hash = (hash ^ b as u64).wrapping_mul(0x100_0000_01b3);
                             }
