@@ -410,6 +410,28 @@ fn regression_no_overlap_after_sliding_along_a_wall() {
     }
 }
 
+/// Renders the view of `s` into `img` with the renderer chosen for this machine's CPU and
+/// into `reference` with `baseline`'s baseline one, checks that they agree, and folds the
+/// image into the FNV-1a `hash`.
+fn hash_view(
+    s: &mut Sim,
+    baseline: &mut khepera::camera::Camera,
+    img: &mut [u8],
+    reference: &mut [u8],
+    hash: &mut u64,
+) {
+    s.render(img);
+    baseline.render_baseline(s.scene(), s.world(), &s.pose(), s.light(), reference);
+    let (w, h) = (s.params().camera.width, s.params().camera.height);
+    assert!(
+        img == reference,
+        "{w}x{h}: dispatched and baseline renderers differ"
+    );
+    for &b in img.iter() {
+        *hash = (*hash ^ b as u64).wrapping_mul(0x100_0000_01b3);
+    }
+}
+
 /// FNV-1a over the images of a grid of poses and lights in both built-in worlds. The renderer's
 /// optimisations must leave every pixel as it was: this hash was taken from the plain renderer
 /// (before the vectorised floor and the skipped hidden pixels); change it only together with a
@@ -438,18 +460,7 @@ fn camera_images_are_pixel_stable() {
                             y: 0.04 + 0.153 * j as f32,
                             theta: a as f32 * 0.785 + 0.1 * k as f32,
                         });
-                        s.render(&mut img);
-                        baseline.render_baseline(
-                            s.scene(),
-                            s.world(),
-                            &s.pose(),
-                            s.light(),
-                            &mut reference,
-                        );
-                        assert!(img == reference, "dispatched and baseline renderers differ");
-                        for &b in &img {
-                            hash = (hash ^ b as u64).wrapping_mul(0x100_0000_01b3);
-                        }
+                        hash_view(&mut s, &mut baseline, &mut img, &mut reference, &mut hash);
                     }
                 }
             }
@@ -462,8 +473,8 @@ const GOLDEN: u64 = 0xb587_8065_2b82_6941;
 
 /// The same for cameras of other sizes, in both built-in worlds over a coarser grid, the
 /// baseline renderer included: Enki's 50x1 line camera and widths that are not a multiple of
-/// eight (the renderer's vector passes over columns pad or end in a remainder). Hashes taken at 8542b58, before the pass over the
-/// solids that finds each column's single solid.
+/// eight (the renderer's vector passes over columns pad or end in a remainder). Hashes taken
+/// at 8542b58, before the pass over the solids that finds each column's single solid.
 #[test]
 fn camera_images_of_other_sizes_are_pixel_stable() {
     let mut changed = Vec::new();
@@ -493,18 +504,7 @@ fn camera_images_of_other_sizes_are_pixel_stable() {
                                 y: 0.05 + 0.21 * j as f32,
                                 theta: a as f32 * 1.047 + 0.2,
                             });
-                            s.render(&mut img);
-                            baseline.render_baseline(
-                                s.scene(),
-                                s.world(),
-                                &s.pose(),
-                                s.light(),
-                                &mut reference,
-                            );
-                            assert!(img == reference, "{width}x{height}: renderers differ");
-                            for &b in &img {
-                                hash = (hash ^ b as u64).wrapping_mul(0x100_0000_01b3);
-                            }
+                            hash_view(&mut s, &mut baseline, &mut img, &mut reference, &mut hash);
                         }
                     }
                 }
