@@ -77,6 +77,9 @@ pub struct Camera {
     focal: f32,
     /// Per column, the ray's angle from the optical axis (positive = left) and its cosine.
     columns: Vec<(f32, f32)>,
+    /// Per column, the sine and cosine of its angle in `f64`, which [`fan_directions`] rotates
+    /// by the heading.
+    fan: Vec<(f64, f64)>,
     /// Per column, the ray's direction in the world (per frame), x and y apart for the fan.
     dir_x: Vec<f32>,
     dir_y: Vec<f32>,
@@ -142,8 +145,13 @@ impl Camera {
             .map(|y| params.mount_height * focal / (y as f32 + 0.5 - horizon).max(1e-3))
             .collect();
         let inv_cos = columns.iter().map(|&(_, c): &(f32, f32)| 1.0 / c).collect();
+        let fan = columns
+            .iter()
+            .map(|&(a, _)| f64::from(a).sin_cos())
+            .collect();
         Self {
             focal,
+            fan,
             inv_cos,
             b_terms: vec![0.0; params.width],
             row_index: vec![0; params.width],
@@ -233,7 +241,7 @@ impl Camera {
         };
         // The first row at or below the horizon.
         let split = row_index(horizon, h) as usize;
-        fan_directions(pose.theta, &self.columns, &mut self.dir_x, &mut self.dir_y);
+        fan_directions(pose.theta, &self.fan, &mut self.dir_x, &mut self.dir_y);
         scene.cast_fan(origin, &self.dir_x, &self.dir_y, max, &mut self.toi);
         let solids = scene.solids();
         let n = solids.len();
@@ -597,19 +605,24 @@ impl Camera {
 }
 
 /// The world direction of each column's ray for a robot heading `theta`: the cosine into
-/// `dir_x`, the sine into `dir_y`.
-///
-/// Not inlined into the renderer, and so compiled for baseline x86-64 only: here LLVM pairs an
-/// angle's `sin` and `cos` into one call of the C library's `sincosf`, which it does not do
-/// inside a target's version of [`render_dispatched`] (two calls, `sinf` and `cosf`, 10 % of
-/// the 50x1 step's instructions). glibc's `sincosf` returns `sinf`'s and `cosf`'s bits for
-/// every `f32` (the test `sincosf_is_sinf_and_cosf`), so the pixels are the same either way.
-#[inline(never)]
-fn fan_directions(theta: f32, columns: &[(f32, f32)], dir_x: &mut [f32], dir_y: &mut [f32]) {
-    for ((&(a, _), x), y) in columns.iter().zip(dir_x).zip(dir_y) {
-        let (s, c) = (theta + a).sin_cos();
-        *x = c;
-        *y = s;
+/// `dir_x`, the sine into `dir_y`, of the exact angle `theta + a` of each column's angle `a`,
+/// rounded once to `f32`. The heading's sine and cosine are rotated by each column's own
+/// (`fan`, in `f64`, taken once when the camera is made) in `f64`, which is exact to some
+/// 1e-15, so every direction is within half an `f32` ulp of the true one plus that
+/// (`fan_directions_are_the_exact_angles_rounded_once`). Before, each column took `sinf` and
+/// `cosf` of `theta + a` rounded to `f32` (an error of up to 1.2e-7 before the sine), one C
+/// library call a column, a fifth of the 50x1 step's instructions; the rotation is a few
+/// vector instructions a column. Inlined into the renderer: IEEE multiplies and adds give the
+/// same bits in every target's version.
+#[inline(always)]
+fn fan_directions(theta: f32, fan: &[(f64, f64)], dir_x: &mut [f32], dir_y: &mut [f32]) {
+    let (s0, c0) = f64::from(theta).sin_cos();
+    let w = fan.len();
+    let (dir_x, dir_y) = (&mut dir_x[..w], &mut dir_y[..w]);
+    for c in 0..w {
+        let (sa, ca) = fan[c];
+        dir_x[c] = (c0 * ca - s0 * sa) as f32;
+        dir_y[c] = (s0 * ca + c0 * sa) as f32;
     }
 }
 
@@ -1009,14 +1022,16 @@ mod tests {
     use super::*;
 
     /// The sine and cosine of `x` by two separate calls, which LLVM cannot pair into one
-    /// `sincosf`: the values the renderer computed before [`fan_directions`].
+    /// `sincosf`.
     fn sin_and_cos_apart(x: f32) -> (f32, f32) {
         (std::hint::black_box(x).sin(), std::hint::black_box(x).cos())
     }
 
     /// glibc's `sincosf` gives the bits of its `sinf` and `cosf`, for every 251st `f32` bit
     /// pattern (all of them agree: an exhaustive C loop over the 2^32 patterns, in glibc
-    /// 2.36's FMA and SSE2 versions alike), NaNs included.
+    /// 2.36's FMA and SSE2 versions alike), NaNs included. So an angle's `sin_cos`, which
+    /// LLVM pairs into one `sincosf` in some of the renderer's versions and not in others (the
+    /// light's glow), gives the same pixels in all.
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     #[test]
     fn sincosf_is_sinf_and_cosf() {
@@ -1037,24 +1052,51 @@ mod tests {
         }
     }
 
-    /// The fan's directions are the sine and cosine computed apart, whatever LLVM makes of
-    /// them, for headings all around and the default camera's columns.
+    /// The fan's directions are those of the exact angles `theta + a`, rounded once: each
+    /// within half an `f32` ulp of the double-precision sine and cosine of the sum (exact in
+    /// `f64`), plus 1e-15 for the `f64` arithmetic, for headings all around (the wrap at
+    /// +-pi included) and the columns of the default camera and of a 170-degree one.
     #[test]
-    fn fan_directions_are_sin_and_cos() {
-        let cam = Camera::new(CameraParams::default());
-        let w = cam.columns.len();
-        let (mut dx, mut dy) = (vec![0.0; w], vec![0.0; w]);
-        for k in -2000..=2000 {
-            let theta = k as f32 * 0.0017;
-            fan_directions(theta, &cam.columns, &mut dx, &mut dy);
-            for (c, &(a, _)) in cam.columns.iter().enumerate() {
-                let (s, co) = sin_and_cos_apart(theta + a);
-                assert_eq!(
-                    (dy[c].to_bits(), dx[c].to_bits()),
-                    (s.to_bits(), co.to_bits())
-                );
+    fn fan_directions_are_the_exact_angles_rounded_once() {
+        use std::f32::consts::PI;
+        let half_ulp = |x: f32| {
+            let m = x.abs();
+            0.5 * (f64::from(f32::from_bits(m.to_bits() + 1)) - f64::from(m))
+        };
+        let headings = (-20_000..=20_000).map(|k| k as f32 * 1.7e-4).chain([
+            PI,
+            -PI,
+            PI.next_down(),
+            (-PI).next_up(),
+            0.0,
+            -0.0,
+        ]);
+        let cams = [60.0, 170.0].map(|hfov_deg| {
+            Camera::new(CameraParams {
+                hfov_deg,
+                ..CameraParams::default()
+            })
+        });
+        let mut worst = 0.0f64;
+        for theta in headings {
+            for cam in &cams {
+                let w = cam.columns.len();
+                let (mut dx, mut dy) = (vec![0.0; w], vec![0.0; w]);
+                fan_directions(theta, &cam.fan, &mut dx, &mut dy);
+                for (c, &(a, _)) in cam.columns.iter().enumerate() {
+                    let (s, co) = (f64::from(theta) + f64::from(a)).sin_cos();
+                    for (got, exact) in [(dx[c], co), (dy[c], s)] {
+                        let err = (f64::from(got) - exact).abs();
+                        assert!(
+                            err <= half_ulp(got) + 1e-15,
+                            "theta {theta}, column {c}: {got:e} against {exact:e}"
+                        );
+                        worst = worst.max(err);
+                    }
+                }
             }
         }
+        assert!(worst > 0.0, "the sweep rounded nothing: it tests nothing");
     }
 
     /// The table index is exactly the saturating cast of the clamped value, ties included.

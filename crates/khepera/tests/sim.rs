@@ -469,18 +469,23 @@ fn camera_images_are_pixel_stable() {
     assert_eq!(hash, GOLDEN, "images changed: {hash:#x}");
 }
 
-const GOLDEN: u64 = 0xb587_8065_2b82_6941;
+/// Taken again when the fan's directions became the exact angles rounded once
+/// (`camera::fan_directions`): 3 pixels of the 11,289,600 hashed changed, by one unit of one
+/// channel each. Before it, 0xb587_8065_2b82_6941.
+const GOLDEN: u64 = 0xb438_056a_eb52_c278;
 
 /// The same for cameras of other sizes, in both built-in worlds over a coarser grid, the
 /// baseline renderer included: Enki's 50x1 line camera and widths that are not a multiple of
 /// eight (the renderer's vector passes over columns pad or end in a remainder). Hashes taken
-/// at 8542b58, before the pass over the solids that finds each column's single solid.
+/// at 8542b58, before the pass over the solids that finds each column's single solid; 37x23's
+/// again when the fan's directions became the exact angles rounded once (2 of its 510,600
+/// pixels changed, by one unit of one channel; before, 0x075b_7c28_3dfc_03ea).
 #[test]
 fn camera_images_of_other_sizes_are_pixel_stable() {
     let mut changed = Vec::new();
     for ((width, height), golden) in [
         ((50, 1), 0xcb18_eea5_cdcb_65d5u64),
-        ((37, 23), 0x075b_7c28_3dfc_03ea),
+        ((37, 23), 0x2f70_db60_aa91_e332),
         ((8, 6), 0x0d60_81b3_2eb3_8ab0),
         ((129, 3), 0xe14a_a8fd_0363_8aaa),
     ] {
