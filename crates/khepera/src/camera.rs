@@ -613,7 +613,8 @@ impl Camera {
 /// `cosf` of `theta + a` rounded to `f32` (an error of up to 1.2e-7 before the sine), one C
 /// library call a column, a fifth of the 50x1 step's instructions; the rotation is a few
 /// vector instructions a column. Inlined into the renderer: IEEE multiplies and adds give the
-/// same bits in every target's version.
+/// same bits in every target's version, and so does the heading's `sin_cos`, glibc's `sincos`
+/// in each (`sincos_is_sin_and_cos` if LLVM ever calls `sin` and `cos` apart).
 #[inline(always)]
 fn fan_directions(theta: f32, fan: &[(f64, f64)], dir_x: &mut [f32], dir_y: &mut [f32]) {
     let (s0, c0) = f64::from(theta).sin_cos();
@@ -1048,6 +1049,33 @@ mod tests {
                 (s.to_bits(), c.to_bits()),
                 (s0.to_bits(), c0.to_bits()),
                 "x = {x:e} ({bits:#010x})"
+            );
+        }
+    }
+
+    /// glibc's `sincos` gives the bits of its `sin` and `cos` for headings (`f32`, as `f64`)
+    /// all around and past the wrap, so the fan's one `sin_cos` a frame is the same whether
+    /// LLVM pairs it into `sincos` (as both of the renderer's versions do here) or not.
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    #[test]
+    fn sincos_is_sin_and_cos() {
+        extern "C" {
+            fn sincos(x: f64, sin: *mut f64, cos: *mut f64);
+        }
+        let from = (-4.0f32).to_bits();
+        let to = 4.0f32.to_bits();
+        // Every 97th f32 in [-4, 4]: negative floats count down from -0's bits.
+        let bits = (0x8000_0000..=from).step_by(97).chain((0..=to).step_by(97));
+        for b in bits {
+            let x = f64::from(f32::from_bits(b));
+            let (mut s, mut c) = (0.0f64, 0.0f64);
+            // SAFETY: glibc's sincos writes one f64 through each pointer, both valid.
+            unsafe { sincos(x, &mut s, &mut c) };
+            let (s0, c0) = (std::hint::black_box(x).sin(), std::hint::black_box(x).cos());
+            assert_eq!(
+                (s.to_bits(), c.to_bits()),
+                (s0.to_bits(), c0.to_bits()),
+                "x = {x:e}"
             );
         }
     }
