@@ -105,7 +105,7 @@ pub struct Camera {
     spans: Vec<Span>,
     /// Per column, how many visible spans it shows: its spans in `layers`, which the light's
     /// depth test reads.
-    span_count: Vec<usize>,
+    span_count: Vec<u32>,
     /// The frame's spans as layers over the columns.
     layers: Layers,
     /// Scratch: one image row being composed, a pixel per column (see [`pixel`]), and a
@@ -122,7 +122,7 @@ pub struct Camera {
     glow: GlowScratch,
     /// Per column, the first image row of floor not hidden by a solid standing across the
     /// horizon.
-    floor_from: Vec<usize>,
+    floor_from: Vec<u32>,
 }
 
 impl Camera {
@@ -255,15 +255,18 @@ impl Camera {
         // Per solid, over all columns at once (loops the compiler vectorises): the depth,
         // rows and lit, shaded colour the solid would show in each column, whether the
         // column's ray enters it or not. A solid no column's ray enters (a NaN counts as
-        // entered, as below) is skipped: nothing below reads its entries.
+        // entered, as below) is skipped: nothing below reads its entries, and the pass that
+        // selects each column's single solid skips it too (it would select nothing).
         let per = &mut self.per_solid;
         per.resize(n * w + (w8 - w));
+        let seen = &mut self.entered.solids;
+        seen.resize(n, false);
+        for (i, seen) in seen.iter_mut().enumerate() {
+            *seen = entered_columns(&self.toi[i * w..(i + 1) * w], max) > 0;
+        }
         for (i, solid) in solids.iter().enumerate() {
             let at = i * w..(i + 1) * w;
-            if self.toi[at.clone()]
-                .iter()
-                .fold(true, |none, &t| none & (t > max))
-            {
+            if !seen[i] {
                 continue;
             }
             let (above, below) = (self.focal * (solid.height - cam_h), self.focal * cam_h);
@@ -309,7 +312,7 @@ impl Camera {
         let [mut one, mut next] = entered.last.each_mut();
         count.fill(0);
         let toi_padded = &self.toi[..n * w + (w8 - w)];
-        for i in 0..n {
+        for i in (0..n).filter(|&i| entered.solids[i]) {
             // Columns past `w` read the next solid's first ones, or the padding: results no one
             // reads.
             let at = i * w..i * w + w8;
@@ -340,6 +343,8 @@ impl Camera {
         let count = &count[..w];
         let (one_r0, one_r1, one_z, one_colour) =
             (&one.r0[..w], &one.r1[..w], &one.z[..w], &one.colour[..w]);
+        // Rows as `u32`, the rows' own type, so that the loop vectorises.
+        let split32 = split as u32;
         for ((((kept, floor), &k), &r0), &r1) in self.span_count[..w]
             .iter_mut()
             .zip(&mut self.floor_from[..w])
@@ -349,11 +354,11 @@ impl Camera {
         {
             // A solid whose span starts at or above the horizon hides the floor down to its
             // bottom.
-            *kept = usize::from(k == 1);
-            *floor = if k == 1 && r0 as usize <= split {
-                split.max(r1 as usize)
+            *kept = u32::from(k == 1);
+            *floor = if (k == 1) & (r0 <= split32) {
+                split32.max(r1)
             } else {
-                split
+                split32
             };
         }
         if n > 0 {
@@ -362,7 +367,13 @@ impl Camera {
         }
         // A column that enters no solid shows none, one that enters one shows it (both set
         // above).
-        for c in (0..w).filter(|&c| count[c] >= 2) {
+        // No column's ray enters several solids when fewer than two solids are entered at all.
+        let several = if entered.solids.iter().filter(|&&s| s).count() >= 2 {
+            0..w
+        } else {
+            0..0
+        };
+        for c in several.filter(|&c| count[c] >= 2) {
             // The solids the ray enters, as their entries in `per`, in painter's order: far to
             // near, so that nearer solids cover farther ones (a stable insertion sort; a column
             // enters one to three solids).
@@ -386,7 +397,7 @@ impl Camera {
             // the nearer one does not): dropped.
             let spans = &mut self.spans[..n];
             let mut kept = 0;
-            let mut floor_from = split;
+            let mut floor_from = split32;
             for (i, &at) in order.iter().enumerate() {
                 let at = at as usize;
                 let (r0, r1) = (per.r0[at], per.r1[at]);
@@ -405,11 +416,11 @@ impl Camera {
                 kept += 1;
                 // A solid whose span starts at or above the horizon hides the floor down to its
                 // bottom; the floor above a lower solid is drawn and then painted over.
-                if r0 as usize <= split {
-                    floor_from = floor_from.max(r1 as usize);
+                if r0 <= split32 {
+                    floor_from = floor_from.max(r1);
                 }
             }
-            self.span_count[c] = kept;
+            self.span_count[c] = kept as u32;
             self.floor_from[c] = floor_from;
             self.layers.set_column(c, &spans[..kept]);
         }
@@ -418,7 +429,12 @@ impl Camera {
         // column), each a select per pixel over contiguous columns, then packed to rgb8.
         self.ensure_floor_lut(world);
         let lut_scale = (FLOOR_LUT - 1) as f32 / FLOOR_LUT_MAX_D2;
-        let floor_start = self.floor_from.iter().copied().min().unwrap_or(h);
+        let floor_start = self
+            .floor_from
+            .iter()
+            .copied()
+            .min()
+            .map_or(h, |r| r as usize);
         let [mut px, mut spare] = self.row_px.each_mut().map(|v| v.as_mut_slice());
         for (y, row) in out.chunks_exact_mut(w * 3).enumerate() {
             let y32 = y as u32;
@@ -463,7 +479,8 @@ impl Camera {
     /// Column `c`'s visible spans as (depth, first row, one past the last row), far first.
     fn column_spans(&self, c: usize) -> impl Iterator<Item = (f32, i32, i32)> + '_ {
         let (w, l) = (self.layers.width, &self.layers);
-        (0..self.span_count[c]).map(move |k| (l.z[k * w + c], l.start[k * w + c], l.end[k * w + c]))
+        (0..self.span_count[c] as usize)
+            .map(move |k| (l.z[k * w + c], l.start[k * w + c], l.end[k * w + c]))
     }
 
     /// Builds the lit-floor table for `world` unless it is already built for it.
@@ -737,6 +754,14 @@ fn select_entered(
     }
 }
 
+/// How many of a fan's times of impact `t` are not beyond `max` (a NaN counts), the columns
+/// whose rays enter a solid: a sum, so that the loop vectorises.
+#[inline(always)]
+fn entered_columns(t: &[f32], max: f32) -> u32 {
+    let beyond: u32 = t.iter().map(|&t| u32::from(t > max)).sum();
+    t.len() as u32 - beyond
+}
+
 /// [`Camera::render`], compiled once per target and chosen at run time on the first call (see
 /// ARCHITECTURE, "Targets"): the same pixels on every target.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
@@ -807,6 +832,8 @@ fn row_index(v: f32, h: usize) -> u32 {
 struct Entered {
     count: Vec<u32>,
     last: [LastEntered; 2],
+    /// Per solid, whether any column's ray enters it.
+    solids: Vec<bool>,
 }
 
 /// See [`Entered`].
