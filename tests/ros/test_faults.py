@@ -368,10 +368,11 @@ class DatagramTest(unittest.TestCase):
 
 
 class StopContinueTest(unittest.TestCase):
-    """RustDDS 0.15.1 ends its participant's event loop when the loop's poll is interrupted, as
-    Linux does to a stopped and continued process (Ctrl-Z and `fg`, `kill -STOP`, a debugger
-    attaching; docs/UPSTREAM.md): the node ran on deaf and mute, and the run hung. Each node
-    watches that loop and exits once it has ended; the supervising launcher restarts the graph,
+    """RustDDS 0.15.1 ends its participant's event loop, or its discovery thread's, when that
+    loop's poll is interrupted, as Linux does to a stopped and continued process (Ctrl-Z and
+    `fg`, `kill -STOP`, a debugger attaching; docs/UPSTREAM.md): the node ran on deaf and mute
+    (the run hung) or without discovery. Each node watches both loops and exits once one has
+    ended; the supervising launcher restarts the graph,
     and the run's CSVs equal the in-process run."""
 
     def test_a_stopped_and_continued_graph_is_restarted_and_loses_nothing(self):

@@ -51,29 +51,34 @@ pub fn context() -> Result<Context, NodeError> {
     Context::from_domain_participant(dp).map_err(|e| NodeError::dds("the ROS context", e))
 }
 
-/// RustDDS's participant event loop, watched from outside. RustDDS 0.15.1 ends that loop for
-/// good when its poll fails, and Linux fails it with EINTR when the process is stopped and
-/// continued (SIGSTOP/SIGCONT: Ctrl-Z and `fg`, `kill -STOP`, a debugger attaching); the node
-/// then runs on, deaf and mute (`docs/UPSTREAM.md`). A node that checks the watch exits instead
-/// ([`NodeError::EventLoopStopped`]), so that a supervisor restarts it (`sim_py/launch.py`
-/// restarts the graph, the brain from its checkpoint). Linux only (`/proc/self/task`); where
-/// no such thread is found, it watches nothing.
+/// RustDDS's participant event loops, watched from outside: the participant's own and its
+/// discovery thread's. RustDDS 0.15.1 ends either for good when its poll fails, and Linux fails
+/// it with EINTR when the process is stopped and continued (SIGSTOP/SIGCONT: Ctrl-Z and `fg`,
+/// `kill -STOP`, a debugger attaching), whichever thread was waiting in its poll at the time.
+/// Without the first the node runs on deaf and mute; without the second it no longer announces
+/// itself or learns of new or restarted peers (`docs/UPSTREAM.md`). A node that checks the
+/// watch exits instead ([`NodeError::EventLoopStopped`]), so that a supervisor restarts it
+/// (`sim_py/launch.py` restarts the graph, the brain from its checkpoint). Linux only
+/// (`/proc/self/task`); where no such thread is found, it watches nothing.
 #[derive(Clone, Debug)]
 pub struct EventLoopWatch {
     threads: Vec<std::path::PathBuf>,
 }
 
-/// The name RustDDS gives its participant's event loop thread, as Linux keeps it (15 bytes of
-/// "RustDDS Participant N event loop").
-const EVENT_LOOP_THREAD: &str = "RustDDS Partici";
+/// The names RustDDS gives its participant's event loop thread and its discovery thread, as
+/// Linux keeps them (15 bytes of "RustDDS Participant N event loop" and of "RustDDS discovery
+/// thread").
+const EVENT_LOOP_THREADS: [&str; 2] = ["RustDDS Partici", "RustDDS discove"];
 
 /// Whether the thread at `/proc/self/task/<tid>` is alive and an event loop.
 fn is_event_loop(task: &std::path::Path) -> bool {
-    std::fs::read_to_string(task.join("comm")).is_ok_and(|c| c.trim_end() == EVENT_LOOP_THREAD)
+    std::fs::read_to_string(task.join("comm"))
+        .is_ok_and(|c| EVENT_LOOP_THREADS.contains(&c.trim_end()))
 }
 
 impl EventLoopWatch {
-    /// Watches the event loops running in this process now (create it after the context).
+    /// Watches the event loops running in this process now (create it after the context): two
+    /// per participant.
     pub fn of_this_process() -> Self {
         let threads = std::fs::read_dir("/proc/self/task")
             .into_iter()
@@ -169,7 +174,12 @@ mod tests {
             .build()
             .expect("a participant");
         let watch = EventLoopWatch::of_this_process();
-        assert!(watch.watched() >= 1, "the participant's event loop is seen");
+        for name in EVENT_LOOP_THREADS {
+            let seen = watch.threads.iter().any(|t| {
+                std::fs::read_to_string(t.join("comm")).is_ok_and(|c| c.trim_end() == name)
+            });
+            assert!(seen, "a thread {name:?} is watched");
+        }
         assert!(watch.check().is_ok());
         drop(dp);
         let t0 = std::time::Instant::now();

@@ -117,11 +117,13 @@ pub enum NodeError {
     /// A combination of parameters that cannot work.
     #[error("{0}")]
     Setup(String),
-    /// RustDDS's participant event loop has ended while the node runs
-    /// ([`crate::dds::EventLoopWatch`]): nothing is sent or received any more.
+    /// One of RustDDS's participant event loops has ended while the node runs
+    /// ([`crate::dds::EventLoopWatch`]): nothing is sent or received any more, or no peer is
+    /// discovered any more.
     #[error(
-        "the DDS participant's event loop has stopped (RustDDS ends it when its poll is \
-         interrupted, as after SIGSTOP/SIGCONT); the node exits so that it can be restarted"
+        "the DDS participant's event loop has stopped (its own or its discovery thread's: \
+         RustDDS ends either when its poll is interrupted, as after SIGSTOP/SIGCONT); the node \
+         exits so that it can be restarted"
     )]
     EventLoopStopped,
 }
