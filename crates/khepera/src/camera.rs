@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::pixels::{pack_row, pixel};
 use crate::robot::{wrap_angle, Pose};
-use crate::scene::Scene;
+use crate::scene::{Scene, Solid};
 use crate::world::{Illumination, Rgb, WorldSpec};
 
 /// Entries of the lit-floor table.
@@ -117,6 +117,8 @@ pub struct Camera {
     entered: Entered,
     /// Per solid and column, what the solid shows there (per frame).
     per_solid: PerSolid,
+    /// Scratch, per column: the nearest solid the ray enters, when only that one shows.
+    nearest: Nearest,
     /// Scratch: the light's glow over one row's run, per pixel and per byte, and the light's
     /// colour repeated over a row's bytes.
     glow: GlowScratch,
@@ -169,6 +171,7 @@ impl Camera {
             order: Vec::new(),
             entered: Entered::default(),
             per_solid: PerSolid::default(),
+            nearest: Nearest::default(),
             layers: Layers::default(),
             row_px: [vec![0; params.width], vec![0; params.width]],
             glow: GlowScratch::default(),
@@ -264,23 +267,26 @@ impl Camera {
         for (i, seen) in seen.iter_mut().enumerate() {
             *seen = entered_columns(&self.toi[i * w..(i + 1) * w], max) > 0;
         }
+        // When only each column's nearest solid can show, the columns take it straight from a
+        // pass that finds it (below), and no solid's entries are computed.
+        let nearest_only = only_the_nearest_shows(solids, seen, cam_h);
+        let look = |solid: &Solid| SolidLook {
+            above: self.focal * (solid.height - cam_h),
+            below: self.focal * cam_h,
+            horizon,
+            h,
+            origin: [pose.x, pose.y],
+        };
         for (i, solid) in solids.iter().enumerate() {
             let at = i * w..(i + 1) * w;
-            if !seen[i] {
+            if nearest_only || !seen[i] {
                 continue;
             }
-            let (above, below) = (self.focal * (solid.height - cam_h), self.focal * cam_h);
-            let look = SolidLook {
-                above,
-                below,
-                horizon,
-                h,
-                colour: solid.colour.map(|v| v as f32),
-                origin: [pose.x, pose.y],
-            };
+            let colour = solid.colour.map(|v| v as f32);
             solid_columns(
-                &look,
+                &look(solid),
                 &lit,
+                |_| colour,
                 &self.toi[at.clone()],
                 &self.columns[..w],
                 &self.dir_x[..w],
@@ -312,7 +318,53 @@ impl Camera {
         let [mut one, mut next] = entered.last.each_mut();
         count.fill(0);
         let toi_padded = &self.toi[..n * w + (w8 - w)];
-        for i in (0..n).filter(|&i| entered.solids[i]) {
+        if nearest_only {
+            // Per column, the nearest solid the ray enters (the last one of the least depth,
+            // as the painter's order below keeps it), solid by solid over all columns at once,
+            // then what it shows there: the columns' only spans, as if each entered that
+            // solid alone (`count` is 1 wherever a ray enters any).
+            let nearest = &mut self.nearest;
+            nearest.resize(w);
+            let [mut from, mut to] = nearest.best.each_mut();
+            from.z.fill(f32::INFINITY);
+            for (i, solid) in solids
+                .iter()
+                .enumerate()
+                .filter(|&(i, _)| entered.solids[i])
+            {
+                let [r, g, b] = solid.colour;
+                let colour = u32::from(r) | u32::from(g) << 8 | u32::from(b) << 16;
+                select_nearest(
+                    &toi[i * w..(i + 1) * w],
+                    &self.columns[..w],
+                    max,
+                    colour,
+                    &mut count[..w],
+                    from,
+                    to,
+                );
+                std::mem::swap(&mut from, &mut to);
+            }
+            // Every solid entered has the first one's height, all `look` reads of a solid.
+            if let Some(first) = entered.solids.iter().position(|&s| s) {
+                let channel = |v: u32, k: u32| ((v >> (8 * k)) & 0xff) as f32;
+                let colours = &from.colour[..w];
+                solid_columns(
+                    &look(&solids[first]),
+                    &lit,
+                    |c| [0, 1, 2].map(|k| channel(colours[c], k)),
+                    &from.toi[..w],
+                    &self.columns[..w],
+                    &self.dir_x[..w],
+                    &self.dir_y[..w],
+                    &mut one.z[..w],
+                    &mut one.r0[..w],
+                    &mut one.r1[..w],
+                    &mut one.colour[..w],
+                );
+            }
+        }
+        for i in (0..n).filter(|&i| !nearest_only && entered.solids[i]) {
             // Columns past `w` read the next solid's first ones, or the padding: results no one
             // reads.
             let at = i * w..i * w + w8;
@@ -365,10 +417,10 @@ impl Camera {
             self.layers
                 .set_singles(count, one_r0, one_r1, one_z, one_colour);
         }
-        // A column that enters no solid shows none, one that enters one shows it (both set
-        // above).
+        // A column that enters no solid shows none, one that enters one shows it, and with
+        // only the nearest showing, one that enters several shows its nearest (all set above).
         // No column's ray enters several solids when fewer than two solids are entered at all.
-        let several = if entered.solids.iter().filter(|&&s| s).count() >= 2 {
+        let several = if !nearest_only && entered.solids.iter().filter(|&&s| s).count() >= 2 {
             0..w
         } else {
             0..0
@@ -646,25 +698,26 @@ fn fan_directions(theta: f32, fan: &[(f64, f64)], dir_x: &mut [f32], dir_y: &mut
 
 /// What [`solid_columns`] needs of a solid and the camera: the solid's top above the optical
 /// axis and the axis above the floor, both times the focal length, the horizon's row, the
-/// image's rows, the solid's colour and the camera's position.
+/// image's rows and the camera's position.
 struct SolidLook {
     above: f32,
     below: f32,
     horizon: f32,
     h: usize,
-    colour: [f32; 3],
     origin: [f32; 2],
 }
 
 /// The depth, rows and lit, shaded colour a solid would show in each column at time of impact
-/// `toi` down the column's ray, whether the ray enters it or not. A function of its own, every
-/// slice a parameter, so that LLVM knows them apart (see [`select_entered`]). Every slice as
-/// long as `toi`.
+/// `toi` down the column's ray, whether the ray enters it or not, column `c`'s solid being of
+/// colour `colour(c)` (one solid's over all columns, or each column's nearest solid's). A
+/// function of its own, every slice a parameter, so that LLVM knows them apart (see
+/// [`select_entered`]). Every slice as long as `toi`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn solid_columns(
     look: &SolidLook,
     lit: &impl Fn(f32, f32) -> f32,
+    colour: impl Fn(usize) -> [f32; 3],
     toi: &[f32],
     columns: &[(f32, f32)],
     dir_x: &[f32],
@@ -687,7 +740,6 @@ fn solid_columns(
         below,
         horizon,
         h,
-        colour: [cr, cg, cb],
         origin: [x, y],
     } = *look;
     for c in 0..w {
@@ -703,6 +755,7 @@ fn solid_columns(
         // whose ray enters the solid: both factors lie in (0, 1]).
         let sh = (1.0 - 0.3 * z).clamp(0.55, 1.0);
         let ch = |v: f32| byte(byte(v * sh + 0.5) as f32 * f + 0.5);
+        let [cr, cg, cb] = colour(c);
         colour_out[c] = ch(cr) | ch(cg) << 8 | ch(cb) << 16;
     }
 }
@@ -751,6 +804,83 @@ fn select_entered(
         to_r1[c] = (r1[c] & m) | (from_r1[c] & !m);
         to_z[c] = f32::from_bits((z[c].to_bits() & m) | (from_z[c].to_bits() & !m));
         to_colour[c] = (colour[c] & m) | (from_colour[c] & !m);
+    }
+}
+
+/// One solid's step of the pass that finds each column's nearest solid when only that one can
+/// show ([`only_the_nearest_shows`]): per column, whether its ray enters the solid (time of
+/// impact `t` not beyond `max`; a NaN counts as entered), marked in `count` (1 where any
+/// solid is entered), and where it does at a depth not above `from`'s, the solid's depth, time
+/// of impact and colour (`colour`, its rgb bytes packed as a pixel), elsewhere `from`'s, into
+/// `to`. The depth is the one [`solid_columns`] gives (`columns`, each column's angle and its
+/// cosine), and a tie goes to the later solid, as the painter's order of the general path
+/// keeps the last of equal depths. Masks into other buffers than the ones read, as in
+/// [`select_entered`]. Every slice as long as `t`.
+#[inline(always)]
+fn select_nearest(
+    t: &[f32],
+    columns: &[(f32, f32)],
+    max: f32,
+    colour: u32,
+    count: &mut [u32],
+    from: &NearestSoFar,
+    to: &mut NearestSoFar,
+) {
+    let w = t.len();
+    let (columns, count) = (&columns[..w], &mut count[..w]);
+    let (from_z, from_toi, from_colour) = (&from.z[..w], &from.toi[..w], &from.colour[..w]);
+    let (to_z, to_toi, to_colour) = (&mut to.z[..w], &mut to.toi[..w], &mut to.colour[..w]);
+    for c in 0..w {
+        let z = (t[c] * columns[c].1).max(1e-4);
+        let entered = u32::from(t[c] > max).wrapping_sub(1);
+        count[c] |= entered & 1;
+        let m = entered & u32::from(z <= from_z[c]).wrapping_neg();
+        to_z[c] = f32::from_bits((z.to_bits() & m) | (from_z[c].to_bits() & !m));
+        to_toi[c] = f32::from_bits((t[c].to_bits() & m) | (from_toi[c].to_bits() & !m));
+        to_colour[c] = (colour & m) | (from_colour[c] & !m);
+    }
+}
+
+/// Whether in every column the nearest solid its ray enters hides the others it enters: so
+/// when the solids some ray enters in this frame (`seen`) all have one height, at or above the
+/// camera's (`cam_h`), as an arena's walls do. A farther solid of that height then spans rows
+/// within the nearer one's in any column (its top and bottom edges lie nearer the horizon; the
+/// rows are monotone in depth, in `f32` too), so the general path drops it as covered: its
+/// colour shows nowhere, and it hides the light nowhere the nearer one does not.
+fn only_the_nearest_shows(solids: &[Solid], seen: &[bool], cam_h: f32) -> bool {
+    let mut heights = solids
+        .iter()
+        .zip(seen)
+        .filter(|&(_, &s)| s)
+        .map(|(s, _)| s.height);
+    match heights.next() {
+        None => true,
+        Some(first) => first >= cam_h && heights.all(|h| h == first),
+    }
+}
+
+/// Per column (per frame), the nearest solid entered so far by [`select_nearest`]: its depth,
+/// time of impact and colour (rgb bytes packed as a pixel).
+#[derive(Clone, Debug, Default)]
+struct NearestSoFar {
+    z: Vec<f32>,
+    toi: Vec<f32>,
+    colour: Vec<u32>,
+}
+
+/// The two buffers [`select_nearest`] writes in turn.
+#[derive(Clone, Debug, Default)]
+struct Nearest {
+    best: [NearestSoFar; 2],
+}
+
+impl Nearest {
+    fn resize(&mut self, w: usize) {
+        for b in &mut self.best {
+            b.z.resize(w, 0.0);
+            b.toi.resize(w, 0.0);
+            b.colour.resize(w, 0);
+        }
     }
 }
 
