@@ -216,11 +216,27 @@ impl Camera {
         light: [f32; 2],
         out: &mut [u8],
     ) {
-        self.render_frame(scene, world, pose, light, out, pack_row);
+        self.render_frame(scene, world, pose, light, out, pack_row, true);
+    }
+
+    /// [`Camera::render_baseline`] with every frame on the general path, never on the one that
+    /// takes each column's nearest solid alone: the reference that path is tested against.
+    #[cfg(test)]
+    fn render_general(
+        &mut self,
+        scene: &Scene,
+        world: &WorldSpec,
+        pose: &Pose,
+        light: [f32; 2],
+        out: &mut [u8],
+    ) {
+        self.render_frame(scene, world, pose, light, out, pack_row, false);
     }
 
     /// The renderer's body, inlined into each target's version of [`render_dispatched`], which
-    /// passes its target's row packing.
+    /// passes its target's row packing; `nearest_allowed` false keeps every frame on the
+    /// general path (tests).
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn render_frame(
         &mut self,
@@ -230,6 +246,7 @@ impl Camera {
         light: [f32; 2],
         out: &mut [u8],
         pack: impl Fn(&[u32], &mut [u8]),
+        nearest_allowed: bool,
     ) {
         let (w, h) = (self.params.width, self.params.height);
         assert_eq!(out.len(), w * h * 3, "image buffer size");
@@ -269,7 +286,7 @@ impl Camera {
         }
         // When only each column's nearest solid can show, the columns take it straight from a
         // pass that finds it (below), and no solid's entries are computed.
-        let nearest_only = only_the_nearest_shows(solids, seen, cam_h);
+        let nearest_only = nearest_allowed && only_the_nearest_shows(solids, seen, cam_h);
         let look = |solid: &Solid| SolidLook {
             above: self.focal * (solid.height - cam_h),
             below: self.focal * cam_h,
@@ -906,8 +923,8 @@ fn render_dispatched(
     multiversion::target::match_target! {
         "x86_64+avx2" => cam.render_frame(scene, world, pose, light, out, |px, row| {
             crate::pixels::pack_row_avx2(px, row)
-        }),
-        _ => cam.render_frame(scene, world, pose, light, out, pack_row),
+        }, true),
+        _ => cam.render_frame(scene, world, pose, light, out, pack_row, true),
     }
 }
 
@@ -1369,5 +1386,98 @@ mod tests {
         for x in xs {
             assert_eq!(ceil(x), x.ceil() as i32, "x = {x}");
         }
+    }
+
+    /// Renders `world` at each pose with the renderer and with the general path alone, and
+    /// checks that they agree; returns the last image.
+    fn agrees_with_the_general_path(world: &WorldSpec, poses: &[Pose]) -> Vec<u8> {
+        let scene = Scene::new(world);
+        let mut cam = Camera::new(CameraParams::default());
+        let mut general = cam.clone();
+        let p = cam.params().clone();
+        let (mut img, mut reference) = (
+            vec![0; p.width * p.height * 3],
+            vec![0; p.width * p.height * 3],
+        );
+        for light in [[0.5, 0.85], [0.15, 0.2]] {
+            for pose in poses {
+                cam.render(&scene, world, pose, light, &mut img);
+                general.render_general(&scene, world, pose, light, &mut reference);
+                assert!(
+                    img == reference,
+                    "{}: {pose:?}, light {light:?}",
+                    world.name
+                );
+            }
+        }
+        img
+    }
+
+    /// The path that takes each column's nearest solid alone gives the general path's pixels
+    /// in an arena of walls, near its corners too (where rays enter two walls); and frames it
+    /// must not take stay on the general path: among obstacles of other heights, and among
+    /// walls lower than the camera (which shows a farther wall's top above a nearer one's).
+    #[test]
+    fn the_nearest_solid_alone_is_the_general_path_where_taken() {
+        let walls = WorldSpec::fig4();
+        let low = WorldSpec::from_toml(
+            &crate::world::FIG4.replace("wall_height = 0.1", "wall_height = 0.02"),
+        )
+        .unwrap();
+        let obstacles = WorldSpec::from_toml(crate::world::OBSTACLES).unwrap();
+        let seen = vec![true; 4];
+        let taken = |w: &WorldSpec| only_the_nearest_shows(Scene::new(w).solids(), &seen, 0.03);
+        assert!(taken(&walls) && !taken(&low));
+        let poses: Vec<Pose> = (0..=8)
+            .flat_map(|i| (0..=8).map(move |j| (i, j)))
+            .flat_map(|(i, j)| {
+                (0..8).map(move |a| Pose {
+                    x: 0.03 + 0.1175 * i as f32,
+                    y: 0.03 + 0.1175 * j as f32,
+                    theta: a as f32 * 0.785 + 0.01 * i as f32,
+                })
+            })
+            .collect();
+        for world in [walls, low, obstacles] {
+            agrees_with_the_general_path(&world, &poses);
+        }
+    }
+
+    /// Two solids of one height at the same place, each column's ray entering both at the same
+    /// depth: the later one shows, as the general path's painter's order keeps it.
+    #[test]
+    fn of_two_solids_at_one_depth_the_later_shows() {
+        let obstacles = r#"
+[[obstacles]]
+kind = "box"
+centre = [0.5, 0.5]
+half_extents = [0.1, 0.05]
+angle = 0.0
+colour = [200, 20, 20]
+height = 0.1
+
+[[obstacles]]
+kind = "box"
+centre = [0.5, 0.5]
+half_extents = [0.1, 0.05]
+angle = 0.0
+colour = [20, 20, 200]
+height = 0.1
+"#;
+        let world = WorldSpec::from_toml(&(crate::world::FIG4.to_string() + obstacles)).unwrap();
+        let pose = Pose {
+            x: 0.5,
+            y: 0.2,
+            theta: std::f32::consts::FRAC_PI_2,
+        };
+        let img = agrees_with_the_general_path(&world, &[pose]);
+        let p = CameraParams::default();
+        let at = ((p.height / 2) * p.width + p.width / 2) * 3;
+        let [r, _, b] = [img[at], img[at + 1], img[at + 2]];
+        assert!(
+            b > 2 * r,
+            "the later, blue box shows: {:?}",
+            &img[at..at + 3]
+        );
     }
 }
