@@ -262,7 +262,14 @@ impl Camera {
         // The first row at or below the horizon.
         let split = row_index(horizon, h) as usize;
         fan_directions(pose.theta, &self.fan, &mut self.dir_x, &mut self.dir_y);
-        scene.cast_fan(origin, &self.dir_x, &self.dir_y, max, &mut self.toi);
+        scene.cast_fan(
+            origin,
+            &self.dir_x,
+            &self.dir_y,
+            max,
+            &mut self.toi,
+            &mut self.entered.solids,
+        );
         let solids = scene.solids();
         let n = solids.len();
         // The columns rounded up to whole vectors of eight, for the pass over solids below:
@@ -274,16 +281,13 @@ impl Camera {
         self.layers.clear(w, n);
         // Per solid, over all columns at once (loops the compiler vectorises): the depth,
         // rows and lit, shaded colour the solid would show in each column, whether the
-        // column's ray enters it or not. A solid no column's ray enters (a NaN counts as
-        // entered, as below) is skipped: nothing below reads its entries, and the pass that
-        // selects each column's single solid skips it too (it would select nothing).
+        // column's ray enters it or not. A solid no column's ray enters (`entered.solids`,
+        // from the fan's cast; a NaN counts as entered, as below) is skipped: nothing below
+        // reads its entries, and the pass that selects each column's single solid skips it too
+        // (it would select nothing).
         let per = &mut self.per_solid;
         per.resize(n * w + (w8 - w));
-        let seen = &mut self.entered.solids;
-        seen.resize(n, false);
-        for (i, seen) in seen.iter_mut().enumerate() {
-            *seen = entered_columns(&self.toi[i * w..(i + 1) * w], max) > 0;
-        }
+        let seen = &self.entered.solids;
         // When only each column's nearest solid can show, the columns take it straight from a
         // pass that finds it (below), and no solid's entries are computed.
         let nearest_only = nearest_allowed && only_the_nearest_shows(solids, seen, cam_h);
@@ -294,9 +298,9 @@ impl Camera {
             h,
             origin: [pose.x, pose.y],
         };
-        for (i, solid) in solids.iter().enumerate() {
+        for (i, solid) in solids.iter().enumerate().filter(|_| !nearest_only) {
             let at = i * w..(i + 1) * w;
-            if nearest_only || !seen[i] {
+            if !seen[i] {
                 continue;
             }
             let colour = solid.colour.map(|v| v as f32);
@@ -498,12 +502,7 @@ impl Camera {
         // column), each a select per pixel over contiguous columns, then packed to rgb8.
         self.ensure_floor_lut(world);
         let lut_scale = (FLOOR_LUT - 1) as f32 / FLOOR_LUT_MAX_D2;
-        let floor_start = self
-            .floor_from
-            .iter()
-            .copied()
-            .min()
-            .map_or(h, |r| r as usize);
+        let floor_start = self.floor_from.iter().fold(h as u32, |a, &r| a.min(r)) as usize;
         let [mut px, mut spare] = self.row_px.each_mut().map(|v| v.as_mut_slice());
         for (y, row) in out.chunks_exact_mut(w * 3).enumerate() {
             let y32 = y as u32;
@@ -899,14 +898,6 @@ impl Nearest {
             b.colour.resize(w, 0);
         }
     }
-}
-
-/// How many of a fan's times of impact `t` are not beyond `max` (a NaN counts), the columns
-/// whose rays enter a solid: a sum, so that the loop vectorises.
-#[inline(always)]
-fn entered_columns(t: &[f32], max: f32) -> u32 {
-    let beyond: u32 = t.iter().map(|&t| u32::from(t > max)).sum();
-    t.len() as u32 - beyond
 }
 
 /// [`Camera::render`], compiled once per target and chosen at run time on the first call (see

@@ -72,16 +72,28 @@ impl Primitive {
     }
 
     /// The times of impact of a fan of rays from one `origin`, the ray `k` along
-    /// `(dx[k], dy[k])`, within `max`, into `out[k]` (+inf for no hit). Inlined as
-    /// [`Scene::cast_fan`](crate::scene::Scene::cast_fan) is.
+    /// `(dx[k], dy[k])`, within `max`, into `out[k]` (+inf for no hit); and whether any ray
+    /// enters the primitive (a time of impact not beyond `max`, or a NaN), found in the same
+    /// loop. Inlined as [`Scene::cast_fan`](crate::scene::Scene::cast_fan) is.
     #[inline(always)]
-    pub fn cast_fan(&self, origin: Point2<f32>, dx: &[f32], dy: &[f32], max: f32, out: &mut [f32]) {
+    pub fn cast_fan(
+        &self,
+        origin: Point2<f32>,
+        dx: &[f32],
+        dy: &[f32],
+        max: f32,
+        out: &mut [f32],
+    ) -> bool {
         let n = out.len();
         let (dx, dy) = (&dx[..n], &dy[..n]);
         let from = self.from(origin);
+        let mut all_beyond = true;
         for k in 0..n {
-            out[k] = from.toi(Vector2::new(dx[k], dy[k]), max);
+            let t = from.toi(Vector2::new(dx[k], dy[k]), max);
+            out[k] = t;
+            all_beyond &= t > max;
         }
+        !all_beyond
     }
 
     /// The primitive as seen from `origin`: what its kernel needs once per origin.
@@ -293,7 +305,8 @@ mod tests {
                 }
                 for max in [0.05f32, 4.0] {
                     let mut fan = vec![0.0; n];
-                    p.cast_fan(origin, &dx, &dy, max, &mut fan);
+                    let entered = p.cast_fan(origin, &dx, &dy, max, &mut fan);
+                    assert_eq!(entered, !fan.iter().all(|&t| t > max), "entered");
                     for k in 0..n {
                         let dir = Vector2::new(dx[k], dy[k]);
                         let want = shape.cast_ray(iso, &Ray::new(origin, dir), max, true);

@@ -161,8 +161,9 @@ impl Scene {
     /// A fan of rays from one `origin`, the ray `k` along `(dx[k], dy[k])`: the time of impact
     /// on solid `i` of ray `k` into `out[i * n + k]` (+inf beyond `max` or for no hit), with
     /// `n = dx.len()`: every solid each ray enters, computed solid by solid over all rays at
-    /// once (the camera's columns). Inlined, so that the camera's version for each target
-    /// has its own (the kernels vectorise across rays).
+    /// once (the camera's columns); and into `entered[i]` whether any ray enters solid `i` (a
+    /// time of impact not beyond `max`, or a NaN). Inlined, so that the camera's version for
+    /// each target has its own (the kernels vectorise across rays).
     #[inline(always)]
     pub fn cast_fan(
         &self,
@@ -171,12 +172,19 @@ impl Scene {
         dy: &[f32],
         max: f32,
         out: &mut Vec<f32>,
+        entered: &mut Vec<bool>,
     ) {
         let n = dx.len();
         assert_eq!(dy.len(), n, "one y per x");
         out.resize(n * self.prims.len(), f32::INFINITY);
-        for (p, out) in self.prims.iter().zip(out.chunks_exact_mut(n.max(1))) {
-            p.cast_fan(origin, dx, dy, max, out);
+        entered.resize(self.prims.len(), false);
+        for ((p, out), e) in self
+            .prims
+            .iter()
+            .zip(out.chunks_exact_mut(n.max(1)))
+            .zip(entered.iter_mut())
+        {
+            *e = p.cast_fan(origin, dx, dy, max, out);
         }
     }
 

@@ -374,9 +374,10 @@ proptest! {
             .map(|k| (theta + k as f32 * std::f32::consts::TAU / n as f32).sin_cos())
             .map(|(s, c)| (c, s))
             .unzip();
-        let mut fan = Vec::new();
-        scene.cast_fan(o, &dx, &dy, 4.0, &mut fan);
+        let (mut fan, mut entered) = (Vec::new(), Vec::new());
+        scene.cast_fan(o, &dx, &dy, 4.0, &mut fan, &mut entered);
         for (i, solid) in scene.solids().iter().enumerate() {
+            prop_assert_eq!(entered[i], fan[i * n..(i + 1) * n].iter().any(|&t| t <= 4.0), "solid {} entered", i);
             for k in 0..n {
                 let ray = Ray::new(o, nalgebra::Vector2::new(dx[k], dy[k]));
                 let want = solid.shape.cast_ray(&solid.iso, &ray, 4.0, true);
