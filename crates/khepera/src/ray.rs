@@ -74,19 +74,32 @@ impl Primitive {
     /// The times of impact of a fan of rays from one `origin`, the ray `k` along
     /// `(dx[k], dy[k])`, within `max`, into `out[k]` (+inf for no hit); and whether any ray
     /// enters the primitive (a time of impact not beyond `max`, or a NaN), found in the same
-    /// loop. Inlined as [`Scene::cast_fan`](crate::scene::Scene::cast_fan) is.
+    /// loop. `bounds` are the fan's ([`FanBounds::of`]): a box that lies beyond a side of the
+    /// origin that no ray of the fan heads towards is missed by every ray without a test (as
+    /// the slab test finds: the times of impact on that axis are all negative, or the ray is
+    /// parallel to it outside the slab). Inlined as
+    /// [`Scene::cast_fan`](crate::scene::Scene::cast_fan) is.
     #[inline(always)]
     pub fn cast_fan(
         &self,
         origin: Point2<f32>,
         dx: &[f32],
         dy: &[f32],
+        bounds: FanBounds,
         max: f32,
         out: &mut [f32],
     ) -> bool {
         let n = out.len();
         let (dx, dy) = (&dx[..n], &dy[..n]);
         let from = self.from(origin);
+        if let FromOrigin::Aabb { o, half } = from {
+            let away = (0..2)
+                .any(|i| (o[i] > half[i] && bounds.up[i]) || (o[i] < -half[i] && bounds.down[i]));
+            if away {
+                out.fill(f32::INFINITY);
+                return false;
+            }
+        }
         let mut all_beyond = true;
         for k in 0..n {
             let t = from.toi(Vector2::new(dx[k], dy[k]), max);
@@ -121,6 +134,45 @@ impl Primitive {
                     c: o.x * o.x + o.y * o.y - radius * radius,
                 }
             }
+        }
+    }
+}
+
+/// Which way a fan's rays head, for [`Primitive::cast_fan`]: per axis (x, y), whether every
+/// ray's direction is at or above zero there, and whether every one is at or below (a NaN is
+/// neither, so its ray is tested).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FanBounds {
+    /// Per axis, whether no direction is below zero.
+    pub up: [bool; 2],
+    /// Per axis, whether no direction is above zero.
+    pub down: [bool; 2],
+}
+
+impl FanBounds {
+    /// The bounds of the fan of directions `(dx[k], dy[k])`: counts in one loop, which
+    /// vectorises.
+    #[inline(always)]
+    pub fn of(dx: &[f32], dy: &[f32]) -> Self {
+        let n = dx.len();
+        let dy = &dy[..n];
+        if u32::try_from(n).is_err() {
+            // Counts of `u32` (which vectorise eight to a vector) would overflow: no bound.
+            return Self {
+                up: [false; 2],
+                down: [false; 2],
+            };
+        }
+        let (mut up, mut down) = ([0u32; 2], [0u32; 2]);
+        for k in 0..n {
+            up[0] += u32::from(dx[k] >= 0.0);
+            up[1] += u32::from(dy[k] >= 0.0);
+            down[0] += u32::from(dx[k] <= 0.0);
+            down[1] += u32::from(dy[k] <= 0.0);
+        }
+        Self {
+            up: up.map(|c| c as usize == n),
+            down: down.map(|c| c as usize == n),
         }
     }
 }
@@ -291,21 +343,31 @@ mod tests {
                 let n = 64;
                 let mut dx = Vec::with_capacity(n);
                 let mut dy = Vec::with_capacity(n);
+                // Every other origin casts a narrow fan, as the camera does (up to 1.5 rad
+                // wide, sometimes along an axis exactly), so that boxes no ray heads towards
+                // are met too.
+                let (from, width) = (rnd() * std::f32::consts::TAU, 1.5 * rnd());
+                let axis = (rnd() * 8.0) as usize;
                 for k in 0..n {
                     let a = rnd() * std::f32::consts::TAU;
-                    let (s, c) = match k {
-                        0 => (0.0, 1.0),
-                        1 => (1.0, 0.0),
-                        2 => (0.0, -1.0),
-                        3 => (-1.0, -0.0),
-                        _ => a.sin_cos(),
+                    let (s, c) = match (j % 2, k) {
+                        (0, 0) => (0.0, 1.0),
+                        (0, 1) => (1.0, 0.0),
+                        (0, 2) => (0.0, -1.0),
+                        (0, 3) => (-1.0, -0.0),
+                        (0, _) => a.sin_cos(),
+                        _ if axis < 4 && k % 2 == 0 => {
+                            [(0.0, 1.0), (-0.0, -1.0), (1.0, 0.0), (-1.0, 0.0)][axis]
+                        }
+                        _ => (from + width * k as f32 / n as f32).sin_cos(),
                     };
                     dx.push(c);
                     dy.push(s);
                 }
                 for max in [0.05f32, 4.0] {
                     let mut fan = vec![0.0; n];
-                    let entered = p.cast_fan(origin, &dx, &dy, max, &mut fan);
+                    let bounds = FanBounds::of(&dx, &dy);
+                    let entered = p.cast_fan(origin, &dx, &dy, bounds, max, &mut fan);
                     assert_eq!(entered, !fan.iter().all(|&t| t > max), "entered");
                     for k in 0..n {
                         let dir = Vector2::new(dx[k], dy[k]);
