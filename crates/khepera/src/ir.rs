@@ -13,6 +13,11 @@ use crate::scene::Scene;
 /// Number of IR sensors.
 pub const IR_COUNT: usize = 8;
 
+/// A bound on the sensors' distance from the robot's centre (m; the farthest, ds2 and ds3, lie
+/// 2.8 cm from it), so that their rays' solids are found once a step
+/// ([`Scene::cast_rays`]).
+pub const SENSOR_SPREAD: f32 = 0.03;
+
 /// Sensor poses in the robot frame: (x forward, y left) in metres and heading in degrees;
 /// ds0..ds5 are the six front sensors left to right, ds6 and ds7 the rear ones.
 pub const IR_POSES: [(f32, f32, f32); IR_COUNT] = [
@@ -124,9 +129,11 @@ pub fn read<R: Rng + ?Sized>(
     let normal =
         (p.noise > 0.0).then(|| Normal::new(0.0f32, p.noise * p.max_value).expect("finite sd"));
     let turn = pose.theta.sin_cos();
+    let rays: [_; IR_COUNT] = std::array::from_fn(|i| sensor_ray_turned(pose, turn, i));
+    let centre = Point2::new(pose.x, pose.y);
+    let hits = scene.cast_rays(centre, SENSOR_SPREAD, rays, p.range);
     std::array::from_fn(|i| {
-        let (o, d) = sensor_ray_turned(pose, turn, i);
-        let distance = scene.cast_ray(o, d, p.range).map(|(t, _)| t);
+        let distance = hits[i].map(|(t, _)| t);
         let mut raw = p.response(distance);
         if let Some(n) = &normal {
             raw = (raw + n.sample(rng)).clamp(0.0, p.max_value);
@@ -138,6 +145,24 @@ pub fn read<R: Rng + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every sensor's origin lies within [`SENSOR_SPREAD`] of the robot's centre, at any
+    /// heading and place.
+    #[test]
+    fn sensors_lie_within_their_spread() {
+        for k in 0..64 {
+            let pose = Pose {
+                x: 0.01 * k as f32,
+                y: 0.9 - 0.013 * k as f32,
+                theta: 0.1 * k as f32 - 3.2,
+            };
+            for i in 0..IR_COUNT {
+                let (o, _) = sensor_ray(&pose, i);
+                let d = (o - Point2::new(pose.x, pose.y)).norm();
+                assert!(d < SENSOR_SPREAD - 1e-3, "sensor {i} at {d} m");
+            }
+        }
+    }
 
     #[test]
     fn rep117_values() {

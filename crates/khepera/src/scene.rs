@@ -146,16 +146,62 @@ impl Scene {
     ) -> Option<(f32, usize)> {
         let mut best: Option<(f32, usize)> = None;
         let mut limit = max;
-        for (i, (p, b)) in self.prims.iter().zip(&self.aabbs).enumerate() {
-            if !self.may_reach(b, origin, 0.0, max) {
-                continue;
-            }
-            if let Some(toi) = p.cast(origin, dir, limit) {
-                best = Some((toi, i));
-                limit = toi;
-            }
+        for i in 0..self.prims.len() {
+            self.cast_ray_at(i, origin, dir, max, &mut best, &mut limit);
         }
         best
+    }
+
+    /// [`Scene::cast_ray`] for each of `rays` (origin, unit direction), whose origins all lie
+    /// within `spread` of `centre` (the IR sensors around the robot's centre): the same hits,
+    /// with the solids none of the rays can reach within `max` found once for all. A solid
+    /// whose bounding box is farther than `spread + max` from the centre is farther than `max`
+    /// from every origin, so [`Scene::cast_ray`] would not ask it for any of them.
+    pub fn cast_rays<const N: usize>(
+        &self,
+        centre: Point2<f32>,
+        spread: f32,
+        rays: [(Point2<f32>, Vector2<f32>); N],
+        max: f32,
+    ) -> [Option<(f32, usize)>; N] {
+        if self.prims.len() > 64 {
+            return rays.map(|(o, d)| self.cast_ray(o, d, max));
+        }
+        let near = (self.aabbs.iter().enumerate()).fold(0u64, |m, (i, b)| {
+            m | u64::from(self.may_reach(b, centre, spread, max)) << i
+        });
+        rays.map(|(origin, dir)| {
+            let mut best: Option<(f32, usize)> = None;
+            let mut limit = max;
+            let mut left = near;
+            while left != 0 {
+                let i = left.trailing_zeros() as usize;
+                left &= left - 1;
+                self.cast_ray_at(i, origin, dir, max, &mut best, &mut limit);
+            }
+            best
+        })
+    }
+
+    /// [`Scene::cast_ray`]'s step for solid `i`: asks it when it may be within `max` of
+    /// `origin`, and takes its hit within `limit` as the nearest so far.
+    #[inline(always)]
+    fn cast_ray_at(
+        &self,
+        i: usize,
+        origin: Point2<f32>,
+        dir: Vector2<f32>,
+        max: f32,
+        best: &mut Option<(f32, usize)>,
+        limit: &mut f32,
+    ) {
+        if !self.may_reach(&self.aabbs[i], origin, 0.0, max) {
+            return;
+        }
+        if let Some(toi) = self.prims[i].cast(origin, dir, *limit) {
+            *best = Some((toi, i));
+            *limit = toi;
+        }
     }
 
     /// A fan of rays from one `origin`, the ray `k` along `(dx[k], dy[k])`: the time of impact
@@ -402,6 +448,44 @@ mod tests {
         assert!(s
             .cast_ray(Point2::new(0.3, 0.5), Vector2::new(1.0, 0.0), 0.5)
             .is_none());
+    }
+
+    /// The rays cast together with their solids found once give each ray's own
+    /// [`Scene::cast_ray`] hit, to the bit, near walls, corners and obstacles, for origins
+    /// spread up to the bound given (and a NaN centre).
+    #[test]
+    fn rays_cast_together_hit_what_each_hits() {
+        let mut rnd = crate::testing::uniform(0x51ed_270b);
+        for world in [
+            WorldSpec::fig4(),
+            WorldSpec::from_toml(crate::world::OBSTACLES).unwrap(),
+        ] {
+            let s = Scene::new(&world);
+            let mut hits = 0;
+            for k in 0..20_000 {
+                let centre = if k == 0 {
+                    Point2::new(f32::NAN, 0.5)
+                } else {
+                    Point2::new(1.1 * rnd() - 0.05, 1.1 * rnd() - 0.05)
+                };
+                let rays: [_; 8] = std::array::from_fn(|_| {
+                    let (a, r, b) = (6.3 * rnd(), 0.03 * rnd(), 6.3 * rnd());
+                    let o = centre + Vector2::new(a.cos(), a.sin()) * r;
+                    (o, Vector2::new(b.cos(), b.sin()))
+                });
+                let max = [0.05, 0.3][k % 2];
+                let together = s.cast_rays(centre, 0.03, rays, max);
+                for ((o, d), got) in rays.into_iter().zip(together) {
+                    let want = s.cast_ray(o, d, max);
+                    assert_eq!(
+                        got.map(|(t, i)| (t.to_bits(), i)),
+                        want.map(|(t, i)| (t.to_bits(), i))
+                    );
+                    hits += usize::from(want.is_some());
+                }
+            }
+            assert!(hits > 10_000, "too few hits: {hits}");
+        }
     }
 
     #[test]
