@@ -74,7 +74,7 @@ impl Primitive {
     /// The times of impact of a fan of rays from one `origin`, the ray `k` along
     /// `(dx[k], dy[k])`, within `max`, into `out[k]` (+inf for no hit); and whether any ray
     /// enters the primitive (a time of impact not beyond `max`, or a NaN), found in the same
-    /// loop. `bounds` are the fan's ([`FanBounds::of`]): a box that lies beyond a side of the
+    /// loop. `heading` is the fan's ([`FanHeading::of`]): a box that lies beyond a side of the
     /// origin that no ray of the fan heads towards is missed by every ray without a test (as
     /// the slab test finds: the times of impact on that axis are all negative, or the ray is
     /// parallel to it outside the slab). Inlined as
@@ -85,7 +85,7 @@ impl Primitive {
         origin: Point2<f32>,
         dx: &[f32],
         dy: &[f32],
-        bounds: FanBounds,
+        heading: FanHeading,
         max: f32,
         out: &mut [f32],
     ) -> bool {
@@ -93,8 +93,9 @@ impl Primitive {
         let (dx, dy) = (&dx[..n], &dy[..n]);
         let from = self.from(origin);
         if let FromOrigin::Aabb { o, half } = from {
-            let away = (0..2)
-                .any(|i| (o[i] > half[i] && bounds.up[i]) || (o[i] < -half[i] && bounds.down[i]));
+            let away = (0..2).any(|i| {
+                (o[i] > half[i] && heading.plus[i]) || (o[i] < -half[i] && heading.minus[i])
+            });
             if away {
                 out.fill(f32::INFINITY);
                 return false;
@@ -142,37 +143,39 @@ impl Primitive {
 /// ray's direction is at or above zero there, and whether every one is at or below (a NaN is
 /// neither, so its ray is tested).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FanBounds {
-    /// Per axis, whether no direction is below zero.
-    pub up: [bool; 2],
-    /// Per axis, whether no direction is above zero.
-    pub down: [bool; 2],
+pub struct FanHeading {
+    /// Per axis, whether no direction is below zero: every ray heads towards plus or along
+    /// the axis.
+    pub plus: [bool; 2],
+    /// Per axis, whether no direction is above zero: every ray heads towards minus or along
+    /// the axis.
+    pub minus: [bool; 2],
 }
 
-impl FanBounds {
-    /// The bounds of the fan of directions `(dx[k], dy[k])`: counts in one loop, which
+impl FanHeading {
+    /// Which way the fan of directions `(dx[k], dy[k])` heads: counts in one loop, which
     /// vectorises.
     #[inline(always)]
     pub fn of(dx: &[f32], dy: &[f32]) -> Self {
         let n = dx.len();
         let dy = &dy[..n];
         if u32::try_from(n).is_err() {
-            // Counts of `u32` (which vectorise eight to a vector) would overflow: no bound.
+            // Counts of `u32` (which vectorise eight to a vector) would overflow: no heading.
             return Self {
-                up: [false; 2],
-                down: [false; 2],
+                plus: [false; 2],
+                minus: [false; 2],
             };
         }
-        let (mut up, mut down) = ([0u32; 2], [0u32; 2]);
+        let (mut plus, mut minus) = ([0u32; 2], [0u32; 2]);
         for k in 0..n {
-            up[0] += u32::from(dx[k] >= 0.0);
-            up[1] += u32::from(dy[k] >= 0.0);
-            down[0] += u32::from(dx[k] <= 0.0);
-            down[1] += u32::from(dy[k] <= 0.0);
+            plus[0] += u32::from(dx[k] >= 0.0);
+            plus[1] += u32::from(dy[k] >= 0.0);
+            minus[0] += u32::from(dx[k] <= 0.0);
+            minus[1] += u32::from(dy[k] <= 0.0);
         }
         Self {
-            up: up.map(|c| c as usize == n),
-            down: down.map(|c| c as usize == n),
+            plus: plus.map(|c| c as usize == n),
+            minus: minus.map(|c| c as usize == n),
         }
     }
 }
@@ -366,8 +369,8 @@ mod tests {
                 }
                 for max in [0.05f32, 4.0] {
                     let mut fan = vec![0.0; n];
-                    let bounds = FanBounds::of(&dx, &dy);
-                    let entered = p.cast_fan(origin, &dx, &dy, bounds, max, &mut fan);
+                    let heading = FanHeading::of(&dx, &dy);
+                    let entered = p.cast_fan(origin, &dx, &dy, heading, max, &mut fan);
                     assert_eq!(entered, !fan.iter().all(|&t| t > max), "entered");
                     for k in 0..n {
                         let dir = Vector2::new(dx[k], dy[k]);

@@ -6,7 +6,7 @@ use parry2d::bounding_volume::Aabb;
 use parry2d::query;
 use parry2d::shape::{Ball, SharedShape};
 
-use crate::ray::{FanBounds, Primitive};
+use crate::ray::{FanHeading, Primitive};
 use crate::world::{Obstacle, Rgb, WorldSpec};
 
 /// Wall thickness (m); walls lie outside the arena, so the arena is exactly `size`.
@@ -224,14 +224,14 @@ impl Scene {
         assert_eq!(dy.len(), n, "one y per x");
         out.resize(n * self.prims.len(), f32::INFINITY);
         entered.resize(self.prims.len(), false);
-        let bounds = FanBounds::of(dx, dy);
+        let heading = FanHeading::of(dx, dy);
         for ((p, out), e) in self
             .prims
             .iter()
             .zip(out.chunks_exact_mut(n.max(1)))
             .zip(entered.iter_mut())
         {
-            *e = p.cast_fan(origin, dx, dy, bounds, max, out);
+            *e = p.cast_fan(origin, dx, dy, heading, max, out);
         }
     }
 
