@@ -219,23 +219,10 @@ impl Camera {
         self.render_frame(scene, world, pose, light, out, pack_row, true);
     }
 
-    /// [`Camera::render_baseline`] with every frame on the general path, never on the one that
-    /// takes each column's nearest solid alone: the reference that path is tested against.
-    #[cfg(test)]
-    fn render_general(
-        &mut self,
-        scene: &Scene,
-        world: &WorldSpec,
-        pose: &Pose,
-        light: [f32; 2],
-        out: &mut [u8],
-    ) {
-        self.render_frame(scene, world, pose, light, out, pack_row, false);
-    }
-
     /// The renderer's body, inlined into each target's version of [`render_dispatched`], which
     /// passes its target's row packing; `nearest_allowed` false keeps every frame on the
-    /// general path (tests).
+    /// general path, never on the one that takes each column's nearest solid alone (the
+    /// reference the tests hold that path to).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn render_frame(
@@ -298,25 +285,27 @@ impl Camera {
             h,
             origin: [pose.x, pose.y],
         };
-        for (i, solid) in solids.iter().enumerate().filter(|_| !nearest_only) {
-            let at = i * w..(i + 1) * w;
-            if !seen[i] {
-                continue;
+        if !nearest_only {
+            for (i, solid) in solids.iter().enumerate() {
+                let at = i * w..(i + 1) * w;
+                if !seen[i] {
+                    continue;
+                }
+                let colour = solid.colour.map(|v| v as f32);
+                solid_columns(
+                    &look(solid),
+                    &lit,
+                    |_| colour,
+                    &self.toi[at.clone()],
+                    &self.columns[..w],
+                    &self.dir_x[..w],
+                    &self.dir_y[..w],
+                    &mut per.z[at.clone()],
+                    &mut per.r0[at.clone()],
+                    &mut per.r1[at.clone()],
+                    &mut per.colour[at],
+                );
             }
-            let colour = solid.colour.map(|v| v as f32);
-            solid_columns(
-                &look(solid),
-                &lit,
-                |_| colour,
-                &self.toi[at.clone()],
-                &self.columns[..w],
-                &self.dir_x[..w],
-                &self.dir_y[..w],
-                &mut per.z[at.clone()],
-                &mut per.r0[at.clone()],
-                &mut per.r1[at.clone()],
-                &mut per.colour[at],
-            );
         }
         // Per column, the floor term of the squared distance to the light of a ground point
         // `along` metres down the ray: |cam + along * dir - L|^2 = A + along * (B_c + along).
@@ -384,34 +373,35 @@ impl Camera {
                     &mut one.colour[..w],
                 );
             }
-        }
-        for i in (0..n).filter(|&i| !nearest_only && entered.solids[i]) {
-            // Columns past `w` read the next solid's first ones, or the padding: results no one
-            // reads.
-            let at = i * w..i * w + w8;
-            let (t, r0, r1, z, colour) = (
-                &toi_padded[at.clone()],
-                &per.r0[at.clone()],
-                &per.r1[at.clone()],
-                &per.z[at.clone()],
-                &per.colour[at],
-            );
-            let (from, to) = (&*one, &mut *next);
-            select_entered(
-                t,
-                max,
-                (r0, r1, z, colour),
-                count,
-                &from.r0,
-                &from.r1,
-                &from.z,
-                &from.colour,
-                &mut to.r0,
-                &mut to.r1,
-                &mut to.z,
-                &mut to.colour,
-            );
-            std::mem::swap(&mut one, &mut next);
+        } else {
+            for i in (0..n).filter(|&i| entered.solids[i]) {
+                // Columns past `w` read the next solid's first ones, or the padding: results no
+                // one reads.
+                let at = i * w..i * w + w8;
+                let (t, r0, r1, z, colour) = (
+                    &toi_padded[at.clone()],
+                    &per.r0[at.clone()],
+                    &per.r1[at.clone()],
+                    &per.z[at.clone()],
+                    &per.colour[at],
+                );
+                let (from, to) = (&*one, &mut *next);
+                select_entered(
+                    t,
+                    max,
+                    (r0, r1, z, colour),
+                    count,
+                    &from.r0,
+                    &from.r1,
+                    &from.z,
+                    &from.colour,
+                    &mut to.r0,
+                    &mut to.r1,
+                    &mut to.z,
+                    &mut to.colour,
+                );
+                std::mem::swap(&mut one, &mut next);
+            }
         }
         let count = &count[..w];
         let (one_r0, one_r1, one_z, one_colour) =
@@ -1379,8 +1369,9 @@ mod tests {
         }
     }
 
-    /// Renders `world` at each pose with the renderer and with the general path alone, and
-    /// checks that they agree; returns the last image.
+    /// Renders `world` at each pose with the renderer and with the general path alone (the
+    /// baseline renderer with `nearest_allowed` false), and checks that they agree; returns
+    /// the last image.
     fn agrees_with_the_general_path(world: &WorldSpec, poses: &[Pose]) -> Vec<u8> {
         let scene = Scene::new(world);
         let mut cam = Camera::new(CameraParams::default());
@@ -1393,7 +1384,7 @@ mod tests {
         for light in [[0.5, 0.85], [0.15, 0.2]] {
             for pose in poses {
                 cam.render(&scene, world, pose, light, &mut img);
-                general.render_general(&scene, world, pose, light, &mut reference);
+                general.render_frame(&scene, world, pose, light, &mut reference, pack_row, false);
                 assert!(
                     img == reference,
                     "{}: {pose:?}, light {light:?}",
