@@ -10,10 +10,11 @@
 //! solid the column's ray enters is painted far to near over its vertical extent, and the
 //! light is depth-tested against them pixel by pixel.
 
-use nalgebra::Point2;
+use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use crate::pixels::{pack_row, pixel};
+use crate::ray::FanCone;
 use crate::robot::{wrap_angle, Pose};
 use crate::scene::{Scene, Solid};
 use crate::world::{Illumination, Rgb, WorldSpec};
@@ -249,10 +250,17 @@ impl Camera {
         // The first row at or below the horizon.
         let split = row_index(horizon, h) as usize;
         fan_directions(pose.theta, &self.fan, &mut self.dir_x, &mut self.dir_y);
+        // The leftmost column's ray and the rightmost's bound the fan (its angles fall from
+        // left to right, over less than a half-turn).
+        let cone = (w > 0).then(|| FanCone {
+            right: Vector2::new(self.dir_x[w - 1], self.dir_y[w - 1]),
+            left: Vector2::new(self.dir_x[0], self.dir_y[0]),
+        });
         scene.cast_fan(
             origin,
             &self.dir_x,
             &self.dir_y,
+            cone,
             max,
             &mut self.toi,
             &mut self.entered.solids,

@@ -79,6 +79,10 @@ impl Primitive {
     /// the slab test finds: the times of impact on that axis are all negative, or the ray is
     /// parallel to it outside the slab). Inlined as
     /// [`Scene::cast_fan`](crate::scene::Scene::cast_fan) is.
+    ///
+    /// With a `cone` (the fan's edge rays, [`FanCone`]), a box that lies beyond one of its
+    /// edges is missed by every ray without a test too.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn cast_fan(
         &self,
@@ -86,6 +90,7 @@ impl Primitive {
         dx: &[f32],
         dy: &[f32],
         heading: FanHeading,
+        cone: Option<FanCone>,
         max: f32,
         out: &mut [f32],
     ) -> bool {
@@ -96,7 +101,7 @@ impl Primitive {
             let away = (0..2).any(|i| {
                 (o[i] > half[i] && heading.plus[i]) || (o[i] < -half[i] && heading.minus[i])
             });
-            if away {
+            if away || cone.is_some_and(|c| c.passes_box(o, half)) {
                 out.fill(f32::INFINITY);
                 return false;
             }
@@ -177,6 +182,46 @@ impl FanHeading {
             plus: plus.map(|c| c as usize == n),
             minus: minus.map(|c| c as usize == n),
         }
+    }
+}
+
+/// A fan's edge rays, for [`Primitive::cast_fan`]: the caller's promise that every ray of the
+/// fan heads counter-clockwise from `right` and clockwise from `left` (to within the rounding
+/// of its directions), less than a half-turn from `right` to `left`, as the camera's columns do
+/// (its leftmost and rightmost columns' rays).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FanCone {
+    /// The fan's most clockwise ray.
+    pub right: Vector2<f32>,
+    /// The fan's most counter-clockwise ray.
+    pub left: Vector2<f32>,
+}
+
+/// How far beyond a fan's edge ray a box must lie for [`FanCone::passes_box`] to say that no
+/// ray of the fan meets it: this fraction of the box's corners' distance from the origin
+/// (as `|x| + |y|`, at least the Euclidean distance) plus [`CONE_MARGIN_ABS`]. A box that far
+/// beyond the edge misses every ray of the fan by at least some 1e-3 rad and 1e-5 m, and the
+/// slab test's rounding (a few `f32` ulps of metre-scale values, about 1e-7 m) cannot make such
+/// a ray hit it; the directions' own rounding (about 6e-8 rad) is smaller still.
+pub const CONE_MARGIN: f32 = 1e-3;
+/// See [`CONE_MARGIN`] (m).
+pub const CONE_MARGIN_ABS: f32 = 1e-5;
+
+impl FanCone {
+    /// Whether the box `[-half, half]` lies, seen from `o` (the origin in the box's frame,
+    /// which is the world's turned by nothing), beyond the cone's right or left edge by the
+    /// margin: every corner `p - o` clockwise of `right` (`cross(right, p - o) < 0`) or
+    /// counter-clockwise of `left` (`cross(left, p - o) > 0`). Over the four corners the cross
+    /// product with `e` is `k +- s`, `k = e.y o.x - e.x o.y`, `s = |e.x| half.y + |e.y| half.x`,
+    /// and `|o.x| + half.x + |o.y| + half.y` bounds every corner's distance. False for a NaN.
+    #[inline(always)]
+    pub fn passes_box(&self, o: Vector2<f32>, half: Vector2<f32>) -> bool {
+        let reach = o.x.abs() + half.x + o.y.abs() + half.y;
+        let margin = CONE_MARGIN * reach + CONE_MARGIN_ABS;
+        let k = |e: Vector2<f32>| e.y * o.x - e.x * o.y;
+        let s = |e: Vector2<f32>| e.x.abs() * half.y + e.y.abs() * half.x;
+        let (r, l) = (self.right, self.left);
+        (k(r) + s(r) < -margin) | (k(l) - s(l) > margin)
     }
 }
 
@@ -323,7 +368,7 @@ mod tests {
             ),
         ];
         let mut rnd = crate::testing::uniform(0x9e37_79b9);
-        let mut checked = 0;
+        let (mut checked, mut culled) = (0, 0);
         for (shape, iso) in &shapes {
             let p = Primitive::of(shape, iso).unwrap();
             let t = iso.translation.vector;
@@ -367,10 +412,18 @@ mod tests {
                     dx.push(c);
                     dy.push(s);
                 }
+                // A narrow fan in angular order has its edge rays as a cone.
+                let cone = (j % 2 == 1 && axis >= 4).then(|| FanCone {
+                    right: Vector2::new(dx[0], dy[0]),
+                    left: Vector2::new(dx[n - 1], dy[n - 1]),
+                });
+                if let (Some(c), FromOrigin::Aabb { o, half }) = (cone, p.from(origin)) {
+                    culled += usize::from(c.passes_box(o, half));
+                }
                 for max in [0.05f32, 4.0] {
                     let mut fan = vec![0.0; n];
                     let heading = FanHeading::of(&dx, &dy);
-                    let entered = p.cast_fan(origin, &dx, &dy, heading, max, &mut fan);
+                    let entered = p.cast_fan(origin, &dx, &dy, heading, cone, max, &mut fan);
                     assert_eq!(entered, !fan.iter().all(|&t| t > max), "entered");
                     for k in 0..n {
                         let dir = Vector2::new(dx[k], dy[k]);
@@ -389,5 +442,73 @@ mod tests {
             }
         }
         assert!(checked > 100_000, "too few hits checked: {checked}");
+        assert!(culled > 500, "too few boxes passed by a cone: {culled}");
+    }
+
+    /// Fans whose edge ray grazes a corner of a box, from either side and by angles down to
+    /// nothing, each ray cast as parry2d casts it: the cone skips the box only where every ray
+    /// misses it, and it does skip it when the fan passes it by clearly.
+    #[test]
+    fn fans_grazing_a_corner_hit_what_parry_hits() {
+        let (shape, iso) = (
+            SharedShape::cuboid(0.025, 0.55),
+            Isometry2::translation(1.025, 0.5),
+        );
+        let p = Primitive::of(&shape, &iso).unwrap();
+        let h = shape.as_cuboid().unwrap().half_extents;
+        let mut rnd = crate::testing::uniform(0x51_7cc1);
+        let (mut culled, mut hits) = (0, 0);
+        for _ in 0..3000 {
+            let origin = Point2::new(0.02 + 0.96 * rnd(), 0.02 + 0.96 * rnd());
+            let corner = iso.translation.vector
+                + Vector2::new(h.x * (2.0 * (rnd() < 0.5) as u8 as f32 - 1.0), h.y)
+                    .component_mul(&Vector2::new(1.0, 2.0 * (rnd() < 0.5) as u8 as f32 - 1.0));
+            let to = corner - origin.coords;
+            let at = to.y.atan2(to.x);
+            for delta in [
+                -1e-2f32, -2e-3, -1e-3, -2e-4, -1e-6, 0.0, 1e-6, 2e-4, 1e-3, 2e-3, 1e-2,
+            ] {
+                let n = 16;
+                let width = 0.3 * rnd();
+                // The corner on the fan's right edge (the fan turning away from it
+                // counter-clockwise) or on its left edge, `delta` outside the fan.
+                let right_edge = rnd() < 0.5;
+                let from = if right_edge {
+                    at - delta
+                } else {
+                    at + delta - width
+                };
+                let (dx, dy): (Vec<f32>, Vec<f32>) = (0..n)
+                    .map(|k| (from + width * k as f32 / (n - 1) as f32).sin_cos())
+                    .map(|(s, c)| (c, s))
+                    .unzip();
+                let cone = FanCone {
+                    right: Vector2::new(dx[0], dy[0]),
+                    left: Vector2::new(dx[n - 1], dy[n - 1]),
+                };
+                if let FromOrigin::Aabb { o, half } = p.from(origin) {
+                    culled += usize::from(cone.passes_box(o, half));
+                }
+                let mut fan = vec![0.0; n];
+                let heading = FanHeading::of(&dx, &dy);
+                let entered = p.cast_fan(origin, &dx, &dy, heading, Some(cone), 4.0, &mut fan);
+                assert_eq!(entered, !fan.iter().all(|&t| t > 4.0), "entered");
+                for k in 0..n {
+                    let dir = Vector2::new(dx[k], dy[k]);
+                    let want = shape.cast_ray(&iso, &Ray::new(origin, dir), 4.0, true);
+                    let got = (fan[k] <= 4.0).then_some(fan[k]);
+                    assert_eq!(
+                        got.map(f32::to_bits),
+                        want.map(f32::to_bits),
+                        "{origin} {dir} delta {delta}"
+                    );
+                    hits += usize::from(want.is_some());
+                }
+            }
+        }
+        assert!(
+            culled > 1000 && hits > 50_000,
+            "culled {culled}, hits {hits}"
+        );
     }
 }

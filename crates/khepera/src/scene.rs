@@ -6,7 +6,7 @@ use parry2d::bounding_volume::Aabb;
 use parry2d::query;
 use parry2d::shape::{Ball, SharedShape};
 
-use crate::ray::{FanHeading, Primitive};
+use crate::ray::{FanCone, FanHeading, Primitive};
 use crate::world::{Obstacle, Rgb, WorldSpec};
 
 /// Wall thickness (m); walls lie outside the arena, so the arena is exactly `size`.
@@ -210,12 +210,17 @@ impl Scene {
     /// once (the camera's columns); and into `entered[i]` whether any ray enters solid `i` (a
     /// time of impact not beyond `max`, or a NaN). Inlined, so that the camera's version for
     /// each target has its own (the kernels vectorise across rays).
+    ///
+    /// `cone`, when given, is the fan's edge rays ([`FanCone`]): a box beyond one of them is
+    /// skipped as missed by every ray.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn cast_fan(
         &self,
         origin: Point2<f32>,
         dx: &[f32],
         dy: &[f32],
+        cone: Option<FanCone>,
         max: f32,
         out: &mut Vec<f32>,
         entered: &mut Vec<bool>,
@@ -231,7 +236,7 @@ impl Scene {
             .zip(out.chunks_exact_mut(n.max(1)))
             .zip(entered.iter_mut())
         {
-            *e = p.cast_fan(origin, dx, dy, heading, max, out);
+            *e = p.cast_fan(origin, dx, dy, heading, cone, max, out);
         }
     }
 

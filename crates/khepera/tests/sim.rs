@@ -375,7 +375,7 @@ proptest! {
             .map(|(s, c)| (c, s))
             .unzip();
         let (mut fan, mut entered) = (Vec::new(), Vec::new());
-        scene.cast_fan(o, &dx, &dy, 4.0, &mut fan, &mut entered);
+        scene.cast_fan(o, &dx, &dy, None, 4.0, &mut fan, &mut entered);
         for (i, solid) in scene.solids().iter().enumerate() {
             prop_assert_eq!(entered[i], fan[i * n..(i + 1) * n].iter().any(|&t| t <= 4.0), "solid {} entered", i);
             for k in 0..n {
