@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::pixels::{pack_row, pixel};
 use crate::ray::FanCone;
-use crate::robot::{wrap_angle, Pose};
+use crate::robot::{wrap_angle, Pose, Turn};
 use crate::scene::{Scene, Solid};
 use crate::world::{Illumination, Rgb, WorldSpec};
 
@@ -203,7 +203,26 @@ impl Camera {
         light: [f32; 2],
         out: &mut [u8],
     ) {
-        render_dispatched(self, scene, world, pose, light, out);
+        self.render_turned(scene, world, pose, &Turn::of(pose.theta), light, out);
+    }
+
+    /// [`Camera::render`] given the heading's [`Turn`] (`Turn::of(pose.theta)`), which the
+    /// simulator takes once a step for the IR sensors, the camera and the motion.
+    pub fn render_turned(
+        &mut self,
+        scene: &Scene,
+        world: &WorldSpec,
+        pose: &Pose,
+        turn: &Turn,
+        light: [f32; 2],
+        out: &mut [u8],
+    ) {
+        debug_assert_eq!(
+            turn.theta.to_bits(),
+            pose.theta.to_bits(),
+            "the pose's turn"
+        );
+        render_dispatched(self, scene, world, pose, turn, light, out);
     }
 
     /// [`Camera::render`] on the baseline target only: the reference that its
@@ -217,7 +236,8 @@ impl Camera {
         light: [f32; 2],
         out: &mut [u8],
     ) {
-        self.render_frame(scene, world, pose, light, out, pack_row, true);
+        let turn = Turn::of(pose.theta);
+        self.render_frame(scene, world, pose, &turn, light, out, pack_row, true);
     }
 
     /// The renderer's body, inlined into each target's version of [`render_dispatched`], which
@@ -231,6 +251,7 @@ impl Camera {
         scene: &Scene,
         world: &WorldSpec,
         pose: &Pose,
+        turn: &Turn,
         light: [f32; 2],
         out: &mut [u8],
         pack: impl Fn(&[u32], &mut [u8]),
@@ -249,7 +270,7 @@ impl Camera {
         };
         // The first row at or below the horizon.
         let split = row_index(horizon, h) as usize;
-        fan_directions(pose.theta, &self.fan, &mut self.dir_x, &mut self.dir_y);
+        fan_directions(turn.f64, &self.fan, &mut self.dir_x, &mut self.dir_y);
         // The leftmost column's ray and the rightmost's bound the fan (its angles fall from
         // left to right, over less than a half-turn).
         let cone = (w > 0).then(|| FanCone {
@@ -538,7 +559,7 @@ impl Camera {
             pack(px, row);
         }
         let mut glow = std::mem::take(&mut self.glow);
-        self.draw_light(world, pose, light, &mut glow, out);
+        self.draw_light(world, pose, turn.f32, light, &mut glow, out);
         self.glow = glow;
     }
 
@@ -576,13 +597,13 @@ impl Camera {
         &self,
         world: &WorldSpec,
         pose: &Pose,
+        (s, c): (f32, f32),
         light: [f32; 2],
         scratch: &mut GlowScratch,
         out: &mut [u8],
     ) {
         let (w, h) = (self.params.width, self.params.height);
         let (dx, dy) = (light[0] - pose.x, light[1] - pose.y);
-        let (s, c) = pose.theta.sin_cos();
         let forward = c * dx + s * dy;
         let lateral = -s * dx + c * dy;
         if forward <= 1e-3 {
@@ -699,8 +720,7 @@ impl Camera {
 /// same bits in every target's version, and so does the heading's `sin_cos`, glibc's `sincos`
 /// in each (`sincos_is_sin_and_cos` if LLVM ever calls `sin` and `cos` apart).
 #[inline(always)]
-fn fan_directions(theta: f32, fan: &[(f64, f64)], dir_x: &mut [f32], dir_y: &mut [f32]) {
-    let (s0, c0) = f64::from(theta).sin_cos();
+fn fan_directions((s0, c0): (f64, f64), fan: &[(f64, f64)], dir_x: &mut [f32], dir_y: &mut [f32]) {
     let w = fan.len();
     let (dir_x, dir_y) = (&mut dir_x[..w], &mut dir_y[..w]);
     for c in 0..w {
@@ -906,14 +926,15 @@ fn render_dispatched(
     scene: &Scene,
     world: &WorldSpec,
     pose: &Pose,
+    turn: &Turn,
     light: [f32; 2],
     out: &mut [u8],
 ) {
     multiversion::target::match_target! {
-        "x86_64+avx2" => cam.render_frame(scene, world, pose, light, out, |px, row| {
+        "x86_64+avx2" => cam.render_frame(scene, world, pose, turn, light, out, |px, row| {
             crate::pixels::pack_row_avx2(px, row)
         }, true),
-        _ => cam.render_frame(scene, world, pose, light, out, pack_row, true),
+        _ => cam.render_frame(scene, world, pose, turn, light, out, pack_row, true),
     }
 }
 
@@ -1273,7 +1294,7 @@ mod tests {
             for cam in &cams {
                 let w = cam.columns.len();
                 let (mut dx, mut dy) = (vec![0.0; w], vec![0.0; w]);
-                fan_directions(theta, &cam.fan, &mut dx, &mut dy);
+                fan_directions(f64::from(theta).sin_cos(), &cam.fan, &mut dx, &mut dy);
                 for (c, &(a, _)) in cam.columns.iter().enumerate() {
                     let (s, co) = (f64::from(theta) + f64::from(a)).sin_cos();
                     for (got, exact) in [(dx[c], co), (dy[c], s)] {
@@ -1392,7 +1413,16 @@ mod tests {
         for light in [[0.5, 0.85], [0.15, 0.2]] {
             for pose in poses {
                 cam.render(&scene, world, pose, light, &mut img);
-                general.render_frame(&scene, world, pose, light, &mut reference, pack_row, false);
+                general.render_frame(
+                    &scene,
+                    world,
+                    pose,
+                    &Turn::of(pose.theta),
+                    light,
+                    &mut reference,
+                    pack_row,
+                    false,
+                );
                 assert!(
                     img == reference,
                     "{}: {pose:?}, light {light:?}",

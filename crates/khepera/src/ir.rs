@@ -111,12 +111,19 @@ pub fn sensor_ray(pose: &Pose, i: usize) -> (Point2<f32>, Vector2<f32>) {
     sensor_ray_turned(pose, pose.theta.sin_cos(), i)
 }
 
-/// [`sensor_ray`] given `pose.theta.sin_cos()`, which all eight sensors share.
+/// [`sensor_ray`] given `pose.theta.sin_cos()`, which all eight sensors share; a sensor that
+/// faces the heading (its angle `pose.theta + 0`, the heading's own bits unless the heading is
+/// -0) takes it as its direction too.
 fn sensor_ray_turned(pose: &Pose, (s, c): (f32, f32), i: usize) -> (Point2<f32>, Vector2<f32>) {
     let (sx, sy, deg) = IR_POSES[i];
     let origin = Point2::new(pose.x + c * sx - s * sy, pose.y + s * sx + c * sy);
     let a = pose.theta + deg.to_radians();
-    (origin, Vector2::new(a.cos(), a.sin()))
+    let (sa, ca) = if a.to_bits() == pose.theta.to_bits() {
+        (s, c)
+    } else {
+        a.sin_cos()
+    };
+    (origin, Vector2::new(ca, sa))
 }
 
 /// Reads all eight sensors; noise is drawn from `rng` (sensor order), none when `noise == 0`.
@@ -126,9 +133,19 @@ pub fn read<R: Rng + ?Sized>(
     p: &IrParams,
     rng: &mut R,
 ) -> [IrReading; IR_COUNT] {
+    read_turned(scene, pose, pose.theta.sin_cos(), p, rng)
+}
+
+/// [`read`] given `pose.theta.sin_cos()` ([`Turn`](crate::robot::Turn)'s `f32`).
+pub fn read_turned<R: Rng + ?Sized>(
+    scene: &Scene,
+    pose: &Pose,
+    turn: (f32, f32),
+    p: &IrParams,
+    rng: &mut R,
+) -> [IrReading; IR_COUNT] {
     let normal =
         (p.noise > 0.0).then(|| Normal::new(0.0f32, p.noise * p.max_value).expect("finite sd"));
-    let turn = pose.theta.sin_cos();
     let rays: [_; IR_COUNT] = std::array::from_fn(|i| sensor_ray_turned(pose, turn, i));
     let centre = Point2::new(pose.x, pose.y);
     let hits = scene.cast_rays(centre, SENSOR_SPREAD, rays, p.range);

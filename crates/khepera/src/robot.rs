@@ -52,22 +52,59 @@ pub fn wrap_angle(a: f32) -> f32 {
     a
 }
 
+/// A heading's sine and cosine, taken once for everything that turns by it in a step: in
+/// `f32` (`theta.sin_cos()`: the IR sensors' placement, the light's bearing in the image) and
+/// in `f64` (`f64::from(theta).sin_cos()`: the camera's fan, the motion's arc). The same bits
+/// as each caller's own call (a pure function of `theta`); [`Turn::of`] is the one place that
+/// takes them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Turn {
+    /// The heading (rad).
+    pub theta: f32,
+    /// `theta.sin_cos()`.
+    pub f32: (f32, f32),
+    /// `f64::from(theta).sin_cos()`.
+    pub f64: (f64, f64),
+}
+
+impl Turn {
+    /// The sines and cosines of `theta`.
+    pub fn of(theta: f32) -> Self {
+        Self {
+            theta,
+            f32: theta.sin_cos(),
+            f64: f64::from(theta).sin_cos(),
+        }
+    }
+}
+
 /// The pose after driving the wheels at `v_left`, `v_right` (m/s) for `dt` seconds, ignoring
 /// obstacles: the exact arc of a differential drive (a straight line when the speeds agree).
 pub fn integrate(p: Pose, v_left: f32, v_right: f32, dt: f32, separation: f32) -> Pose {
+    let turn = f64::from(p.theta).sin_cos();
+    integrate_turned(p, turn, v_left, v_right, dt, separation)
+}
+
+/// [`integrate`] given `f64::from(p.theta).sin_cos()` ([`Turn`]'s `f64`), which the camera
+/// takes of the same pose.
+pub fn integrate_turned(
+    p: Pose,
+    (s, c): (f64, f64),
+    v_left: f32,
+    v_right: f32,
+    dt: f32,
+    separation: f32,
+) -> Pose {
     let v = 0.5 * (v_left + v_right);
     let w = (v_right - v_left) / separation;
     let (x, y, th) = (p.x as f64, p.y as f64, p.theta as f64);
     let (v, w, dt) = (v as f64, w as f64, dt as f64);
     let th2 = th + w * dt;
     let (nx, ny) = if (w * dt).abs() < 1e-9 {
-        (x + v * dt * th.cos(), y + v * dt * th.sin())
+        (x + v * dt * c, y + v * dt * s)
     } else {
         let r = v / w;
-        (
-            x + r * (th2.sin() - th.sin()),
-            y - r * (th2.cos() - th.cos()),
-        )
+        (x + r * (th2.sin() - s), y - r * (th2.cos() - c))
     };
     Pose {
         x: nx as f32,

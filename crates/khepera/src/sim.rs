@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::camera::{Camera, CameraParams};
 use crate::ir::{self, IrParams, IrReading, IR_COUNT};
-use crate::robot::{integrate, wrap_angle, Pose, RobotParams};
+use crate::robot::{integrate_turned, wrap_angle, Pose, RobotParams, Turn};
 use crate::scene::Scene;
 use crate::world::WorldSpec;
 
@@ -120,6 +120,8 @@ pub struct Sim {
     camera: Camera,
     rng: ChaCha8Rng,
     pose: Pose,
+    /// The sines and cosines of the heading they were last taken of (see [`Sim::turn`]).
+    turn: Turn,
     light: [f32; 2],
     steps: u32,
     collisions: u32,
@@ -140,6 +142,7 @@ impl Sim {
             params,
             rng: ChaCha8Rng::seed_from_u64(0),
             pose: Pose::default(),
+            turn: Turn::of(0.0),
             light: [0.0; 2],
             steps: 0,
             collisions: 0,
@@ -208,10 +211,12 @@ impl Sim {
                 sanitised_commands: sanitised,
             };
         }
+        let turn = self.turn();
         let rp = &self.params.robot;
         let before = self.distance_to_light();
-        let target = integrate(
+        let target = integrate_turned(
             self.pose,
+            turn.f64,
             left * rp.max_wheel_speed,
             right * rp.max_wheel_speed,
             self.params.dt,
@@ -254,13 +259,30 @@ impl Sim {
 
     /// Reads the eight IR sensors (noise from the episode's RNG).
     pub fn read_ir(&mut self) -> [IrReading; IR_COUNT] {
-        ir::read(&self.scene, &self.pose, &self.params.ir, &mut self.rng)
+        let turn = self.turn().f32;
+        ir::read_turned(
+            &self.scene,
+            &self.pose,
+            turn,
+            &self.params.ir,
+            &mut self.rng,
+        )
     }
 
     /// Renders the camera image into `out` (rgb8, width * height * 3 bytes).
     pub fn render(&mut self, out: &mut [u8]) {
+        let turn = self.turn();
         self.camera
-            .render(&self.scene, &self.world, &self.pose, self.light, out);
+            .render_turned(&self.scene, &self.world, &self.pose, &turn, self.light, out);
+    }
+
+    /// The heading's sines and cosines, taken once per heading for the IR sensors, the camera
+    /// and the motion (the same bits as each would take).
+    fn turn(&mut self) -> Turn {
+        if self.turn.theta.to_bits() != self.pose.theta.to_bits() {
+            self.turn = Turn::of(self.pose.theta);
+        }
+        self.turn
     }
 
     /// Ground-truth pose.
