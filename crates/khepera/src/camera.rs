@@ -76,8 +76,8 @@ pub struct Camera {
     params: CameraParams,
     /// Focal length in pixels.
     focal: f32,
-    /// Per column, the ray's angle from the optical axis (positive = left) and its cosine.
-    columns: Vec<(f32, f32)>,
+    /// Per column, the cosine of the ray's angle from the optical axis ([`column_angles`]).
+    cosines: Vec<f32>,
     /// Per column, the sine and cosine of its angle in `f64`, which [`fan_directions`] rotates
     /// by the heading.
     fan: Vec<(f64, f64)>,
@@ -136,13 +136,7 @@ impl Camera {
         }
         let half = (params.hfov_deg.to_radians() / 2.0).tan();
         let focal = params.width as f32 / 2.0 / half;
-        let columns: Vec<(f32, f32)> = (0..params.width)
-            .map(|c| {
-                let x = 1.0 - 2.0 * (c as f32 + 0.5) / params.width as f32;
-                let a = (x * half).atan();
-                (a, a.cos())
-            })
-            .collect();
+        let columns = column_angles(&params);
         let horizon = params.height as f32 / 2.0;
         let floor_depth = (0..params.height)
             .map(|y| params.mount_height * focal / (y as f32 + 0.5 - horizon).max(1e-3))
@@ -165,7 +159,7 @@ impl Camera {
             toi: Vec::new(),
             sky_row: Vec::new(),
             floor_key: None,
-            columns,
+            cosines: columns.iter().map(|&(_, c)| c).collect(),
             floor_depth,
             spans: Vec::new(),
             span_count: vec![0; params.width],
@@ -326,7 +320,7 @@ impl Camera {
                     &lit,
                     |_| colour,
                     &self.toi[at.clone()],
-                    &self.columns[..w],
+                    &self.cosines[..w],
                     &self.dir_x[..w],
                     &self.dir_y[..w],
                     &mut per.z[at.clone()],
@@ -375,7 +369,7 @@ impl Camera {
                 let colour = u32::from(r) | u32::from(g) << 8 | u32::from(b) << 16;
                 select_nearest(
                     &toi[i * w..(i + 1) * w],
-                    &self.columns[..w],
+                    &self.cosines[..w],
                     max,
                     colour,
                     &mut count[..w],
@@ -393,7 +387,7 @@ impl Camera {
                     &lit,
                     |c| [0, 1, 2].map(|k| channel(colours[c], k)),
                     &from.toi[..w],
-                    &self.columns[..w],
+                    &self.cosines[..w],
                     &self.dir_x[..w],
                     &self.dir_y[..w],
                     &mut one.z[..w],
@@ -708,6 +702,18 @@ impl Camera {
     }
 }
 
+/// Per column, the ray's angle from the optical axis (positive = left) and its cosine.
+fn column_angles(params: &CameraParams) -> Vec<(f32, f32)> {
+    let half = (params.hfov_deg.to_radians() / 2.0).tan();
+    (0..params.width)
+        .map(|c| {
+            let x = 1.0 - 2.0 * (c as f32 + 0.5) / params.width as f32;
+            let a = (x * half).atan();
+            (a, a.cos())
+        })
+        .collect()
+}
+
 /// The world direction of each column's ray for a robot heading `theta`: the cosine into
 /// `dir_x`, the sine into `dir_y`, of the exact angle `theta + a` of each column's angle `a`,
 /// rounded once to `f32`. The heading's sine and cosine are rotated by each column's own
@@ -753,7 +759,7 @@ fn solid_columns(
     lit: &impl Fn(f32, f32) -> f32,
     colour: impl Fn(usize) -> [f32; 3],
     toi: &[f32],
-    columns: &[(f32, f32)],
+    cosines: &[f32],
     dir_x: &[f32],
     dir_y: &[f32],
     z_out: &mut [f32],
@@ -762,7 +768,7 @@ fn solid_columns(
     colour_out: &mut [u32],
 ) {
     let w = toi.len();
-    let (columns, dir_x, dir_y) = (&columns[..w], &dir_x[..w], &dir_y[..w]);
+    let (cosines, dir_x, dir_y) = (&cosines[..w], &dir_x[..w], &dir_y[..w]);
     let (z_out, r0_out, r1_out, colour_out) = (
         &mut z_out[..w],
         &mut r0_out[..w],
@@ -778,7 +784,7 @@ fn solid_columns(
     } = *look;
     for c in 0..w {
         let d = toi[c];
-        let z = (d * columns[c].1).max(1e-4);
+        let z = (d * cosines[c]).max(1e-4);
         z_out[c] = z;
         r0_out[c] = row_index(horizon - above / z, h);
         r1_out[c] = row_index(horizon + below / z, h);
@@ -846,14 +852,14 @@ fn select_entered(
 /// impact `t` not beyond `max`; a NaN counts as entered), marked in `count` (1 where any
 /// solid is entered), and where it does at a depth not above `from`'s, the solid's depth, time
 /// of impact and colour (`colour`, its rgb bytes packed as a pixel), elsewhere `from`'s, into
-/// `to`. The depth is the one [`solid_columns`] gives (`columns`, each column's angle and its
+/// `to`. The depth is the one [`solid_columns`] gives (`cosines`, each column's angle's
 /// cosine), and a tie goes to the later solid, as the painter's order of the general path
 /// keeps the last of equal depths. Masks into other buffers than the ones read, as in
 /// [`select_entered`]. Every slice as long as `t`.
 #[inline(always)]
 fn select_nearest(
     t: &[f32],
-    columns: &[(f32, f32)],
+    cosines: &[f32],
     max: f32,
     colour: u32,
     count: &mut [u32],
@@ -861,11 +867,11 @@ fn select_nearest(
     to: &mut NearestSoFar,
 ) {
     let w = t.len();
-    let (columns, count) = (&columns[..w], &mut count[..w]);
+    let (cosines, count) = (&cosines[..w], &mut count[..w]);
     let (from_z, from_toi, from_colour) = (&from.z[..w], &from.toi[..w], &from.colour[..w]);
     let (to_z, to_toi, to_colour) = (&mut to.z[..w], &mut to.toi[..w], &mut to.colour[..w]);
     for c in 0..w {
-        let z = (t[c] * columns[c].1).max(1e-4);
+        let z = (t[c] * cosines[c]).max(1e-4);
         let entered = u32::from(t[c] > max).wrapping_sub(1);
         count[c] |= entered & 1;
         let m = entered & u32::from(z <= from_z[c]).wrapping_neg();
@@ -1292,10 +1298,11 @@ mod tests {
         let mut worst = 0.0f64;
         for theta in headings {
             for cam in &cams {
-                let w = cam.columns.len();
+                let columns = column_angles(&cam.params);
+                let w = columns.len();
                 let (mut dx, mut dy) = (vec![0.0; w], vec![0.0; w]);
                 fan_directions(f64::from(theta).sin_cos(), &cam.fan, &mut dx, &mut dy);
-                for (c, &(a, _)) in cam.columns.iter().enumerate() {
+                for (c, &(a, _)) in columns.iter().enumerate() {
                     let (s, co) = (f64::from(theta) + f64::from(a)).sin_cos();
                     for (got, exact) in [(dx[c], co), (dy[c], s)] {
                         let err = (f64::from(got) - exact).abs();
