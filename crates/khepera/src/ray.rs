@@ -115,6 +115,41 @@ impl Primitive {
         !all_beyond
     }
 
+    /// The times of impact of `N` rays, ray `k` from `(ox[k], oy[k])` along `(dx[k], dy[k])`,
+    /// within `max` (+inf for no hit): [`Primitive::cast`]'s for each, all `N` in one loop of
+    /// lanes (the IR sensors' eight rays, each from its own sensor).
+    #[inline(always)]
+    pub fn cast_lanes<const N: usize>(
+        &self,
+        (ox, oy): (&[f32; N], &[f32; N]),
+        (dx, dy): (&[f32; N], &[f32; N]),
+        max: f32,
+    ) -> [f32; N] {
+        let origin = |k: usize| Point2::new(ox[k], oy[k]);
+        let dir = |k: usize| Vector2::new(dx[k], dy[k]);
+        // One variant's loop each, so that the match is not made per lane (loops that
+        // vectorise, where `array::from_fn` does not).
+        let mut t = [f32::INFINITY; N];
+        match self {
+            Primitive::Aabb { .. } => {
+                for (k, t) in t.iter_mut().enumerate() {
+                    *t = self.from(origin(k)).toi(dir(k), max);
+                }
+            }
+            Primitive::Obb { .. } => {
+                for (k, t) in t.iter_mut().enumerate() {
+                    *t = self.from(origin(k)).toi(dir(k), max);
+                }
+            }
+            Primitive::Disc { .. } => {
+                for (k, t) in t.iter_mut().enumerate() {
+                    *t = self.from(origin(k)).toi(dir(k), max);
+                }
+            }
+        }
+        t
+    }
+
     /// The primitive as seen from `origin`: what its kernel needs once per origin.
     #[inline(always)]
     fn from(&self, origin: Point2<f32>) -> FromOrigin {

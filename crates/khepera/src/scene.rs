@@ -170,17 +170,29 @@ impl Scene {
         let near = (self.aabbs.iter().enumerate()).fold(0u64, |m, (i, b)| {
             m | u64::from(self.may_reach(b, centre, spread, max)) << i
         });
-        rays.map(|(origin, dir)| {
-            let mut best: Option<(f32, usize)> = None;
-            let mut limit = max;
-            let mut left = near;
-            while left != 0 {
-                let i = left.trailing_zeros() as usize;
-                left &= left - 1;
-                self.cast_ray_at(i, origin, dir, max, &mut best, &mut limit);
+        // Each near solid asked for all the rays at once, in lanes. A ray whose origin is out
+        // of the solid's reach, which `cast_ray` would not ask it, finds no hit within `max`
+        // there either. As in `cast_ray`, a hit not beyond the nearest so far replaces it (of
+        // solids hit at one distance, the last), and a primitive's time of impact within that
+        // limit is its time of impact within `max` that is not beyond the limit.
+        let ox = rays.map(|(o, _)| o.x);
+        let oy = rays.map(|(o, _)| o.y);
+        let dx = rays.map(|(_, d)| d.x);
+        let dy = rays.map(|(_, d)| d.y);
+        let mut limit = [max; N];
+        let mut solid = [usize::MAX; N];
+        let mut left = near;
+        while left != 0 {
+            let i = left.trailing_zeros() as usize;
+            left &= left - 1;
+            let t = self.prims[i].cast_lanes((&ox, &oy), (&dx, &dy), max);
+            for k in 0..N {
+                let nearer = t[k] <= limit[k];
+                limit[k] = if nearer { t[k] } else { limit[k] };
+                solid[k] = if nearer { i } else { solid[k] };
             }
-            best
-        })
+        }
+        std::array::from_fn(|k| (solid[k] != usize::MAX).then_some((limit[k], solid[k])))
     }
 
     /// [`Scene::cast_ray`]'s step for solid `i`: asks it when it may be within `max` of
