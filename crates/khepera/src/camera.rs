@@ -76,12 +76,15 @@ pub struct Camera {
     params: CameraParams,
     /// Focal length in pixels.
     focal: f32,
-    /// Per column, the cosine of the ray's angle from the optical axis ([`column_angles`]).
+    /// Per column, the cosine of the ray's angle from the optical axis ([`column_angles`]),
+    /// padded with ones to whole vectors of eight columns, so that the nearest-solid path's
+    /// passes run no scalar remainder (the columns past the last compute what no one reads).
     cosines: Vec<f32>,
     /// Per column, the sine and cosine of its angle in `f64`, which [`fan_directions`] rotates
     /// by the heading.
     fan: Vec<(f64, f64)>,
-    /// Per column, the ray's direction in the world (per frame), x and y apart for the fan.
+    /// Per column, the ray's direction in the world (per frame), x and y apart for the fan;
+    /// padded as `cosines` is (the fan casts the first `width` alone).
     dir_x: Vec<f32>,
     dir_y: Vec<f32>,
     /// Per solid and column, the ray's time of impact (+inf for none; per frame).
@@ -154,12 +157,15 @@ impl Camera {
             row_index: vec![0; params.width],
             floor_lut: Box::new([0; FLOOR_LUT]),
             sky_px: 0,
-            dir_x: vec![0.0; params.width],
-            dir_y: vec![0.0; params.width],
+            dir_x: vec![0.0; params.width.next_multiple_of(8)],
+            dir_y: vec![0.0; params.width.next_multiple_of(8)],
             toi: Vec::new(),
             sky_row: Vec::new(),
             floor_key: None,
-            cosines: columns.iter().map(|&(_, c)| c).collect(),
+            cosines: (columns.iter().map(|&(_, c)| c))
+                .chain(std::iter::repeat(1.0))
+                .take(params.width.next_multiple_of(8))
+                .collect(),
             floor_depth,
             spans: Vec::new(),
             span_count: vec![0; params.width],
@@ -273,8 +279,8 @@ impl Camera {
         });
         scene.cast_fan(
             origin,
-            &self.dir_x,
-            &self.dir_y,
+            &self.dir_x[..w],
+            &self.dir_y[..w],
             cone,
             max,
             &mut self.toi,
@@ -357,7 +363,7 @@ impl Camera {
             // then what it shows there: the columns' only spans, as if each entered that
             // solid alone (`count` is 1 wherever a ray enters any).
             let nearest = &mut self.nearest;
-            nearest.resize(w);
+            nearest.resize(w8);
             let [mut from, mut to] = nearest.best.each_mut();
             from.z.fill(f32::INFINITY);
             for (i, solid) in solids
@@ -367,12 +373,14 @@ impl Camera {
             {
                 let [r, g, b] = solid.colour;
                 let colour = u32::from(r) | u32::from(g) << 8 | u32::from(b) << 16;
+                // Over whole vectors of columns: the columns past `w` read the next solid's
+                // first ones, or the padding, into entries no one reads.
                 select_nearest(
-                    &toi[i * w..(i + 1) * w],
-                    &self.cosines[..w],
+                    &toi_padded[i * w..i * w + w8],
+                    &self.cosines[..w8],
                     max,
                     colour,
-                    &mut count[..w],
+                    &mut count[..w8],
                     from,
                     to,
                 );
@@ -381,19 +389,21 @@ impl Camera {
             // Every solid entered has the first one's height, all `look` reads of a solid.
             if let Some(first) = entered.solids.iter().position(|&s| s) {
                 let channel = |v: u32, k: u32| ((v >> (8 * k)) & 0xff) as f32;
-                let colours = &from.colour[..w];
+                // Over whole vectors of columns: the columns past `w` compute from the
+                // tables' padding what no one reads.
+                let colours = &from.colour[..w8];
                 solid_columns(
                     &look(&solids[first]),
                     &lit,
                     |c| [0, 1, 2].map(|k| channel(colours[c], k)),
-                    &from.toi[..w],
-                    &self.cosines[..w],
-                    &self.dir_x[..w],
-                    &self.dir_y[..w],
-                    &mut one.z[..w],
-                    &mut one.r0[..w],
-                    &mut one.r1[..w],
-                    &mut one.colour[..w],
+                    &from.toi[..w8],
+                    &self.cosines[..w8],
+                    &self.dir_x[..w8],
+                    &self.dir_y[..w8],
+                    &mut one.z[..w8],
+                    &mut one.r0[..w8],
+                    &mut one.r1[..w8],
+                    &mut one.colour[..w8],
                 );
             }
         } else {
