@@ -469,6 +469,9 @@ impl Camera {
         } else {
             0..0
         };
+        if !several.is_empty() {
+            self.layers.empty_upper();
+        }
         for c in several.filter(|&c| count[c] >= 2) {
             // The solids the ray enters, as their entries in `per`, in painter's order: far to
             // near, so that nearer solids cover farther ones (a stable insertion sort; a column
@@ -1116,11 +1119,13 @@ struct Layers {
 }
 
 impl Layers {
-    /// Empty layers for a frame of `w` columns and at most `n` spans a column.
+    /// Layers for a frame of `w` columns and at most `n` spans a column, none in use. Their
+    /// entries are left as they were: [`Layers::set_singles`] sets the first layer whole, and
+    /// [`Layers::empty_upper`] empties the others before [`Layers::set_column`] sets a column's
+    /// spans in them (no layer past the first is read otherwise).
     fn clear(&mut self, w: usize, n: usize) {
         self.width = w;
         for v in [&mut self.start, &mut self.end] {
-            v.clear();
             v.resize(n * w, 0);
         }
         self.colour.resize(n * w, 0);
@@ -1128,6 +1133,13 @@ impl Layers {
         self.rows.clear();
         self.rows.resize(n, (u32::MAX, 0));
         self.depth = 0;
+    }
+
+    /// Empties every layer but the first (no span in any column).
+    fn empty_upper(&mut self) {
+        let w = self.width;
+        self.start[w..].fill(0);
+        self.end[w..].fill(0);
     }
 
     /// Column `c`'s visible spans, far first.

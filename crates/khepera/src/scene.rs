@@ -224,7 +224,8 @@ impl Scene {
     /// each target has its own (the kernels vectorise across rays).
     ///
     /// `cone`, when given, is the fan's edge rays ([`FanCone`]): a box beyond one of them is
-    /// skipped as missed by every ray.
+    /// skipped as missed by every ray. `out` is grown to `n` entries a solid if it is shorter,
+    /// and entries past those are left as they are (the camera's padding).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn cast_fan(
@@ -239,13 +240,15 @@ impl Scene {
     ) {
         let n = dx.len();
         assert_eq!(dy.len(), n, "one y per x");
-        out.resize(n * self.prims.len(), f32::INFINITY);
+        if out.len() < n * self.prims.len() {
+            out.resize(n * self.prims.len(), f32::INFINITY);
+        }
         entered.resize(self.prims.len(), false);
         let heading = FanHeading::of(dx, dy);
         for ((p, out), e) in self
             .prims
             .iter()
-            .zip(out.chunks_exact_mut(n.max(1)))
+            .zip(out[..n * self.prims.len()].chunks_exact_mut(n.max(1)))
             .zip(entered.iter_mut())
         {
             *e = p.cast_fan(origin, dx, dy, heading, cone, max, out);
