@@ -43,7 +43,13 @@ pub struct Pose {
 /// Wraps an angle into (-pi, pi].
 pub fn wrap_angle(a: f32) -> f32 {
     use std::f32::consts::PI;
-    let mut a = a % (2.0 * PI);
+    // `a % 2pi` is `a` itself below 2pi in magnitude (the remainder is exact), which a step's
+    // heading always is: the library call is made only above.
+    let mut a = if a.abs() < 2.0 * PI {
+        a
+    } else {
+        a % (2.0 * PI)
+    };
     if a <= -PI {
         a += 2.0 * PI;
     } else if a > PI {
@@ -154,6 +160,35 @@ mod tests {
             "{p:?} R={r}"
         );
         assert!((p.theta.abs() - PI).abs() < 1e-4);
+    }
+
+    /// The shortcut below 2pi gives the remainder's bits, at and around the bound, for
+    /// headings all around, for -0 and for a NaN.
+    #[test]
+    fn wrap_is_the_remainder_wrapped() {
+        let reference = |a: f32| {
+            let mut a = a % (2.0 * PI);
+            if a <= -PI {
+                a += 2.0 * PI;
+            } else if a > PI {
+                a -= 2.0 * PI;
+            }
+            a
+        };
+        let bound = 2.0 * PI;
+        let mut angles = vec![0.0, -0.0, f32::NAN, bound, -bound, f32::INFINITY];
+        for b in [bound, -bound, PI, -PI] {
+            let (mut up, mut down) = (b, b);
+            for _ in 0..64 {
+                up = up.next_up();
+                down = down.next_down();
+                angles.extend([up, down]);
+            }
+        }
+        angles.extend((0..100_000).map(|k| (k as f32 - 50_000.0) * 2.7e-4));
+        for a in angles {
+            assert_eq!(wrap_angle(a).to_bits(), reference(a).to_bits(), "{a:e}");
+        }
     }
 
     #[test]
