@@ -441,6 +441,10 @@ impl Camera {
             (&one.r0[..w], &one.r1[..w], &one.z[..w], &one.colour[..w]);
         // Rows as `u32`, the rows' own type, so that the loop vectorises.
         let split32 = split as u32;
+        // The first row of floor any column shows, at most (the columns that enter several
+        // solids may move theirs down below; a row above a column's floor is covered there, so
+        // a lower bound only composes some rows that are painted over).
+        let mut floor_start = h as u32;
         for ((((kept, floor), &k), &r0), &r1) in self.span_count[..w]
             .iter_mut()
             .zip(&mut self.floor_from[..w])
@@ -456,6 +460,7 @@ impl Camera {
             } else {
                 split32
             };
+            floor_start = floor_start.min(*floor);
         }
         if n > 0 {
             self.layers
@@ -528,7 +533,7 @@ impl Camera {
         // column), each a select per pixel over contiguous columns, then packed to rgb8.
         self.ensure_floor_lut(world);
         let lut_scale = (FLOOR_LUT - 1) as f32 / FLOOR_LUT_MAX_D2;
-        let floor_start = self.floor_from.iter().fold(h as u32, |a, &r| a.min(r)) as usize;
+        let floor_start = floor_start as usize;
         let [mut px, mut spare] = self.row_px.each_mut().map(|v| v.as_mut_slice());
         for (y, row) in out.chunks_exact_mut(w * 3).enumerate() {
             let y32 = y as u32;
