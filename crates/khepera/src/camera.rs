@@ -439,33 +439,28 @@ impl Camera {
         let count = &count[..w];
         let (one_r0, one_r1, one_z, one_colour) =
             (&one.r0[..w], &one.r1[..w], &one.z[..w], &one.colour[..w]);
-        // Rows as `u32`, the rows' own type, so that the loop vectorises.
+        // The columns' single spans: how many each shows, its first row of floor, the first
+        // layer; and the first row of floor any column shows, at most (the columns that enter
+        // several solids may move theirs down below; a row above a column's floor is covered
+        // there, so a lower bound only composes some rows that are painted over).
+        let (start, end, z0, col) = self.layers.first_layer();
+        let (floor_start, covered) = single_spans(
+            count,
+            one_r0,
+            one_r1,
+            one_z,
+            one_colour,
+            split as u32,
+            h as u32,
+            &mut self.span_count[..w],
+            &mut self.floor_from[..w],
+            start,
+            end,
+            z0,
+            col,
+        );
+        self.layers.cover_first(covered);
         let split32 = split as u32;
-        // The first row of floor any column shows, at most (the columns that enter several
-        // solids may move theirs down below; a row above a column's floor is covered there, so
-        // a lower bound only composes some rows that are painted over).
-        let mut floor_start = h as u32;
-        for ((((kept, floor), &k), &r0), &r1) in self.span_count[..w]
-            .iter_mut()
-            .zip(&mut self.floor_from[..w])
-            .zip(count)
-            .zip(one_r0)
-            .zip(one_r1)
-        {
-            // A solid whose span starts at or above the horizon hides the floor down to its
-            // bottom.
-            *kept = u32::from(k == 1);
-            *floor = if (k == 1) & (r0 <= split32) {
-                split32.max(r1)
-            } else {
-                split32
-            };
-            floor_start = floor_start.min(*floor);
-        }
-        if n > 0 {
-            self.layers
-                .set_singles(count, one_r0, one_r1, one_z, one_colour);
-        }
         // A column that enters no solid shows none, one that enters one shows it, and with
         // only the nearest showing, one that enters several shows its nearest (all set above).
         // No column's ray enters several solids when fewer than two solids are entered at all.
@@ -818,6 +813,59 @@ fn solid_columns(
     }
 }
 
+/// The single-solid columns' pass, over all columns at once: per column, from how many solids
+/// its ray enters (`count`) and the rows, depth and colour of the last of them (`r0`, `r1`,
+/// `z`, `colour`), how many spans it shows (`kept`: 1 where it enters one solid, else 0 until
+/// the pass over the columns that enter several), the first row of floor it shows (`floor`:
+/// below a solid whose span starts at or above the horizon row `split`, which hides the floor
+/// down to its bottom, else `split`), and its span in the first layer (`start`, `end`, `z0`,
+/// `col`; none, rows 0..0, where it does not enter one solid). Returns the least of the floor
+/// rows and `h`, and the rows the first layer's spans cover (None for no span). A function of
+/// its own, every slice a parameter, so that LLVM knows them apart; every slice as long as
+/// `count`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn single_spans(
+    count: &[u32],
+    r0: &[u32],
+    r1: &[u32],
+    z: &[f32],
+    colour: &[u32],
+    split: u32,
+    h: u32,
+    kept: &mut [u32],
+    floor: &mut [u32],
+    start: &mut [i32],
+    end: &mut [i32],
+    z0: &mut [f32],
+    col: &mut [u32],
+) -> (u32, Option<(u32, u32)>) {
+    let w = count.len();
+    let (r0, r1, z, colour) = (&r0[..w], &r1[..w], &z[..w], &colour[..w]);
+    let (kept, floor) = (&mut kept[..w], &mut floor[..w]);
+    let (start, end, z0, col) = (&mut start[..w], &mut end[..w], &mut z0[..w], &mut col[..w]);
+    let (mut floor_start, mut lo, mut hi, mut any) = (h, u32::MAX, 0u32, 0u32);
+    for c in 0..w {
+        let one = count[c] == 1;
+        let m = u32::from(one).wrapping_neg();
+        kept[c] = u32::from(one);
+        floor[c] = if one & (r0[c] <= split) {
+            split.max(r1[c])
+        } else {
+            split
+        };
+        floor_start = floor_start.min(floor[c]);
+        start[c] = (r0[c] & m) as i32;
+        end[c] = (r1[c] & m) as i32;
+        z0[c] = z[c];
+        col[c] = colour[c] & m;
+        lo = lo.min(r0[c] | !m);
+        hi = hi.max(r1[c] & m);
+        any |= m;
+    }
+    (floor_start, (any != 0).then_some((lo, hi)))
+}
+
 /// One solid's step of the pass that finds each column's single solid: per column, whether
 /// its ray enters the solid (time of impact `t` not beyond `max`; a NaN counts as entered),
 /// counted into `count`, and the solid's rows, depth and colour where it does, the `from_*`
@@ -1125,10 +1173,12 @@ struct Layers {
 
 impl Layers {
     /// Layers for a frame of `w` columns and at most `n` spans a column, none in use. Their
-    /// entries are left as they were: [`Layers::set_singles`] sets the first layer whole, and
+    /// entries are left as they were: [`single_spans`] sets the first layer whole, and
     /// [`Layers::empty_upper`] empties the others before [`Layers::set_column`] sets a column's
     /// spans in them (no layer past the first is read otherwise).
     fn clear(&mut self, w: usize, n: usize) {
+        // At least one layer, which `single_spans` sets whole even with no solids.
+        let n = n.max(1);
         self.width = w;
         for v in [&mut self.start, &mut self.end] {
             v.resize(n * w, 0);
@@ -1163,32 +1213,24 @@ impl Layers {
         self.depth = self.depth.max(spans.len());
     }
 
-    /// The first layer of every column whose ray enters one solid (`count` 1), with that
-    /// solid's rows, depth and colour, over all columns at once; no span in the others (as
-    /// [`Layers::set_column`] would leave them with one span or none). Needs at least one layer.
-    #[inline(always)]
-    fn set_singles(&mut self, count: &[u32], r0: &[u32], r1: &[u32], z: &[f32], colour: &[u32]) {
+    /// The first layer's starts, ends, depths and colours, for [`single_spans`] to set whole
+    /// (the layers have at least one, see [`Layers::clear`]).
+    fn first_layer(&mut self) -> (&mut [i32], &mut [i32], &mut [f32], &mut [u32]) {
         let w = self.width;
-        self.z[..w].copy_from_slice(&z[..w]);
-        let (start, end, col) = (
+        (
             &mut self.start[..w],
             &mut self.end[..w],
+            &mut self.z[..w],
             &mut self.colour[..w],
-        );
-        let (count, r0, r1, colour) = (&count[..w], &r0[..w], &r1[..w], &colour[..w]);
-        let (mut lo, mut hi, mut any) = (u32::MAX, 0u32, 0u32);
-        for c in 0..w {
-            let m = u32::from(count[c] == 1).wrapping_neg();
-            start[c] = (r0[c] & m) as i32;
-            end[c] = (r1[c] & m) as i32;
-            col[c] = colour[c] & m;
-            lo = lo.min(r0[c] | !m);
-            hi = hi.max(r1[c] & m);
-            any |= m;
-        }
-        if any != 0 {
-            let rows = &mut self.rows[0];
-            *rows = (rows.0.min(lo), rows.1.max(hi));
+        )
+    }
+
+    /// Records that the first layer's spans cover `rows` (first, one past the last), when
+    /// some column has a span in it.
+    fn cover_first(&mut self, rows: Option<(u32, u32)>) {
+        if let Some((lo, hi)) = rows {
+            let first = &mut self.rows[0];
+            *first = (first.0.min(lo), first.1.max(hi));
             self.depth = self.depth.max(1);
         }
     }
