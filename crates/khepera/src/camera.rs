@@ -381,8 +381,12 @@ impl Camera {
                     max,
                     colour,
                     &mut count[..w8],
-                    from,
-                    to,
+                    &from.z,
+                    &from.toi,
+                    &from.colour,
+                    &mut to.z,
+                    &mut to.toi,
+                    &mut to.colour,
                 );
                 std::mem::swap(&mut from, &mut to);
             }
@@ -921,7 +925,8 @@ fn select_entered(
 /// `to`. The depth is the one [`solid_columns`] gives (`cosines`, each column's angle's
 /// cosine), and a tie goes to the later solid, as the painter's order of the general path
 /// keeps the last of equal depths. Masks into other buffers than the ones read, as in
-/// [`select_entered`]. Every slice as long as `t`.
+/// [`select_entered`], every slice a parameter of its own. Every slice as long as `t`.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn select_nearest(
     t: &[f32],
@@ -929,13 +934,17 @@ fn select_nearest(
     max: f32,
     colour: u32,
     count: &mut [u32],
-    from: &NearestSoFar,
-    to: &mut NearestSoFar,
+    from_z: &[f32],
+    from_toi: &[f32],
+    from_colour: &[u32],
+    to_z: &mut [f32],
+    to_toi: &mut [f32],
+    to_colour: &mut [u32],
 ) {
     let w = t.len();
     let (cosines, count) = (&cosines[..w], &mut count[..w]);
-    let (from_z, from_toi, from_colour) = (&from.z[..w], &from.toi[..w], &from.colour[..w]);
-    let (to_z, to_toi, to_colour) = (&mut to.z[..w], &mut to.toi[..w], &mut to.colour[..w]);
+    let (from_z, from_toi, from_colour) = (&from_z[..w], &from_toi[..w], &from_colour[..w]);
+    let (to_z, to_toi, to_colour) = (&mut to_z[..w], &mut to_toi[..w], &mut to_colour[..w]);
     for c in 0..w {
         let z = (t[c] * cosines[c]).max(1e-4);
         let entered = u32::from(t[c] > max).wrapping_sub(1);
