@@ -340,9 +340,12 @@ impl Camera {
         // `along` metres down the ray: |cam + along * dir - L|^2 = A + along * (B_c + along).
         let (ex, ey) = (pose.x - light[0], pose.y - light[1]);
         let a_term = ex * ex + ey * ey;
-        for ((b, &dxr), &dyr) in self.b_terms.iter_mut().zip(&self.dir_x).zip(&self.dir_y) {
-            *b = 2.0 * (dxr * ex + dyr * ey);
-        }
+        floor_terms(
+            &self.dir_x[..w],
+            &self.dir_y[..w],
+            (ex, ey),
+            &mut self.b_terms[..w],
+        );
         let order = &mut self.order;
         order.resize(n, 0);
         let toi = &self.toi[..n * w];
@@ -543,17 +546,13 @@ impl Camera {
                 }
                 px.fill(self.sky_px);
             } else if y >= floor_start {
-                let depth = self.floor_depth[y];
-                for ((idx, &inv_cos), &b) in self
-                    .row_index
-                    .iter_mut()
-                    .zip(&self.inv_cos)
-                    .zip(&self.b_terms)
-                {
-                    let along = depth * inv_cos;
-                    let d2 = a_term + along * (b + along);
-                    *idx = lut_index(d2 * lut_scale + 0.5);
-                }
+                floor_indices(
+                    self.floor_depth[y],
+                    &self.inv_cos,
+                    &self.b_terms,
+                    (a_term, lut_scale),
+                    &mut self.row_index,
+                );
                 let lut = &*self.floor_lut;
                 for (p, &i) in px.iter_mut().zip(&self.row_index) {
                     *p = lut[i as usize & (FLOOR_LUT - 1)];
@@ -814,6 +813,40 @@ fn solid_columns(
         let ch = |v: f32| byte(byte(v * sh + 0.5) as f32 * f + 0.5);
         let [cr, cg, cb] = colour(c);
         colour_out[c] = ch(cr) | ch(cg) << 8 | ch(cb) << 16;
+    }
+}
+
+/// Per column, the floor term `B_c = 2 dir . (cam - L)` of the squared distance to the light
+/// of a ground point down its ray, `(ex, ey)` being `cam - L` (see the renderer). A function
+/// of its own, every slice a parameter, so that LLVM knows them apart; every slice as long as
+/// `b`.
+#[inline(always)]
+fn floor_terms(dir_x: &[f32], dir_y: &[f32], (ex, ey): (f32, f32), b: &mut [f32]) {
+    let w = b.len();
+    let (dir_x, dir_y) = (&dir_x[..w], &dir_y[..w]);
+    for c in 0..w {
+        b[c] = 2.0 * (dir_x[c] * ex + dir_y[c] * ey);
+    }
+}
+
+/// Per column of a floor row at `depth` (m ahead of the camera), the lit-floor table's index
+/// of the ground point its ray meets there: its squared distance to the light `A + along (B_c +
+/// along)`, `along = depth / cos` (`inv_cos`), scaled by `lut_scale`. A function of its own,
+/// every slice a parameter, so that LLVM knows them apart; every slice as long as `index`.
+#[inline(always)]
+fn floor_indices(
+    depth: f32,
+    inv_cos: &[f32],
+    b_terms: &[f32],
+    (a_term, lut_scale): (f32, f32),
+    index: &mut [u32],
+) {
+    let w = index.len();
+    let (inv_cos, b_terms) = (&inv_cos[..w], &b_terms[..w]);
+    for c in 0..w {
+        let along = depth * inv_cos[c];
+        let d2 = a_term + along * (b_terms[c] + along);
+        index[c] = lut_index(d2 * lut_scale + 0.5);
     }
 }
 
