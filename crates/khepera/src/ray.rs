@@ -125,27 +125,11 @@ impl Primitive {
         (dx, dy): (&[f32; N], &[f32; N]),
         max: f32,
     ) -> [f32; N] {
-        let origin = |k: usize| Point2::new(ox[k], oy[k]);
-        let dir = |k: usize| Vector2::new(dx[k], dy[k]);
-        // One variant's loop each, so that the match is not made per lane (loops that
-        // vectorise, where `array::from_fn` does not).
+        // A loop over the lanes (which vectorises, where `array::from_fn` does not).
         let mut t = [f32::INFINITY; N];
-        match self {
-            Primitive::Aabb { .. } => {
-                for (k, t) in t.iter_mut().enumerate() {
-                    *t = self.from(origin(k)).toi(dir(k), max);
-                }
-            }
-            Primitive::Obb { .. } => {
-                for (k, t) in t.iter_mut().enumerate() {
-                    *t = self.from(origin(k)).toi(dir(k), max);
-                }
-            }
-            Primitive::Disc { .. } => {
-                for (k, t) in t.iter_mut().enumerate() {
-                    *t = self.from(origin(k)).toi(dir(k), max);
-                }
-            }
+        for (k, t) in t.iter_mut().enumerate() {
+            let origin = Point2::new(ox[k], oy[k]);
+            *t = self.from(origin).toi(Vector2::new(dx[k], dy[k]), max);
         }
         t
     }
