@@ -140,6 +140,8 @@ impl Camera {
         let half = (params.hfov_deg.to_radians() / 2.0).tan();
         let focal = params.width as f32 / 2.0 / half;
         let columns = column_angles(&params);
+        // The column tables' length: whole vectors of eight (see `cosines`).
+        let padded = params.width.next_multiple_of(8);
         let horizon = params.height as f32 / 2.0;
         let floor_depth = (0..params.height)
             .map(|y| params.mount_height * focal / (y as f32 + 0.5 - horizon).max(1e-3))
@@ -157,14 +159,14 @@ impl Camera {
             row_index: vec![0; params.width],
             floor_lut: Box::new([0; FLOOR_LUT]),
             sky_px: 0,
-            dir_x: vec![0.0; params.width.next_multiple_of(8)],
-            dir_y: vec![0.0; params.width.next_multiple_of(8)],
+            dir_x: vec![0.0; padded],
+            dir_y: vec![0.0; padded],
             toi: Vec::new(),
             sky_row: Vec::new(),
             floor_key: None,
             cosines: (columns.iter().map(|&(_, c)| c))
                 .chain(std::iter::repeat(1.0))
-                .take(params.width.next_multiple_of(8))
+                .take(padded)
                 .collect(),
             floor_depth,
             spans: Vec::new(),
@@ -450,6 +452,7 @@ impl Camera {
         // layer; and the first row of floor any column shows, at most (the columns that enter
         // several solids may move theirs down below; a row above a column's floor is covered
         // there, so a lower bound only composes some rows that are painted over).
+        let split32 = split as u32;
         let (start, end, z0, col) = self.layers.first_layer();
         let (floor_start, covered) = single_spans(
             count,
@@ -457,7 +460,7 @@ impl Camera {
             one_r1,
             one_z,
             one_colour,
-            split as u32,
+            split32,
             h as u32,
             &mut self.span_count[..w],
             &mut self.floor_from[..w],
@@ -467,7 +470,6 @@ impl Camera {
             col,
         );
         self.layers.cover_first(covered);
-        let split32 = split as u32;
         // A column that enters no solid shows none, one that enters one shows it, and with
         // only the nearest showing, one that enters several shows its nearest (all set above).
         // No column's ray enters several solids when fewer than two solids are entered at all.
