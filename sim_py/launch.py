@@ -72,6 +72,11 @@ def main(argv=None):
     ap.add_argument("--bin-dir", default=os.path.join(ROOT, "target", "release"))
     ap.add_argument("--checkpoint-every", type=int, default=1,
                     help="episodes between brain checkpoints (0: none; 1: a crash loses at most the episode under way)")
+    ap.add_argument("--checkpoint-sync", action="store_true",
+                    help="flush each checkpoint to the disk (the brain's checkpoint_sync), so that it "
+                         "survives a crash of the machine; without it a checkpoint survives a crash "
+                         "of a node, which is what the supervisor's restarts resume from (a crash of "
+                         "the machine ends this launcher's run anyway)")
     ap.add_argument("--network", action="store_true",
                     help="discover peers on all interfaces (default: this host only)")
     ap.add_argument("--no-figures", action="store_true")
@@ -127,7 +132,8 @@ def main(argv=None):
         "cfcs_brain": [bins["cfcs_brain"]] + ros + [
             "-p", f"seed:={a.seed}", "-p", f"slga:={'true' if a.arm == 'ccs' else 'false'}",
             "-p", f"checkpoint_path:={os.path.join(out, 'checkpoint.json')}",
-            "-p", f"checkpoint_every:={a.checkpoint_every}"],
+            "-p", f"checkpoint_every:={a.checkpoint_every}",
+            "-p", f"checkpoint_sync:={'true' if a.checkpoint_sync else 'false'}"],
     }
     procs = {n: start(c, logs[n], a.max_memory) for n, c in cmds.items()}
     orch_cmd = [sys.executable, os.path.join(HERE, "orchestrator.py"), "--seed", str(a.seed),

@@ -141,10 +141,25 @@ pub fn read_state(path: &Path) -> Result<Learner, StateFileError> {
     })
 }
 
+/// How far [`write_atomic`] carries a file before it returns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Durability {
+    /// Renamed into place: the kernel holds the whole file, so a crash of the node (the case
+    /// `resume` covers) never leaves it partial; a crash of the machine may lose it.
+    Node,
+    /// Also flushed to the disk (`fsync` of the file before the rename and of its directory
+    /// after): it survives a crash of the machine too. Some 1 ms a file here.
+    Disk,
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file (`.NAME.tmp-...`) in the same
-/// directory, flushed to disk, then renamed over `path`, so a reader (or a crash mid-write)
-/// never sees a partial file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StateFileError> {
+/// directory, renamed over `path`, so a reader (or a crash mid-write) never sees a partial
+/// file; with [`Durability::Disk`] flushed to the disk as well.
+pub fn write_atomic(
+    path: &Path,
+    bytes: &[u8],
+    durability: Durability,
+) -> Result<(), StateFileError> {
     let io = |source| StateFileError::Io {
         path: path.display().to_string(),
         source,
@@ -162,10 +177,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StateFileError> {
         .tempfile_in(dir)
         .map_err(io)?;
     tmp.write_all(bytes).map_err(io)?;
-    tmp.as_file().sync_all().map_err(io)?;
+    let disk = durability == Durability::Disk;
+    if disk {
+        tmp.as_file().sync_all().map_err(io)?;
+    }
     tmp.persist(path).map_err(|e| io(e.error))?;
-    if let Ok(d) = std::fs::File::open(dir) {
-        let _ = d.sync_all();
+    if disk {
+        if let Ok(d) = std::fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
     }
     Ok(())
 }
@@ -614,10 +634,11 @@ impl BrainNode {
     }
 
     /// A checkpoint: the end record of the last numbered episode ended (when there is one),
-    /// then the learner's state, each written atomically. A brain that dies between the two
+    /// then the learner's state, each written atomically (to the disk with `checkpoint_sync`). A brain that dies between the two
     /// leaves a record for one episode more than the state holds, which [`BrainNode::resumed`]
     /// ignores.
     fn checkpoint(&self, path: &Path) -> Result<(), StateFileError> {
+        let durability = self.params.checkpoint_sync;
         if let Some((episode, response)) = &self.last_end {
             let record = EndRecord {
                 episode: *episode,
@@ -625,14 +646,14 @@ impl BrainNode {
                 response: response.clone(),
             };
             let text = serde_json::to_string(&record).expect("an end record serialises");
-            write_atomic(&end_record_path(path), text.as_bytes())?;
+            write_atomic(&end_record_path(path), text.as_bytes(), durability)?;
         }
-        self.save(path)
+        write_atomic(path, self.learner.save_json().as_bytes(), durability)
     }
 
-    /// Saves the learner's exact state atomically.
+    /// Saves the learner's exact state atomically, flushed to the disk (as `save_state` asks).
     pub fn save(&self, path: &Path) -> Result<(), StateFileError> {
-        write_atomic(path, self.learner.save_json().as_bytes())
+        write_atomic(path, self.learner.save_json().as_bytes(), Durability::Disk)
     }
 
     /// Loads a learner state saved by [`BrainNode::save`] (or `cfcs train`); learning stays as

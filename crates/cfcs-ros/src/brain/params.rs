@@ -8,6 +8,7 @@ use crate::params::{use_sim_time, Domain, NodeParams, ParamError, ParamTable, Sp
 use crate::profile::{CmdVelType, Profile, ProfileName};
 
 use super::assembly::{Limits, SyncMode};
+use super::Durability;
 
 const CMD_VEL_TYPES: &[&str] = &["", "twist", "twist_stamped"];
 const SYNCS: &[&str] = &["", "exact", "latest"];
@@ -25,6 +26,7 @@ fn specs() -> Vec<Spec> {
         Spec::new("resume", Bool(false), "start from checkpoint_path when it exists (after a crash), else as configured"),
         Spec::new("checkpoint_path", String(std::string::String::new()), "file for periodic checkpoints and the default of save_state/load_state (empty: none)"),
         Spec::new("checkpoint_every", Integer(1), "episodes between checkpoints to checkpoint_path (0: none; 1, the default, loses at most the episode in progress to a crash)").within(Domain::NonNegative),
+        Spec::new("checkpoint_sync", Bool(true), "flush each checkpoint to the disk (fsync of the file and its directory) before going on, so that it survives a crash of the machine; false: renamed into place only, which a crash of the node never leaves partial either (what resume needs), and some 2 ms a checkpoint faster here"),
         Spec::new("rules_period", Integer(100), "decisions between /cfcs/rules messages, also sent at each episode end (0: episode ends only)").within(Domain::NonNegative),
         Spec::new("profile", String("sim".into()), "topic profile: sim (our simulator: ir0..ir7, camera/image_raw, Twist cmd_vel, exact sync) or webots (webots_ros2: /<robot_name>/ds0..ds7, /<robot_name>/camera/image_color, TwistStamped /<robot_name>/cmd_vel, latest sync, best-effort sensors)").within(Domain::OneOf(ProfileName::CHOICES)),
         Spec::new("robot_name", String("Khepera".into()), "webots profile: the robot's node name, prefix of its device topics"),
@@ -62,6 +64,8 @@ pub struct BrainParams {
     pub checkpoint_path: String,
     /// Episodes between checkpoints, 0 for none.
     pub checkpoint_every: u64,
+    /// How far a checkpoint is written before the brain goes on.
+    pub checkpoint_sync: Durability,
     /// Decisions between `/cfcs/rules` messages, 0 for episode ends only.
     pub rules_period: u64,
     /// The profile's name, as given.
@@ -114,6 +118,11 @@ impl NodeParams for BrainParams {
             resume: t.bool("resume")?,
             checkpoint_path: t.string("checkpoint_path")?,
             checkpoint_every: t.u64("checkpoint_every")?,
+            checkpoint_sync: if t.bool("checkpoint_sync")? {
+                Durability::Disk
+            } else {
+                Durability::Node
+            },
             rules_period: t.u64("rules_period")?,
             profile_name: t.string("profile")?,
             profile,

@@ -715,6 +715,44 @@ impl World {
 }
 
 #[test]
+fn checkpoints_renamed_only_are_the_files_flushed_to_disk() {
+    // checkpoint_sync false skips the fsyncs, nothing else: the same two files, whole, no
+    // temporary file left, and a brain resumed from them answers as one resumed from a
+    // flushed checkpoint.
+    let files = |durability| {
+        let d = tempfile::tempdir().unwrap();
+        let path = d.path().join("ckpt.json");
+        let mut p = checkpoint_params(&path);
+        p.checkpoint_sync = durability;
+        let mut w = World::new();
+        let mut a = brain_with(p);
+        for e in 1..=2 {
+            w.decide(&mut a);
+            assert!(end_reply(&mut a, e, -50.0).success);
+        }
+        drop(a);
+        let mut names: Vec<_> = std::fs::read_dir(d.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        names.sort();
+        let (mut b, said) = resumed_from(&path);
+        let retried = end_reply(&mut b, 2, -50.0);
+        (
+            names,
+            std::fs::read(&path).unwrap(),
+            std::fs::read(end_record_path(&path)).unwrap(),
+            said,
+            retried,
+        )
+    };
+    let node = files(Durability::Node);
+    assert_eq!(node.0, ["ckpt.json", "ckpt.json.end.json"]);
+    assert_eq!(node, files(Durability::Disk));
+    assert!(node.4.success && node.4.episodes == 2, "{:?}", node.4);
+}
+
+#[test]
 fn a_resumed_brain_ends_only_episodes_it_lived_or_its_checkpoint_holds() {
     let d = tempfile::tempdir().unwrap();
     let path = d.path().join("ckpt.json");
