@@ -77,6 +77,8 @@ def main(argv=None):
                          "survives a crash of the machine; without it a checkpoint survives a crash "
                          "of a node, which is what the supervisor's restarts resume from (a crash of "
                          "the machine ends this launcher's run anyway)")
+    ap.add_argument("--executor", choices=["events", "single"], default="events",
+                    help="the orchestrator's rclpy executor (orchestrator.py --executor)")
     ap.add_argument("--network", action="store_true",
                     help="discover peers on all interfaces (default: this host only)")
     ap.add_argument("--no-figures", action="store_true")
@@ -137,7 +139,7 @@ def main(argv=None):
     }
     procs = {n: start(c, logs[n], a.max_memory) for n, c in cmds.items()}
     orch_cmd = [sys.executable, os.path.join(HERE, "orchestrator.py"), "--seed", str(a.seed),
-                "--arm", a.arm, "--out", out, "--namespace", a.namespace]
+                "--arm", a.arm, "--out", out, "--namespace", a.namespace, "--executor", a.executor]
     if cfg:
         orch_cmd += ["--config", cfg]
     if a.max_intervals:

@@ -97,6 +97,9 @@ class Orchestrator:
 
     def __init__(self, node, ns="", call_timeout=10.0, executor=None):
         self.node = node
+        # When the graph first answered a reset (the end of start-up: the simulator replies
+        # only once it can be heard, which on a slow discovery takes seconds); None before.
+        self.first_answer = None
         # A node belongs to one executor: reuse the caller's if it has one.
         self.executor = executor or SingleThreadedExecutor(context=node.context)
         if executor is None:
@@ -193,6 +196,8 @@ class Orchestrator:
                           after_restart=RESET_TIMEOUT_AFTER_RESTART)
             if not r.success:
                 raise RuntimeError(f"reset_episode refused: {r.message}")
+            if self.first_answer is None:
+                self.first_answer = time.monotonic()
             ended = lambda: episode in self.finals or self.restarted
             if not self.spin_until(ended, episode_timeout):
                 raise NodeMissing(f"episode {episode} did not end within {episode_timeout:.0f} s: "
@@ -256,7 +261,7 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
                               "replacements": last.replacements, "covers": last.covers,
                               "mean_strength": float(last.mean_strength)})
             if progress:
-                el = time.monotonic() - t0
+                el = time.monotonic() - (orch.first_answer or t0)
                 print(f"interval {interval}/{cap}: {succ}/{n} successes, {steps_sum / n:.0f} steps "
                       f"per episode, {steps_total / el:.0f} steps/s", flush=True)
             crit = criterion_interval([i["successes"] for i in intervals], cfg["criterion"])
@@ -265,14 +270,18 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
     except KeyboardInterrupt:
         interrupted = True
         steps_total = sum(e["steps"] for e in episodes)
-    seconds = time.monotonic() - t0
+    # The run's time counts from the graph's first answer, as a ping-pong's from its handshake;
+    # the start-up before it is reported apart.
+    started = orch.first_answer or t0
+    seconds = time.monotonic() - started
     write_csv(os.path.join(out, "episodes.csv"), EPISODE_FIELDS, episodes)
     write_csv(os.path.join(out, "intervals.csv"), INTERVAL_FIELDS, intervals)
     summary = {"arm": arm, "seed": seed, "transport": "ros2",
                "domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0") or 0), "config": cfg,
                "run": {"seed": seed, "successes": [i["successes"] for i in intervals],
                        "criterion_interval": crit, "episodes": len(episodes),
-                       "steps": steps_total, "seconds": seconds, "interrupted": interrupted}}
+                       "steps": steps_total, "seconds": seconds,
+                       "startup_seconds": started - t0, "interrupted": interrupted}}
     with open(os.path.join(out, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
     with open(os.path.join(out, "summary.md"), "w") as f:
@@ -282,7 +291,8 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
                 f" ({cfg['criterion']['run']} successive intervals with more than "
                 f"{cfg['criterion']['successes']} successes of {n})\n"
                 f"- episodes: {len(episodes)}, decision steps: {steps_total}\n"
-                f"- wall time: {seconds:.1f} s ({steps_total / max(seconds, 1e-9):.0f} lock-step steps/s)\n"
+                f"- wall time: {seconds:.1f} s ({steps_total / max(seconds, 1e-9):.0f} lock-step steps/s), "
+                f"after {started - t0:.2f} s of start-up (until the first reset was answered)\n"
                 f"- successes per interval: {', '.join(str(i['successes']) for i in intervals)}\n")
     return summary
 
@@ -297,15 +307,25 @@ def main(argv=None):
     ap.add_argument("--namespace", default="", help="namespace of the sim and brain")
     ap.add_argument("--max-intervals", type=int, default=None)
     ap.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the nodes")
+    ap.add_argument("--executor", choices=["events", "single"], default="events",
+                    help="rclpy executor: events (rclpy.experimental.EventsExecutor, about half "
+                         "the CPU an episode of single and some 10 %% more lock-step steps/s here) "
+                         "or single (SingleThreadedExecutor)")
     ap.add_argument("--save-state", default="learner_state.json",
                     help="file (in --out unless absolute) the brain saves its state to at the end; "
                          "empty: none")
     a = ap.parse_args(argv)
     cfg = load_config(a.config)
     rclpy.init()
-    node = Node("cfcs_orchestrator")
+    # It has no parameters to serve: their six services would only lengthen every wait.
+    node = Node("cfcs_orchestrator", start_parameter_services=False)
     try:
-        orch = Orchestrator(node, a.namespace)
+        executor = None
+        if a.executor == "events":
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor(context=node.context)
+            executor.add_node(node)
+        orch = Orchestrator(node, a.namespace, executor=executor)
         import signal
         signal.signal(signal.SIGUSR1, orch.nodes_restarted)
         orch.wait_for_nodes(a.wait)

@@ -44,7 +44,8 @@ for r in range(1, rounds + 1):
     ping, step = rate("ping"), rate("step")
     same = open(f"{t}/ros.{r}/episodes.csv").read() == open(f"{t}/inproc/episodes.csv").read()
     rows.append((dds / ping, dds, ping, step, same))
-    print(f"round {r}: lock-step over DDS {ros['steps']} steps in {ros['seconds']:.1f} s = {dds:.0f} steps/s; "
+    print(f"round {r}: lock-step over DDS {ros['steps']} steps in {ros['seconds']:.1f} s = {dds:.0f} steps/s "
+          f"(after {ros.get('startup_seconds', 0):.2f} s of start-up); "
           f"bare ping-pong {ping:.0f} round trips/s; step ping-pong {step:.0f} steps/s; "
           f"ratios {dds / ping:.2f} (lock-step/ping-pong), {step / ping:.2f} (step/ping-pong), "
           f"{dds / step:.2f} (lock-step/step)")

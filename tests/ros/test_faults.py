@@ -470,6 +470,7 @@ class InterruptTest(unittest.TestCase):
 
         class Orch:
             calls = 0
+            first_answer = None  # as an Orchestrator before the graph's first answer
 
             def episode(self, seed, ep, timeout):
                 self.calls += 1
