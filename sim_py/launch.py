@@ -15,15 +15,36 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
 
-def start(cmd, log, max_memory_mb=0):
+def pin_cpus(spec, allowed):
+    """The (simulator, brain) CPUs that `--pin SPEC` asks for, of the CPUs `allowed` to this
+    process: "auto", the first two of them (the one, twice, if only one is allowed), or "A,B".
+    A ValueError names a CPU outside `allowed` or a malformed SPEC."""
+    allowed = sorted(allowed)
+    if spec == "auto":
+        return allowed[0], allowed[min(1, len(allowed) - 1)]
+    try:
+        a, b = (int(x) for x in spec.split(","))
+    except ValueError:
+        raise ValueError(f"--pin {spec!r}: expected auto or two CPU numbers, A,B") from None
+    for c in (a, b):
+        if c not in allowed:
+            raise ValueError(f"--pin {spec}: CPU {c} is not one this launcher may run on "
+                             f"({','.join(map(str, allowed))})")
+    return a, b
+
+
+def start(cmd, log, max_memory_mb=0, cpu=None):
     """Starts a node; with `max_memory_mb`, under that address-space limit (RLIMIT_AS), so that
     an allocation a hostile datagram asks for fails at once instead of taking the machine's
-    memory (docs/UPSTREAM.md, RustDDS's DATA_FRAG)."""
+    memory (docs/UPSTREAM.md, RustDDS's DATA_FRAG); with `cpu`, pinned to that CPU (its
+    threads, RustDDS's included, inherit it)."""
     def limit():
         if max_memory_mb:
             import resource
             b = max_memory_mb << 20
             resource.setrlimit(resource.RLIMIT_AS, (b, b))
+        if cpu is not None:
+            os.sched_setaffinity(0, {cpu})
     return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
                             preexec_fn=limit)
 
@@ -79,6 +100,12 @@ def main(argv=None):
                          "the machine ends this launcher's run anyway)")
     ap.add_argument("--executor", choices=["events", "single"], default="events",
                     help="the orchestrator's rclpy executor (orchestrator.py --executor)")
+    ap.add_argument("--pin", nargs="?", const="auto", default="", metavar="SIM,BRAIN",
+                    help="pin the simulator and the brain each to one CPU (their RustDDS threads "
+                         "with them; the orchestrator stays free): `--pin` alone takes the first "
+                         "two CPUs this launcher may run on, `--pin 2,3` those two. A step's "
+                         "hand-offs between a node and its RustDDS thread then stay on one core: "
+                         "some 10 %% more lock-step steps/s on a 2-core machine (README, Speed)")
     ap.add_argument("--network", action="store_true",
                     help="discover peers on all interfaces (default: this host only)")
     ap.add_argument("--no-figures", action="store_true")
@@ -91,6 +118,12 @@ def main(argv=None):
     ap.add_argument("--record", default="", metavar="FILE.mcap",
                     help="also record the run's topics into this MCAP file (cfcs_record)")
     a = ap.parse_args(argv)
+    cpus = {}
+    if a.pin:
+        try:
+            cpus = dict(zip(("khepera_sim", "cfcs_brain"), pin_cpus(a.pin, os.sched_getaffinity(0))))
+        except ValueError as e:
+            ap.error(str(e))
     # Stopped by SIGINT or SIGTERM, the launcher stops its nodes and the orchestrator first
     # (they run in their own sessions and would outlive it). SIGINT is reset because a
     # launcher started in the background of a script inherits it ignored.
@@ -137,7 +170,12 @@ def main(argv=None):
             "-p", f"checkpoint_every:={a.checkpoint_every}",
             "-p", f"checkpoint_sync:={'true' if a.checkpoint_sync else 'false'}"],
     }
-    procs = {n: start(c, logs[n], a.max_memory) for n, c in cmds.items()}
+    procs = {n: start(c, logs[n], a.max_memory, cpus.get(n)) for n, c in cmds.items()}
+    if cpus:
+        # What the kernel holds, not what was asked: a failed pin shows here.
+        print("launch: pinned " + ", ".join(
+            f"{n} to CPU {','.join(map(str, sorted(os.sched_getaffinity(p.pid))))}" for n, p in procs.items()),
+            file=sys.stderr)
     orch_cmd = [sys.executable, os.path.join(HERE, "orchestrator.py"), "--seed", str(a.seed),
                 "--arm", a.arm, "--out", out, "--namespace", a.namespace, "--executor", a.executor]
     if cfg:
@@ -182,7 +220,7 @@ def main(argv=None):
                 logs[n].write(f"\n--- launch: restart {restarts} ---\n")
                 logs[n].flush()
             procs = {n: start(c + (["-p", "resume:=true"] if n == "cfcs_brain" else []), logs[n],
-                              a.max_memory) for n, c in cmds.items()}
+                              a.max_memory, cpus.get(n)) for n, c in cmds.items()}
             late = first_late(procs, after=restarts)
             if late:
                 print(f"launch: {late} did not come up again", file=sys.stderr)

@@ -3,7 +3,9 @@
 # Float64 each way) and a step ping-pong (a lock-step step's messages and QoS alone: 8 Range and
 # one 60x80 Image out, one Twist back, no simulation or learning), all measured in the same run
 # (release builds, one private network namespace if possible). Prints steps per second of each
-# and their ratios. `./tests/bench-dds.sh [ROUNDS]` (default 3).
+# and their ratios. Each round runs the three unpinned, then pinned: the lock-step with
+# `launch.py --pin`, each ping-pong's two sides on the same two CPUs (taskset), so that each
+# ratio compares like with like. `./tests/bench-dds.sh [ROUNDS]` (default 3).
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$ROOT"
@@ -21,43 +23,54 @@ B="$ROOT/target/release"
 ROUNDS="${1:-3}"
 body() {
   export ROS_DOMAIN_ID=77 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+  # The CPUs of `launch.py --pin` (the first two this script may use): the pinned rounds run
+  # the simulator's side of each pair on the first, the brain's on the second.
+  read -r C0 C1 < <("$PY" -c "import sys; sys.path.insert(0, 'sim_py'); import launch, os; print(*launch.pin_cpus('auto', os.sched_getaffinity(0)))")
   "$B/cfcs" train --config "$T/bench.toml" --seed 1 --out "$T/inproc" 2>/dev/null | tail -1 | tee "$T/inproc.txt"
   for r in $(seq "$ROUNDS"); do
-    "$B/examples/pingpong" pong >/dev/null 2>&1 & P=$!
-    "$B/examples/pingpong" ping 5000 | tee "$T/ping.$r.txt"
-    wait $P || true
-    "$B/examples/pingpong" step-pong >/dev/null 2>&1 & P=$!
-    "$B/examples/pingpong" step-ping 5000 | tee "$T/step.$r.txt"
-    wait $P || true
-    "$PY" sim_py/launch.py --config "$T/bench.toml" --seed 1 --out "$T/ros.$r" --no-figures --bin-dir "$B" >"$T/launch.$r.txt" 2>&1
+    for mode in free pinned; do
+      if [ "$mode" = pinned ]; then S=(taskset -c "$C0"); R=(taskset -c "$C1"); L=(--pin); else S=(); R=(); L=(); fi
+      "${R[@]}" "$B/examples/pingpong" pong >/dev/null 2>&1 & P=$!
+      "${S[@]}" "$B/examples/pingpong" ping 5000 | tee "$T/ping.$mode.$r.txt"
+      wait $P || true
+      "${R[@]}" "$B/examples/pingpong" step-pong >/dev/null 2>&1 & P=$!
+      "${S[@]}" "$B/examples/pingpong" step-ping 5000 | tee "$T/step.$mode.$r.txt"
+      wait $P || true
+      "$PY" sim_py/launch.py --config "$T/bench.toml" --seed 1 --out "$T/ros.$mode.$r" --no-figures --bin-dir "$B" "${L[@]}" >"$T/launch.$mode.$r.txt" 2>&1
+    done
   done
-  "$PY" - "$T" "$ROUNDS" <<'PYEOF'
+  "$PY" - "$T" "$ROUNDS" "$C0" "$C1" <<'PYEOF'
 import json, re, sys
-t, rounds = sys.argv[1], int(sys.argv[2])
+t, rounds, c0, c1 = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
 m = re.search(r"\(([\d.]+) steps/s\)", open(f"{t}/inproc.txt").read())
 inproc = float(m.group(1))
-rows = []
-for r in range(1, rounds + 1):
-    ros = json.load(open(f"{t}/ros.{r}/summary.json"))["run"]
-    dds = ros["steps"] / ros["seconds"]
-    rate = lambda f: float(re.search(r"rate (\d+)/s", open(f"{t}/{f}.{r}.txt").read()).group(1))
-    ping, step = rate("ping"), rate("step")
-    same = open(f"{t}/ros.{r}/episodes.csv").read() == open(f"{t}/inproc/episodes.csv").read()
-    rows.append((dds / ping, dds, ping, step, same))
-    print(f"round {r}: lock-step over DDS {ros['steps']} steps in {ros['seconds']:.1f} s = {dds:.0f} steps/s "
-          f"(after {ros.get('startup_seconds', 0):.2f} s of start-up); "
-          f"bare ping-pong {ping:.0f} round trips/s; step ping-pong {step:.0f} steps/s; "
-          f"ratios {dds / ping:.2f} (lock-step/ping-pong), {step / ping:.2f} (step/ping-pong), "
-          f"{dds / step:.2f} (lock-step/step)")
-ratio, dds, ping, step, _ = sorted(rows)[len(rows) // 2]
 print(f"in process (one core): {inproc:.0f} steps/s")
-print(f"median round: lock-step {dds:.0f} steps/s, ping-pong {ping:.0f} round trips/s, "
-      f"step ping-pong {step:.0f} steps/s")
-print(f"ratios: DDS/in-process {dds / inproc:.3f}, DDS/ping-pong {ratio:.2f} "
-      f"(rounds: {', '.join(f'{x[0]:.2f}' for x in rows)}); step ping-pong/ping-pong "
-      f"{', '.join(f'{x[3] / x[2]:.2f}' for x in rows)}; lock-step/step ping-pong "
-      f"{', '.join(f'{x[1] / x[3]:.2f}' for x in rows)}")
-print(f"episode outcomes identical to in process: {all(x[4] for x in rows)}")
+same_all = True
+for mode, what in (("free", "unpinned"),
+                   ("pinned", f"pinned (the simulator and each ping on CPU {c0}, the brain and each pong on CPU {c1})")):
+    rows = []
+    print(f"-- {what}")
+    for r in range(1, rounds + 1):
+        ros = json.load(open(f"{t}/ros.{mode}.{r}/summary.json"))["run"]
+        dds = ros["steps"] / ros["seconds"]
+        rate = lambda f: float(re.search(r"rate (\d+)/s", open(f"{t}/{f}.{mode}.{r}.txt").read()).group(1))
+        ping, step = rate("ping"), rate("step")
+        same = open(f"{t}/ros.{mode}.{r}/episodes.csv").read() == open(f"{t}/inproc/episodes.csv").read()
+        same_all &= same
+        rows.append((dds / ping, dds, ping, step, same))
+        print(f"round {r}: lock-step over DDS {ros['steps']} steps in {ros['seconds']:.1f} s = {dds:.0f} steps/s "
+              f"(after {ros.get('startup_seconds', 0):.2f} s of start-up); "
+              f"bare ping-pong {ping:.0f} round trips/s; step ping-pong {step:.0f} steps/s; "
+              f"ratios {dds / ping:.2f} (lock-step/ping-pong), {step / ping:.2f} (step/ping-pong), "
+              f"{dds / step:.2f} (lock-step/step)")
+    ratio, dds, ping, step, _ = sorted(rows)[len(rows) // 2]
+    print(f"median round, {mode}: lock-step {dds:.0f} steps/s, ping-pong {ping:.0f} round trips/s, "
+          f"step ping-pong {step:.0f} steps/s")
+    print(f"ratios, {mode}: DDS/in-process {dds / inproc:.3f}, DDS/ping-pong {ratio:.2f} "
+          f"(rounds: {', '.join(f'{x[0]:.2f}' for x in rows)}); step ping-pong/ping-pong "
+          f"{', '.join(f'{x[3] / x[2]:.2f}' for x in rows)}; lock-step/step ping-pong "
+          f"{', '.join(f'{x[1] / x[3]:.2f}' for x in rows)}")
+print(f"episode outcomes identical to in process: {same_all}")
 PYEOF
 }
 if command -v ip >/dev/null && unshare -rn true 2>/dev/null; then

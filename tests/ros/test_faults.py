@@ -329,6 +329,20 @@ class SupervisedRun:
         self.test.assertTrue(self.c.spin_until(lambda: bool(starts()), 30), "the graph did not serve again")
         return starts()[0] - t0
 
+    def node_pids(self):
+        """{node name: pid} of this run's live nodes (their command lines name its config)."""
+        pids = {}
+        for p in os.listdir("/proc"):
+            try:
+                with open(f"/proc/{p}/cmdline", "rb") as h:
+                    argv = h.read().split(b"\0")
+            except (OSError, ValueError):
+                continue
+            name = os.path.basename(argv[0]).decode(errors="replace") if argv else ""
+            if name in ("khepera_sim", "cfcs_brain") and f"config_file:={self.cfg}".encode() in argv:
+                pids[name] = int(p)
+        return pids
+
     def finish(self):
         """Waits for the run's end: exit 0 through a restart, and the CSVs of the in-process run.
         Returns the launcher's stderr."""
@@ -367,6 +381,54 @@ class DatagramTest(unittest.TestCase):
             self.assertLess(back, 10.0)
 
 
+class PinTest(unittest.TestCase):
+    """`launch.py --pin SIM,BRAIN` runs each node on its CPU, the threads RustDDS starts in it
+    included, and so does the graph its supervisor restarts; the run equals the in-process
+    one. `--pin` alone takes the first two CPUs the launcher may use; a CPU outside them is
+    refused before anything starts."""
+
+    def test_pinned_nodes_stay_pinned_through_a_restart(self):
+        import launch
+        allowed = sorted(os.sched_getaffinity(0))
+        self.assertEqual(launch.pin_cpus("auto", {3}), (3, 3))
+        self.assertEqual(launch.pin_cpus("auto", {5, 1, 3}), (1, 3))
+        self.assertRaises(ValueError, launch.pin_cpus, f"{allowed[0]},{max(allowed) + 1}", set(allowed))
+        self.assertRaises(ValueError, launch.pin_cpus, "0", set(allowed))
+        # The reverse of --pin's default where there are two CPUs: the spec is what counts.
+        want = {"khepera_sim": allowed[-1], "cfcs_brain": allowed[0]}
+        spec = f"{want['khepera_sim']},{want['cfcs_brain']}"
+
+        def affinities():
+            pids = r.node_pids()
+            self.assertEqual(set(pids), set(want), "both nodes found")
+            return {n: sorted(os.sched_getaffinity(p)) for n, p in pids.items()}, pids
+
+        with SupervisedRun(self, "cfcs-pin-", "--pin", spec) as r:
+            r.until_episode(3)
+            (first, pids) = affinities()
+            self.assertEqual(first, {n: [c] for n, c in want.items()})
+            # Every thread of the brain, RustDDS's among them.
+            tids = os.listdir(f"/proc/{pids['cfcs_brain']}/task")
+            self.assertGreater(len(tids), 1)
+            self.assertTrue(all(os.sched_getaffinity(int(t)) == {want["cfcs_brain"]} for t in tids))
+            t_kill = time.monotonic()
+            os.kill(pids["cfcs_brain"], signal.SIGKILL)
+            r.served_again_after(t_kill)
+            (again, new) = affinities()
+            self.assertNotEqual(new["cfcs_brain"], pids["cfcs_brain"], "the brain was restarted")
+            self.assertEqual(again, {n: [c] for n, c in want.items()})
+            err = r.finish()
+            self.assertIn(f"launch: pinned khepera_sim to CPU {want['khepera_sim']}, cfcs_brain to CPU "
+                          f"{want['cfcs_brain']}", err)
+            print(f"\n  pin: simulator on CPU {want['khepera_sim']}, brain on CPU {want['cfcs_brain']} "
+                  f"({len(tids)} threads), before and after a restart; the run's CSVs equal the in-process run")
+        bad = subprocess.run([sys.executable, os.path.join(ROOT, "sim_py", "launch.py"), "--pin",
+                              f"{allowed[0]},{max(allowed) + 1}", "--out", tempfile.mkdtemp(prefix="cfcs-pin-bad-")],
+                             capture_output=True, text=True, timeout=60)
+        self.assertEqual(bad.returncode, 2)
+        self.assertIn("is not one this launcher may run on", bad.stderr)
+
+
 class StopContinueTest(unittest.TestCase):
     """RustDDS 0.15.1 ends its participant's event loop, or its discovery thread's, when that
     loop's poll is interrupted, as Linux does to a stopped and continued process (Ctrl-Z and
@@ -378,17 +440,7 @@ class StopContinueTest(unittest.TestCase):
     def test_a_stopped_and_continued_graph_is_restarted_and_loses_nothing(self):
         with SupervisedRun(self, "cfcs-stopcont-") as r:
             r.until_episode(4)
-            # The nodes of this run: their command lines name its config file.
-            pids = []
-            for p in os.listdir("/proc"):
-                try:
-                    with open(f"/proc/{p}/cmdline", "rb") as h:
-                        argv = h.read().split(b"\0")
-                except (OSError, ValueError):
-                    continue
-                if argv and os.path.basename(argv[0]) in (b"khepera_sim", b"cfcs_brain") \
-                        and f"config_file:={r.cfg}".encode() in argv:
-                    pids.append(int(p))
+            pids = list(r.node_pids().values())
             self.assertEqual(len(pids), 2, "both nodes found")
             t_stop = time.monotonic()
             for pid in pids:
