@@ -309,7 +309,7 @@ def main(argv=None):
     ap.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the nodes")
     ap.add_argument("--executor", choices=["events", "single"], default="events",
                     help="rclpy executor: events (rclpy.experimental.EventsExecutor, about half "
-                         "the CPU an episode of single and some 10 %% more lock-step steps/s here) "
+                         "the CPU an episode of single and some 7 %% more lock-step steps/s here) "
                          "or single (SingleThreadedExecutor)")
     ap.add_argument("--save-state", default="learner_state.json",
                     help="file (in --out unless absolute) the brain saves its state to at the end; "

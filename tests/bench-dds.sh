@@ -23,13 +23,13 @@ B="$ROOT/target/release"
 ROUNDS="${1:-3}"
 body() {
   export ROS_DOMAIN_ID=77 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-  # The CPUs of `launch.py --pin` (the first two this script may use): the pinned rounds run
-  # the simulator's side of each pair on the first, the brain's on the second.
+  # The CPUs of `launch.py --pin`'s default (the first two this script may use): the pinned
+  # rounds run the simulator's side of each pair on the first, the brain's on the second.
   read -r C0 C1 < <("$PY" -c "import sys; sys.path.insert(0, 'sim_py'); import launch, os; print(*launch.pin_cpus('auto', os.sched_getaffinity(0)))")
   "$B/cfcs" train --config "$T/bench.toml" --seed 1 --out "$T/inproc" 2>/dev/null | tail -1 | tee "$T/inproc.txt"
   for r in $(seq "$ROUNDS"); do
     for mode in free pinned; do
-      if [ "$mode" = pinned ]; then S=(taskset -c "$C0"); R=(taskset -c "$C1"); L=(--pin); else S=(); R=(); L=(); fi
+      if [ "$mode" = pinned ]; then S=(taskset -c "$C0"); R=(taskset -c "$C1"); L=(--pin "$C0,$C1"); else S=(); R=(); L=(); fi
       "${R[@]}" "$B/examples/pingpong" pong >/dev/null 2>&1 & P=$!
       "${S[@]}" "$B/examples/pingpong" ping 5000 | tee "$T/ping.$mode.$r.txt"
       wait $P || true
@@ -55,15 +55,14 @@ for mode, what in (("free", "unpinned"),
         dds = ros["steps"] / ros["seconds"]
         rate = lambda f: float(re.search(r"rate (\d+)/s", open(f"{t}/{f}.{mode}.{r}.txt").read()).group(1))
         ping, step = rate("ping"), rate("step")
-        same = open(f"{t}/ros.{mode}.{r}/episodes.csv").read() == open(f"{t}/inproc/episodes.csv").read()
-        same_all &= same
-        rows.append((dds / ping, dds, ping, step, same))
+        same_all &= open(f"{t}/ros.{mode}.{r}/episodes.csv").read() == open(f"{t}/inproc/episodes.csv").read()
+        rows.append((dds / ping, dds, ping, step))
         print(f"round {r}: lock-step over DDS {ros['steps']} steps in {ros['seconds']:.1f} s = {dds:.0f} steps/s "
               f"(after {ros.get('startup_seconds', 0):.2f} s of start-up); "
               f"bare ping-pong {ping:.0f} round trips/s; step ping-pong {step:.0f} steps/s; "
               f"ratios {dds / ping:.2f} (lock-step/ping-pong), {step / ping:.2f} (step/ping-pong), "
               f"{dds / step:.2f} (lock-step/step)")
-    ratio, dds, ping, step, _ = sorted(rows)[len(rows) // 2]
+    ratio, dds, ping, step = sorted(rows)[len(rows) // 2]
     print(f"median round, {mode}: lock-step {dds:.0f} steps/s, ping-pong {ping:.0f} round trips/s, "
           f"step ping-pong {step:.0f} steps/s")
     print(f"ratios, {mode}: DDS/in-process {dds / inproc:.3f}, DDS/ping-pong {ratio:.2f} "

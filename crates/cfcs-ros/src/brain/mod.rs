@@ -648,12 +648,17 @@ impl BrainNode {
             let text = serde_json::to_string(&record).expect("an end record serialises");
             write_atomic(&end_record_path(path), text.as_bytes(), durability)?;
         }
-        write_atomic(path, self.learner.save_json().as_bytes(), durability)
+        self.write_state(path, durability)
     }
 
     /// Saves the learner's exact state atomically, flushed to the disk (as `save_state` asks).
     pub fn save(&self, path: &Path) -> Result<(), StateFileError> {
-        write_atomic(path, self.learner.save_json().as_bytes(), Durability::Disk)
+        self.write_state(path, Durability::Disk)
+    }
+
+    /// Writes the learner's exact state to `path` atomically, as far as `durability` says.
+    fn write_state(&self, path: &Path, durability: Durability) -> Result<(), StateFileError> {
+        write_atomic(path, self.learner.save_json().as_bytes(), durability)
     }
 
     /// Loads a learner state saved by [`BrainNode::save`] (or `cfcs train`); learning stays as
