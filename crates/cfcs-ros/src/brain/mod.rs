@@ -147,14 +147,14 @@ pub enum Durability {
     /// Renamed into place: the kernel holds the whole file, so a crash of the node (the case
     /// `resume` covers) never leaves it partial; a crash of the machine may lose it.
     Node,
-    /// Also flushed to the disk (`fsync` of the file before the rename and of its directory
-    /// after): it survives a crash of the machine too. Some 1 ms a file here.
+    /// Also flushed to the disk (`fsync` of the file before it takes the old one's place and
+    /// of its directory after): it survives a crash of the machine too. Some 1 ms a file here.
     Disk,
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file (`.NAME.tmp-...`) in the same
-/// directory, renamed over `path`, so a reader (or a crash mid-write) never sees a partial
-/// file; with [`Durability::Disk`] flushed to the disk as well.
+/// directory, then put in `path`'s place in one step (`replace`), so a reader (or a crash
+/// mid-write) never sees a partial file; with [`Durability::Disk`] flushed to the disk as well.
 pub fn write_atomic(
     path: &Path,
     bytes: &[u8],
@@ -181,13 +181,34 @@ pub fn write_atomic(
     if disk {
         tmp.as_file().sync_all().map_err(io)?;
     }
-    tmp.persist(path).map_err(|e| io(e.error))?;
+    replace(tmp, path).map_err(io)?;
     if disk {
         if let Ok(d) = std::fs::File::open(dir) {
             let _ = d.sync_all();
         }
     }
     Ok(())
+}
+
+/// Puts the complete file `tmp` in the place of `path` in one step. On Linux, when `path`
+/// exists, the two are exchanged (`renameat2(RENAME_EXCHANGE)`) and the old file, now at the
+/// temporary name, is removed: ext4 (`auto_da_alloc`) starts writing back a file whose rename
+/// replaces another, some 150 us of a 30 kB checkpoint here, which an exchange does not ask
+/// for. Elsewhere, or where the exchange is refused (no such file yet, or a file system
+/// without it), and always for a directory at `path` (which a rename refuses to replace), a
+/// rename over `path`.
+fn replace(tmp: tempfile::NamedTempFile, path: &Path) -> std::io::Result<()> {
+    #[cfg(target_os = "linux")]
+    if std::fs::symlink_metadata(path).is_ok_and(|m| !m.is_dir()) {
+        use rustix::fs::{renameat_with, RenameFlags, CWD};
+        if renameat_with(CWD, tmp.path(), CWD, path, RenameFlags::EXCHANGE).is_ok() {
+            // `path` holds the new file; a failure to remove the old one leaves only a
+            // temporary file behind, as a crash mid-write would.
+            let _ = tmp.close();
+            return Ok(());
+        }
+    }
+    tmp.persist(path).map(drop).map_err(|e| e.error)
 }
 
 /// Whether [`make_learner`] resumes from the checkpoint: `resume` is set and the checkpoint

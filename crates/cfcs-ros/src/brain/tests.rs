@@ -753,6 +753,38 @@ fn checkpoints_renamed_only_are_the_files_flushed_to_disk() {
 }
 
 #[test]
+fn an_atomic_write_replaces_the_file_whole_and_leaves_nothing_behind() {
+    let d = tempfile::tempdir().unwrap();
+    let path = d.path().join("state.json");
+    let names = || {
+        let mut n: Vec<_> = std::fs::read_dir(d.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        n.sort();
+        n
+    };
+    for durability in [Durability::Node, Durability::Disk] {
+        // The first write creates the file, the next ones replace it (on Linux by an
+        // exchange, the old file then removed).
+        write_atomic(&path, b"first", durability).unwrap();
+        let mut reader = std::fs::File::open(&path).unwrap();
+        write_atomic(&path, b"second, longer", durability).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"second, longer");
+        assert_eq!(names(), ["state.json"], "no temporary file left");
+        let mut old = String::new();
+        std::io::Read::read_to_string(&mut reader, &mut old).unwrap();
+        assert_eq!(old, "first", "an open reader keeps the whole old file");
+        std::fs::remove_file(&path).unwrap();
+    }
+    // A directory in the way is refused, and stays where it is.
+    std::fs::create_dir(&path).unwrap();
+    assert!(write_atomic(&path, b"x", Durability::Node).is_err());
+    assert!(path.is_dir());
+    assert_eq!(names(), ["state.json"]);
+}
+
+#[test]
 fn a_resumed_brain_ends_only_episodes_it_lived_or_its_checkpoint_holds() {
     let d = tempfile::tempdir().unwrap();
     let path = d.path().join("ckpt.json");
