@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The whole test suite: formatting, lints, every test of the workspace, then the ROS 2
-# integration tests (nodes as processes, checked from rclpy in a private network namespace),
+# The whole test suite: formatting, lints (clippy's and rustdoc's), every test of the
+# workspace, then the ROS 2 integration tests (nodes as processes, checked from rclpy in a
+# private network namespace),
 # then the container test (tests/docker.sh: the image built with podman, the graph as three
 # containers of one pod, about 8 minutes here).
 # Bootstraps what it needs on a fresh machine: Debian fonts and iproute2, the pinned ROS 2
@@ -10,6 +11,7 @@ cd "$(dirname "$0")/.."
 ./tests/bootstrap.sh
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 cargo test --workspace --locked
 PY="$(./sim_py/setup.sh)"
 cargo build --locked -p cfcs-ros -p cfcs-cli --bins --examples

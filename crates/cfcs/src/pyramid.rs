@@ -16,7 +16,7 @@
 //! nearest good-enough colour moves away or the colour drifts.
 //!
 //! Computing `D` naively costs a scan of the pyramid's support for every rule. We compute it
-//! exactly by branch and bound over the 8x8 tiles of [`ImageSummary`]: a tile's best possible
+//! exactly by branch and bound over the 8x8 tiles of [`ImageSummary`](crate::perception::ImageSummary): a tile's best possible
 //! value is `T(p at its nearest pixel centre, s at its colour box's nearest point)`; tiles are
 //! visited best bound first and the search stops when no remaining bound beats the best value
 //! found (or the caller's floor). Before any tile, the colour box of the whole support (the

@@ -5,7 +5,7 @@
 //! The paper gives only the resolution (60 x 80); field of view and mounting are ours: 60
 //! degrees horizontally, square pixels, horizontal optical axis at 3 cm above the floor
 //! (the height of a Khepera I with a camera turret). Floor and walls are lit by the light
-//! ([`Illumination`](crate::world::Illumination)), walls also darken with their distance from
+//! ([`Illumination`]), walls also darken with their distance from
 //! the camera. Occlusion is exact per column: every
 //! solid the column's ray enters is painted far to near over its vertical extent, and the
 //! light is depth-tested against them pixel by pixel.
@@ -51,7 +51,7 @@ impl Default for CameraParams {
 
 impl CameraParams {
     /// Whether a camera can render with these parameters: at least one column, 1 to 2^22 - 1
-    /// rows (a span's `u32` rows and [`row_index`]'s range) and a field of view in (0, 180)
+    /// rows (a span's `u32` rows and `row_index`'s range) and a field of view in (0, 180)
     /// degrees; the reason if not.
     pub fn check(&self) -> Result<(), String> {
         if self.width == 0 || self.height == 0 || self.height >= 1 << 22 {

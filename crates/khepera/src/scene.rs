@@ -134,7 +134,7 @@ impl Scene {
 
     /// The nearest hit of the ray from `origin` along the unit vector `dir` within `max`, as
     /// (distance, solid index); of solids hit at the same distance, the last. Only the solids
-    /// within `max` of `origin` are asked (see [`Scene::may_reach`]): a hit within `max` lies
+    /// within `max` of `origin` are asked (see `Scene::may_reach`): a hit within `max` lies
     /// in the solid, so its bounding box is that near (an IR sensor's 5 cm reach few of
     /// them).
     #[inline]

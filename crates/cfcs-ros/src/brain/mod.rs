@@ -324,7 +324,7 @@ impl BrainNode {
     /// ([`resumes_checkpoint`]). It takes over the checkpoint's end record when the record
     /// describes that checkpoint, so a retried end of the episode the checkpoint holds is
     /// answered as before; and until it decides, it refuses to end any other numbered episode
-    /// ([`not_lived`]): a brain that died mid-episode, or after the simulator ended the
+    /// (`not_lived`): a brain that died mid-episode, or after the simulator ended the
     /// episode but before this end, lived it, not this one. Returns what it found, to log.
     pub fn resumed(&mut self) -> String {
         let episodes = self.learner.counters().episodes;
