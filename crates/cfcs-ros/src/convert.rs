@@ -34,6 +34,9 @@ pub enum Rejected {
     /// A stamp further ahead of the local clock than `max_stamp_lead` (real robots only).
     #[error("stamp {0:.3} s ahead of the local clock")]
     StampAhead(f64),
+    /// A zero stamp in exact sync once the perceptions are stamped: another publisher's.
+    #[error("unstamped, while the perceptions paired by stamp are stamped")]
+    UnstampedAmongStamped,
     /// A `radiation_type` that is neither ULTRASOUND (0) nor INFRARED (1).
     #[error("radiation_type {0} is neither ULTRASOUND (0) nor INFRARED (1)")]
     RadiationType(u8),
@@ -64,6 +67,7 @@ impl Rejected {
             Rejected::ImageLayout(_) => "image_layout",
             Rejected::BadStamp(_) => "bad_stamp",
             Rejected::StampAhead(_) => "stamp_ahead",
+            Rejected::UnstampedAmongStamped => "unstamped_among_stamped",
             Rejected::RadiationType(_) => "radiation_type",
             Rejected::Negative(_) => "negative",
             Rejected::TooLarge { .. } => "too_large",

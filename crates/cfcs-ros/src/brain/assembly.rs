@@ -49,8 +49,10 @@ impl Default for Limits {
 /// Stamps: a stamp older than the perception answered last is a new time base (a restarted
 /// simulator, a world reset, a clock that went back): counted, and assembly goes on from it. A
 /// zero stamp is "unstamped" (a driver that does not stamp): counted, paired as it comes and
-/// never taken for a resend. With [`SyncMode::Latest`], a stamp far ahead of the local clock is
-/// refused, so that one absurd stamp neither decides nor moves the time base.
+/// never taken for a resend; with [`SyncMode::Exact`], refused once a stamped perception was
+/// answered (until the time base goes back), as another publisher's. With
+/// [`SyncMode::Latest`], a stamp far ahead of the local clock is refused, so that one absurd
+/// stamp neither decides nor moves the time base.
 pub struct Assembly {
     perception: Perception,
     sync: SyncMode,
@@ -128,6 +130,12 @@ impl Assembly {
         }
         let stamp = header.stamp;
         if stamp == ZERO {
+            // Paired by stamp, a stamped source's step is never unstamped (our simulator's
+            // clock never reads zero): a zero stamp among stamped ones is another publisher's,
+            // and pairing it would decide on it, and step a lock-step world with it.
+            if self.sync == SyncMode::Exact && self.answered.is_some_and(|a| a != ZERO) {
+                return Err(Rejected::UnstampedAmongStamped);
+            }
             self.unstamped += 1;
             return Ok(false);
         }

@@ -507,6 +507,41 @@ fn a_robot_that_does_not_stamp_is_decided_on_every_perception() {
 }
 
 #[test]
+fn unstamped_perceptions_among_stamped_ones_never_step_a_lock_step_world() {
+    // Paired by stamp: another publisher's unstamped ranges and image, complete, between two
+    // of the simulator's steps, are refused and decide nothing; the steps go on.
+    let mut sim = lock_step_sim();
+    let (_, mut s) = sim.reset(1, 1);
+    let mut b = brain();
+    for _ in 0..3 {
+        let t = feed_clock(&mut b, &s, Instant::now(), T0).expect("a stamped step");
+        s = next(&mut sim, &t);
+    }
+    let foreign = stamped(&s, T0);
+    assert!(feed_clock(&mut b, &foreign, Instant::now(), T0).is_none());
+    assert_eq!(b.rejected.get("unstamped_among_stamped"), Some(&9));
+    assert_eq!(b.assembly.unstamped, 0);
+    assert!(feed_clock(&mut b, &s, Instant::now(), T0).is_some());
+    // Unstamped from the start (a driver that does not stamp), then stamped, then unstamped
+    // again: paired by stamp, the last is refused; a real robot's brain (latest) decides it.
+    let mut latest = BrainParams::defaults();
+    latest.profile = latest.profile.with_sync(SyncMode::Latest);
+    for (name, mut b) in [("exact", brain()), ("latest", brain_with(latest))] {
+        let (_, s) = lock_step_sim().reset(1, 1);
+        assert!(
+            feed_clock(&mut b, &stamped(&s, T0), Instant::now(), T0).is_some(),
+            "{name}"
+        );
+        assert!(
+            feed_clock(&mut b, &s, Instant::now(), T0).is_some(),
+            "{name}"
+        );
+        let unstamped_after = feed_clock(&mut b, &stamped(&s, T0), Instant::now(), T0);
+        assert_eq!(unstamped_after.is_some(), name == "latest", "{name}");
+    }
+}
+
+#[test]
 fn a_clock_that_goes_back_or_a_restarted_simulator_is_a_new_time_base() {
     for (name, mut b) in both_profiles() {
         // An old simulator that has run for a while...
