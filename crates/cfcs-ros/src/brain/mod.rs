@@ -144,8 +144,9 @@ pub fn read_state(path: &Path) -> Result<Learner, StateFileError> {
 /// How far [`write_atomic`] carries a file before it returns.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Durability {
-    /// Renamed into place: the kernel holds the whole file, so a crash of the node (the case
-    /// `resume` covers) never leaves it partial; a crash of the machine may lose it.
+    /// Put in place in one step, unflushed: the kernel holds the whole file, so a crash of the
+    /// node (the case `resume` covers) never leaves it partial; a crash of the machine may lose
+    /// it, or leave it empty.
     Node,
     /// Also flushed to the disk (`fsync` of the file before it takes the old one's place and
     /// of its directory after): it survives a crash of the machine too. Some 1 ms a file here.
@@ -193,7 +194,7 @@ pub fn write_atomic(
 /// Puts the complete file `tmp` in the place of `path` in one step. On Linux, when `path`
 /// exists, the two are exchanged (`renameat2(RENAME_EXCHANGE)`) and the old file, now at the
 /// temporary name, is removed: ext4 (`auto_da_alloc`) starts writing back a file whose rename
-/// replaces another, some 150 us of a 30 kB checkpoint here, which an exchange does not ask
+/// replaces another, some 180 us of a 30 kB checkpoint here, which an exchange does not ask
 /// for. Elsewhere, or where the exchange is refused (no such file yet, or a file system
 /// without it), and always for a directory at `path` (which a rename refuses to replace), a
 /// rename over `path`.
