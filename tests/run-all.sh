@@ -1,9 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite: formatting, lints (clippy's and rustdoc's), every test of the
 # workspace, then the ROS 2 integration tests (nodes as processes, checked from rclpy in a
-# private network namespace),
-# then the container test (tests/docker.sh: the image built with podman, the graph as three
-# containers of one pod, about 8 minutes here).
+# private network namespace), then the container test (tests/docker.sh: the image built with
+# podman, the graph as three containers of one pod, about 8 minutes here).
 # Bootstraps what it needs on a fresh machine: Debian fonts and iproute2, the pinned ROS 2
 # wheels and cfcs_msgs in .venv (sim_py/setup.sh).
 set -euo pipefail

@@ -656,9 +656,9 @@ impl BrainNode {
     }
 
     /// A checkpoint: the end record of the last numbered episode ended (when there is one),
-    /// then the learner's state, each written atomically (to the disk with `checkpoint_sync`). A brain that dies between the two
-    /// leaves a record for one episode more than the state holds, which [`BrainNode::resumed`]
-    /// ignores.
+    /// then the learner's state, each written atomically (to the disk with `checkpoint_sync`).
+    /// A brain that dies between the two leaves a record for one episode more than the state
+    /// holds, which [`BrainNode::resumed`] ignores.
     fn checkpoint(&self, path: &Path) -> Result<(), StateFileError> {
         let durability = self.params.checkpoint_sync;
         if let Some((episode, response)) = &self.last_end {

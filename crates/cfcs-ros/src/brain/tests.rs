@@ -749,8 +749,18 @@ impl World {
     }
 }
 
+/// The names of the files in `dir`, sorted.
+fn file_names(dir: &Path) -> Vec<String> {
+    let mut n: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    n.sort();
+    n
+}
+
 #[test]
-fn checkpoints_renamed_only_are_the_files_flushed_to_disk() {
+fn checkpoints_put_in_place_only_are_the_files_flushed_to_disk() {
     // checkpoint_sync false skips the fsyncs, nothing else: the same two files, whole, no
     // temporary file left, and a brain resumed from them answers as one resumed from a
     // flushed checkpoint.
@@ -766,11 +776,7 @@ fn checkpoints_renamed_only_are_the_files_flushed_to_disk() {
             assert!(end_reply(&mut a, e, -50.0).success);
         }
         drop(a);
-        let mut names: Vec<_> = std::fs::read_dir(d.path())
-            .unwrap()
-            .map(|e| e.unwrap().file_name().into_string().unwrap())
-            .collect();
-        names.sort();
+        let names = file_names(d.path());
         let (mut b, said) = resumed_from(&path);
         let retried = end_reply(&mut b, 2, -50.0);
         (
@@ -791,14 +797,7 @@ fn checkpoints_renamed_only_are_the_files_flushed_to_disk() {
 fn an_atomic_write_replaces_the_file_whole_and_leaves_nothing_behind() {
     let d = tempfile::tempdir().unwrap();
     let path = d.path().join("state.json");
-    let names = || {
-        let mut n: Vec<_> = std::fs::read_dir(d.path())
-            .unwrap()
-            .map(|e| e.unwrap().file_name().into_string().unwrap())
-            .collect();
-        n.sort();
-        n
-    };
+    let names = || file_names(d.path());
     for durability in [Durability::Node, Durability::Disk] {
         // The first write creates the file, the next ones replace it (on Linux by an
         // exchange, the old file then removed).
