@@ -112,6 +112,10 @@ class Orchestrator:
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
         self.finals = {}
+        # Seconds spent between episodes: from each final status's arrival to the next reset's
+        # answer (the episode's end and the next one's reset), and when the last one arrived.
+        self.between = 0.0
+        self.final_at = None
         node.create_subscription(EpisodeStatus, p + "episode_status", self._status, qos)
         self.call_timeout = call_timeout
         # Set (by SIGUSR1 from a supervising launcher) when the nodes were restarted: the
@@ -125,7 +129,7 @@ class Orchestrator:
 
     def _status(self, m):
         if m.outcome != EpisodeStatus.RUNNING:
-            self.finals[m.episode] = m
+            self.finals[m.episode] = (m, time.monotonic())
 
     def spin_until(self, cond, timeout):
         """Spins until `cond()` holds or `timeout` seconds pass; returns cond()."""
@@ -196,8 +200,12 @@ class Orchestrator:
                           after_restart=RESET_TIMEOUT_AFTER_RESTART)
             if not r.success:
                 raise RuntimeError(f"reset_episode refused: {r.message}")
+            answered = time.monotonic()
             if self.first_answer is None:
-                self.first_answer = time.monotonic()
+                self.first_answer = answered
+            if self.final_at is not None:
+                self.between += answered - self.final_at
+                self.final_at = None
             ended = lambda: episode in self.finals or self.restarted
             if not self.spin_until(ended, episode_timeout):
                 raise NodeMissing(f"episode {episode} did not end within {episode_timeout:.0f} s: "
@@ -205,7 +213,7 @@ class Orchestrator:
             if self.restarted:
                 self.node.get_logger().warn(f"nodes restarted during episode {episode}: running it again")
                 continue
-            st = self.finals.pop(episode)
+            st, self.final_at = self.finals.pop(episode)
             # Numbered, so the brain answers a retry from cache instead of learning twice.
             e = self.call(self.end, EndEpisode.Request(episode=episode, reward=st.reward),
                           "cfcs/end_episode", retries=2)
@@ -238,6 +246,7 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
     episode_timeout = 30.0 + 0.5 * cfg["sim"]["episode"]["max_steps"]
     episodes, intervals = [], []
     crit, steps_total, t0 = None, 0, time.monotonic()
+    between0, orch.final_at = orch.between, None
     interrupted = False
     try:  # Ctrl-C: the episodes and intervals done so far are written all the same
         for interval in range(1, cap + 1):
@@ -273,7 +282,10 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
     # The run's time counts from the graph's first answer, as a ping-pong's from its handshake;
     # the start-up before it is reported apart.
     started = orch.first_answer or t0
-    seconds = time.monotonic() - started
+    now = time.monotonic()
+    seconds = now - started
+    # The last episode's end counts as time between episodes too.
+    between = orch.between - between0 + (now - orch.final_at if orch.final_at is not None else 0.0)
     write_csv(os.path.join(out, "episodes.csv"), EPISODE_FIELDS, episodes)
     write_csv(os.path.join(out, "intervals.csv"), INTERVAL_FIELDS, intervals)
     summary = {"arm": arm, "seed": seed, "transport": "ros2",
@@ -281,7 +293,8 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
                "run": {"seed": seed, "successes": [i["successes"] for i in intervals],
                        "criterion_interval": crit, "episodes": len(episodes),
                        "steps": steps_total, "seconds": seconds,
-                       "startup_seconds": started - t0, "interrupted": interrupted}}
+                       "startup_seconds": started - t0, "between_episodes_seconds": between,
+                       "interrupted": interrupted}}
     with open(os.path.join(out, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
     with open(os.path.join(out, "summary.md"), "w") as f:
@@ -292,7 +305,9 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
                 f"{cfg['criterion']['successes']} successes of {n})\n"
                 f"- episodes: {len(episodes)}, decision steps: {steps_total}\n"
                 f"- wall time: {seconds:.1f} s ({steps_total / max(seconds, 1e-9):.0f} lock-step steps/s), "
-                f"after {started - t0:.2f} s of start-up (until the first reset was answered)\n"
+                f"after {started - t0:.2f} s of start-up (until the first reset was answered); "
+                f"{between:.2f} s of it between episodes (from each final status to the next "
+                f"reset's answer: the end of an episode and the reset of the next)\n"
                 f"- successes per interval: {', '.join(str(i['successes']) for i in intervals)}\n")
     return summary
 

@@ -56,19 +56,24 @@ for mode, what in (("free", "unpinned"),
         rate = lambda f: float(re.search(r"rate (\d+)/s", open(f"{t}/{f}.{mode}.{r}.txt").read()).group(1))
         ping, step = rate("ping"), rate("step")
         same_all &= open(f"{t}/ros.{mode}.{r}/episodes.csv").read() == open(f"{t}/inproc/episodes.csv").read()
-        rows.append((dds / ping, dds, ping, step))
+        # The episodes alone: the run's time less its time between episodes (each final status
+        # to the next reset's answer), to show what the episode boundaries cost.
+        within = ros["steps"] / (ros["seconds"] - ros.get("between_episodes_seconds", 0.0))
+        rows.append((dds / ping, dds, ping, step, within))
         print(f"round {r}: lock-step over DDS {ros['steps']} steps in {ros['seconds']:.1f} s = {dds:.0f} steps/s "
               f"(after {ros.get('startup_seconds', 0):.2f} s of start-up); "
               f"bare ping-pong {ping:.0f} round trips/s; step ping-pong {step:.0f} steps/s; "
               f"ratios {dds / ping:.2f} (lock-step/ping-pong), {step / ping:.2f} (step/ping-pong), "
-              f"{dds / step:.2f} (lock-step/step)")
-    ratio, dds, ping, step = sorted(rows)[len(rows) // 2]
+              f"{dds / step:.2f} (lock-step/step); within episodes {within:.0f} steps/s, "
+              f"{within / ping:.2f} of the ping-pong ({100 * (1 - dds / within):.1f} % of the run between episodes)")
+    ratio, dds, ping, step, _ = sorted(rows)[len(rows) // 2]
     print(f"median round, {mode}: lock-step {dds:.0f} steps/s, ping-pong {ping:.0f} round trips/s, "
           f"step ping-pong {step:.0f} steps/s")
     print(f"ratios, {mode}: DDS/in-process {dds / inproc:.3f}, DDS/ping-pong {ratio:.2f} "
           f"(rounds: {', '.join(f'{x[0]:.2f}' for x in rows)}); step ping-pong/ping-pong "
           f"{', '.join(f'{x[3] / x[2]:.2f}' for x in rows)}; lock-step/step ping-pong "
-          f"{', '.join(f'{x[1] / x[3]:.2f}' for x in rows)}")
+          f"{', '.join(f'{x[1] / x[3]:.2f}' for x in rows)}; within episodes/ping-pong (not the goal's figure) "
+          f"{', '.join(f'{x[4] / x[2]:.2f}' for x in rows)}")
 print(f"episode outcomes identical to in process: {same_all}")
 PYEOF
 }

@@ -523,6 +523,7 @@ class InterruptTest(unittest.TestCase):
         class Orch:
             calls = 0
             first_answer = None  # as an Orchestrator before the graph's first answer
+            between, final_at = 0.0, None
 
             def episode(self, seed, ep, timeout):
                 self.calls += 1

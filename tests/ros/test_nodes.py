@@ -262,6 +262,8 @@ class EquivalenceTest(Graph):
               f"{c['ga_runs']} GA runs, {c['replacements']} rules replaced over DDS in {dt:.1f} s")
         self.assertGreater(successes, 0, "the comparison includes successful episodes")
         self.assertGreater(c["ga_runs"], 0, "the comparison includes the rule GA")
+        between = s["run"]["between_episodes_seconds"]
+        self.assertTrue(0.0 < between < s["run"]["seconds"], f"time between episodes: {between} s")
         self.assertEqual(read_run(out_ros), files, "over DDS (first) vs in process")
         self.assertEqual(ros, local, "the same learner over DDS and in process")
 
