@@ -580,6 +580,46 @@ class UndecodableTest(unittest.TestCase):
             c.close()
 
 
+class LostCommandTest(unittest.TestCase):
+    def test_with_every_command_lost_the_repeats_make_the_same_run(self):
+        """Lock-step with every cmd_vel lost (the simulator's remapped to a topic nobody
+        publishes on): each perception is sent again after resend_period, the brain answers it
+        again with its command on cmd_vel_repeat, and that steps the world, once a perception,
+        so the run's CSVs equal the in-process run."""
+        d, tmp = fresh_domain(), tempfile.mkdtemp(prefix="cfcs-lostcmd-")
+        cfg = write_config(tmp)
+        common = ["--ros-args", "-p", f"config_file:={cfg}", "-p", "diagnostics_period:=0.2"]
+        sim = Proc("khepera_sim", common + ["-r", "cmd_vel:=cmd_vel_lost", "-p", "resend_period:=0.01"],
+                   d, tmp)
+        brain = Proc("cfcs_brain", common, d, tmp)
+        up(sim, brain)
+        c = Client(d)
+        try:
+            diags = []
+            c.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, QOS)
+            orch = orchestrator.Orchestrator(c.node, executor=c.executor)
+            orch.wait_for_nodes(20)
+            out = os.path.join(tmp, "ros")
+            t0 = time.monotonic()
+            s = orchestrator.train(orch, orchestrator.load_config(cfg), 1, "ccs", out, progress=False)
+            dt = time.monotonic() - t0
+            self.assertEqual(read_run(out), in_process_files(cfg, 1, os.path.join(tmp, "inproc")),
+                             "every step by a repeat, the same run")
+            steps = s["run"]["steps"]
+            counted = lambda: all(diag_values(diags, n).get("steps") == str(steps) for n in ("simulator", "brain"))
+            self.assertTrue(c.spin_until(counted, 5), (diag_values(diags, "simulator"), diag_values(diags, "brain")))
+            sv, bv = diag_values(diags, "simulator"), diag_values(diags, "brain")
+            self.assertEqual(int(sv["repeats"]), steps, sv)
+            self.assertGreaterEqual(int(sv["resends"]), steps, sv)
+            self.assertGreaterEqual(int(bv["repeated_commands"]), steps, bv)
+            print(f"\n  every command lost: {steps} steps in {dt:.1f} s, each by a repeat "
+                  f"({sv['resends']} resends, {sv['ignored_repeats']} repeats ignored)")
+        finally:
+            self.assertEqual(sim.stop()[0], 0)
+            self.assertEqual(brain.stop()[0], 0)
+            c.close()
+
+
 class PreemptiveForeignTest(unittest.TestCase):
     def test_a_stranger_commanding_before_the_brain_does_not_keep_the_world(self):
         """In lock-step a publisher that commands before the brain is up pairs (no brain is

@@ -30,6 +30,7 @@ EXPECTED_TOPICS = {
     "/ir0": "sensor_msgs/msg/Range", "/ir7": "sensor_msgs/msg/Range",
     "/camera/image_raw": "sensor_msgs/msg/Image", "/odom": "nav_msgs/msg/Odometry",
     "/clock": "rosgraph_msgs/msg/Clock", "/cmd_vel": "geometry_msgs/msg/Twist",
+    "/cmd_vel_repeat": "geometry_msgs/msg/Twist",
     "/episode_status": "cfcs_msgs/msg/EpisodeStatus", "/cfcs/rules": "cfcs_msgs/msg/RuleBase",
     "/cfcs/reward": "std_msgs/msg/Float64", "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
@@ -99,6 +100,13 @@ class NodeSetTest(Graph):
         for topic in ("/ir3", "/camera/image_raw"):
             subs = [i for i in node.get_subscriptions_info_by_topic(topic) if i.node_name == "cfcs_brain"]
             self.assertEqual([i.qos_profile.reliability for i in subs], [ReliabilityPolicy.BEST_EFFORT], topic)
+        # The simulator reads commands best effort (any publisher; no acknowledgement a step),
+        # and the brain's repeats of them on /cmd_vel_repeat.
+        for topic in ("/cmd_vel", "/cmd_vel_repeat"):
+            subs = [i for i in node.get_subscriptions_info_by_topic(topic) if i.node_name == "khepera_sim"]
+            self.assertEqual([i.qos_profile.reliability for i in subs], [ReliabilityPolicy.BEST_EFFORT], topic)
+        self.assertEqual([(i.node_name, i.qos_profile.reliability) for i in node.get_publishers_info_by_topic("/cmd_vel_repeat")],
+                         [("cfcs_brain", ReliabilityPolicy.BEST_EFFORT)])
 
     def test_a_clock_carries_the_documented_two_types(self):
         """The documented state of /clock (README, docs/UPSTREAM.md): our simulator publishes it

@@ -1,20 +1,21 @@
 //! Bare ros2-client ping-pongs, the floors under any lock-step loop over DDS.
 //!
 //! - `pingpong pong` echoes `/ping` to `/pong`; `pingpong ping N` sends N round trips one at a
-//!   time (one `Float64` each way, reliable, keep-last 5, as the nodes' commands) and prints the
-//!   median round trip and the rate.
+//!   time (one `Float64` each way, reliable, keep-last 5) and prints the median round trip and
+//!   the rate.
 //! - `pingpong step-pong` and `pingpong step-ping N`: the same with a lock-step step's messages
 //!   and QoS and nothing else: the ping sends 8 `sensor_msgs/Range` on 8 topics and one 60x80
 //!   rgb8 `sensor_msgs/Image` (reliable writers), the pong reads them best effort
 //!   (`dds::sensor_data`, as the brain), waking for the image and taking the ranges already
 //!   read (as the brain does), and answers once all nine of the step's stamp are in with one
-//!   `geometry_msgs/Twist` (reliable). No simulation, no learning, no clock, odometry, services
-//!   or diagnostics: what the design's messages cost in DDS alone.
+//!   `geometry_msgs/Twist` (a reliable writer, read best effort, as the brain's command and the
+//!   simulator's `cmd_vel`). No simulation, no learning, no clock, odometry, services or
+//!   diagnostics: what the design's messages cost in DDS alone.
 
 use std::time::{Duration, Instant};
 
 use cfcs_ros::args::RosArgs;
-use cfcs_ros::dds::{reliable, sensor_data};
+use cfcs_ros::dds::{best_effort, reliable, sensor_data};
 use cfcs_ros::msg::{Float64, Header, Image, Range, Time, Twist, Vector3};
 use cfcs_ros::params::ParamTable;
 use cfcs_ros::shell::Shell;
@@ -141,7 +142,7 @@ async fn step_ping(mut sh: Shell, n: usize) -> anyhow::Result<()> {
         .map(|k| sh.publisher::<Range>(&format!("/pingpong/ir{k}"), reliable(5)))
         .collect::<Result<Vec<_>, _>>()?;
     let image = sh.publisher::<Image>("/pingpong/image_raw", reliable(5))?;
-    let cmd = sh.subscription::<Twist>("/pingpong/cmd_vel", reliable(5))?;
+    let cmd = sh.subscription::<Twist>("/pingpong/cmd_vel", best_effort(5))?;
     sh.spin()?;
     let mut cmds = Box::pin(cmd.async_stream());
     let send = |i: i32| {

@@ -37,6 +37,9 @@ pub struct Profile {
     pub cmd_vel: String,
     /// The wheel command's type.
     pub cmd_vel_type: CmdVelType,
+    /// Where a command is repeated for a perception sent again (our simulator's lock-step,
+    /// `geometry_msgs/Twist`); `None`: nowhere.
+    pub cmd_vel_repeat: Option<String>,
     /// Perception assembly.
     pub sync: SyncMode,
 }
@@ -51,6 +54,7 @@ impl Profile {
                 camera: "camera/image_raw".into(),
                 cmd_vel: "cmd_vel".into(),
                 cmd_vel_type: CmdVelType::Twist,
+                cmd_vel_repeat: Some("cmd_vel_repeat".into()),
                 sync: SyncMode::Exact,
             },
             // webots_ros2: device topics under the robot's name, TwistStamped (Jazzy).
@@ -66,6 +70,7 @@ impl Profile {
                     camera: format!("/{robot}/camera/image_color"),
                     cmd_vel: format!("/{robot}/cmd_vel"),
                     cmd_vel_type: CmdVelType::TwistStamped,
+                    cmd_vel_repeat: None,
                     sync: SyncMode::Latest,
                 }
             }

@@ -82,6 +82,7 @@ fn published_by_the_nodes(config_file: &str) -> Topics {
                     cmd = Some(c);
                 }
                 BrainPublish::Rules(r) => push(t, "/cfcs/rules", &r),
+                BrainPublish::Repeat(_) => panic!("no perception is sent again here"),
                 BrainPublish::Diagnostics(_) => {}
             }
         }

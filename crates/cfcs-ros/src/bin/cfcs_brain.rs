@@ -14,8 +14,10 @@ use cfcs_ros::brain::params::BrainParams;
 use cfcs_ros::brain::{
     make_learner, resumes_checkpoint, BrainEvent, BrainNode, BrainOutputs, BrainPublish, BrainReply,
 };
-use cfcs_ros::dds::{domain_id, reliable, sensor_data, SENSOR_DEPTH};
-use cfcs_ros::msg::{DiagnosticArray, EndEpisode, Float64, Image, Range, RuleBase, StateFile};
+use cfcs_ros::dds::{best_effort, domain_id, reliable, sensor_data, SENSOR_DEPTH};
+use cfcs_ros::msg::{
+    DiagnosticArray, EndEpisode, Float64, Image, Range, RuleBase, StateFile, Twist,
+};
 use cfcs_ros::params::{NodeParams, ParamTable};
 use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
 use cfcs_ros::shell::{indexed, CmdVel, Shell};
@@ -61,6 +63,11 @@ async fn run(args: RosArgs) -> Result<()> {
     let image = sh.subscription::<Image>(&p.profile.camera, qos)?;
     let reward = sh.subscription::<Float64>("cfcs/reward", reliable(10))?;
     let cmd = CmdVel::new(&mut sh, &p.profile.cmd_vel, p.profile.cmd_vel_type)?;
+    // Best effort, as the simulator reads it: a lost repeat is made good by the next resend.
+    let repeat = match &p.profile.cmd_vel_repeat {
+        Some(t) => Some(sh.publisher::<Twist>(t, best_effort(5))?),
+        None => None,
+    };
     let rules = sh.publisher::<RuleBase>("cfcs/rules", reliable(5))?;
     let diag = sh.publisher::<DiagnosticArray>("/diagnostics", reliable(10))?;
     let end = sh.server::<EndEpisode>("cfcs/end_episode")?;
@@ -91,6 +98,11 @@ async fn run(args: RosArgs) -> Result<()> {
         for m in out.publish {
             match m {
                 BrainPublish::Command(t) => cmd.publish(t, sh.now()),
+                BrainPublish::Repeat(t) => {
+                    if let Some(r) = &repeat {
+                        drop(r.publish(t));
+                    }
+                }
                 BrainPublish::Rules(r) => drop(rules.publish(r)),
                 BrainPublish::Diagnostics(d) => drop(diag.publish(d)),
             }

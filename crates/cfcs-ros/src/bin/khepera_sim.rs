@@ -1,6 +1,7 @@
 //! `khepera_sim`: the simulated Khepera as a ROS 2 node. Publishes eight `sensor_msgs/Range`
 //! (`ir0`..`ir7`), `camera/image_raw` (rgb8), `odom` (ground truth), `/clock` and
-//! `episode_status`; takes `cmd_vel` (`geometry_msgs/Twist`); serves `reset_episode`.
+//! `episode_status`; takes `cmd_vel` (`geometry_msgs/Twist`, and in lock-step the brain's
+//! `cmd_vel_repeat`); serves `reset_episode`.
 //! Run with `--ros-args` as any ROS 2 node; parameters are listed by `--help`. The logic is
 //! `cfcs_ros::sim::SimNode`; this file wires it.
 
@@ -9,14 +10,14 @@ use std::time::Instant;
 
 use anyhow::Result;
 use cfcs_ros::args::RosArgs;
-use cfcs_ros::dds::{domain_id, reliable};
+use cfcs_ros::dds::{best_effort, domain_id, reliable};
 use cfcs_ros::msg::{ResetEpisode, Twist};
 use cfcs_ros::params::{NodeParams, ParamTable};
 use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
 use cfcs_ros::shell::{Shell, SimPublishers};
 use cfcs_ros::sim::params::SimNodeParams;
 use cfcs_ros::sim::{world_of, SimEvent, SimNode};
-use futures::StreamExt;
+use futures::{FutureExt, StreamExt};
 use ros2_client::ros2::LogLevel::{Info, Warn};
 use ros2_client::NodeEvent;
 
@@ -35,7 +36,13 @@ async fn run(args: RosArgs) -> Result<()> {
     };
     let mut core = SimNode::new(world, sim_params, node_params, &fq);
     let mut pubs = SimPublishers::new(&mut sh, p.clock_rate)?;
-    let cmd = sh.subscription::<Twist>("cmd_vel", reliable(5))?;
+    let cmd_qos = if p.cmd_vel_reliable {
+        reliable(5)
+    } else {
+        best_effort(5)
+    };
+    let cmd = sh.subscription::<Twist>("cmd_vel", cmd_qos)?;
+    let repeat = sh.subscription::<Twist>("cmd_vel_repeat", best_effort(5))?;
     let reset = sh.server::<ResetEpisode>("reset_episode")?;
     sh.spin()?;
     sh.log(Info, &core.up_line(&world_name, domain_id()?));
@@ -43,6 +50,21 @@ async fn run(args: RosArgs) -> Result<()> {
     let mut ticker = period_timer(core.tick_period().as_secs_f64());
     let mut diag = period_timer(p.diagnostics_period);
     let mut cmds = Box::pin(cmd.async_stream());
+    let mut repeats = Box::pin(repeat.async_stream());
+    let command = |m: ros2_client::error::ReadResult<(Twist, ros2_client::MessageInfo)>,
+                   repeated: bool| {
+        m.map_or_else(
+            |e| SimEvent::Undecodable(format!("{e:?}")),
+            |(t, info)| {
+                let from = info.publisher_gid().to_bytes16();
+                if repeated {
+                    SimEvent::Repeat(t, from)
+                } else {
+                    SimEvent::Command(t, from)
+                }
+            },
+        )
+    };
     let mut resets = reset.requests();
     // ros_discovery_info updates: which participant hosts the brain node.
     let mut graph = Box::pin(
@@ -57,7 +79,8 @@ async fn run(args: RosArgs) -> Result<()> {
         let mut asked = None;
         let event = tokio::select! {
             sig = &mut stop => { sh.log(Info, &format!("{sig}: shutting down")); break; }
-            Some(m) = cmds.next() => m.map_or_else(|e| SimEvent::Undecodable(format!("{e:?}")), |(t, info)| SimEvent::Command(t, info.publisher_gid().to_bytes16())),
+            Some(m) = cmds.next() => command(m, false),
+            Some(m) = repeats.next() => command(m, true),
             Some(r) = resets.next() => match r {
                 Ok((id, request)) => {
                     // Only once the reply can be heard: a lost reply makes the client retry.
@@ -79,6 +102,14 @@ async fn run(args: RosArgs) -> Result<()> {
             _ = diag.tick(), if p.diagnostics_period > 0.0 => SimEvent::Diagnostics,
             e = &mut dds_ended => return Err(e.into()),
         };
+        if let SimEvent::Repeat(..) = event {
+            // A command its writer sent before the repeat came in first: it is taken first,
+            // so that the repeat finds the world stepped and is ignored.
+            while let Some(Some(m)) = cmds.next().now_or_never() {
+                let out = core.handle(command(m, false), Instant::now());
+                pubs.execute(&sh, out);
+            }
+        }
         let mut out = core.handle(event, Instant::now());
         let reply = out.reply.take();
         pubs.execute(&sh, out);

@@ -42,6 +42,7 @@ pub(super) fn message(brain: &mut BrainNode, stale: bool, stamp: Time) -> Diagno
             "duplicate_perceptions",
             brain.assembly.duplicates.to_string(),
         ),
+        kv("repeated_commands", brain.repeats.to_string()),
         kv("time_jumps_back", brain.assembly.jumps_back.to_string()),
         kv("unstamped_inputs", brain.assembly.unstamped.to_string()),
         kv("rules", l.rules().len().to_string()),

@@ -66,6 +66,9 @@ pub enum BrainEvent {
 pub enum BrainPublish {
     /// A wheel command (the shell stamps it when the profile's type is stamped).
     Command(Twist),
+    /// Exact sync: the command that answered a perception, again, for that perception sent
+    /// again (lock-step: the first answer may have been lost), on `cmd_vel_repeat`.
+    Repeat(Twist),
     /// The rule base.
     Rules(msg::RuleBase),
     /// Diagnostics.
@@ -110,6 +113,10 @@ pub struct BrainNode {
     learner: Learner,
     assembly: Assembly,
     last: Option<Decision>,
+    /// The command of the last decision (repeated for its perception sent again).
+    last_command: Option<Twist>,
+    /// Commands repeated for perceptions sent again.
+    pub repeats: u64,
     last_matched: u32,
     tally: EpisodeTally,
     last_end: Option<(u64, EndEpisodeResponse)>,
@@ -301,6 +308,8 @@ impl BrainNode {
             learner,
             assembly,
             last: None,
+            last_command: None,
+            repeats: 0,
             last_matched: 0,
             tally: EpisodeTally::default(),
             last_end: None,
@@ -400,6 +409,19 @@ impl BrainNode {
             }
             BrainEvent::Image(img) => {
                 let done = self.assembly.on_image(&img, now, stamp);
+                // The image of the perception answered last, sent again (exact sync never
+                // takes a zero stamp for a resend): its command may have been lost.
+                let t = img.header.stamp;
+                if matches!(done, Ok((None, _)))
+                    && self.assembly.sync() == SyncMode::Exact
+                    && (t.sec, t.nanosec) != (0, 0)
+                    && self.assembly.answered() == Some(t)
+                {
+                    if let Some(c) = self.last_command {
+                        self.repeats += 1;
+                        out.publish(BrainPublish::Repeat(c));
+                    }
+                }
                 self.perceived(done, now, &mut out);
             }
             BrainEvent::Undecodable { topic, error } => {
@@ -568,6 +590,7 @@ impl BrainNode {
         self.tally.covered += d.covered as u32;
         let twist = self.params.wheels.to_twist(d.action.left, d.action.right);
         self.last = Some(d);
+        self.last_command = Some(twist);
         self.last_perception = Some(now);
         if self.stale_reported {
             out.log(LogLevel::Info, "sensors back: deciding again");

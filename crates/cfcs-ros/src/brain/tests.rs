@@ -83,6 +83,57 @@ fn one_decision_per_stamp_in_any_arrival_order() {
     assert_eq!(b.learner().counters().steps, 2);
 }
 
+/// The repeated commands among the outputs.
+fn repeats(out: &BrainOutputs) -> Vec<Twist> {
+    out.publish
+        .iter()
+        .filter_map(|p| match p {
+            BrainPublish::Repeat(t) => Some(*t),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Lock-step: the perception answered last, sent again, is answered by its command again (on
+/// `cmd_vel_repeat`), not by a new decision; one sent again before it was answered is not.
+#[test]
+fn a_perception_sent_again_once_answered_repeats_its_command() {
+    let mut sim = lock_step_sim();
+    let (_, s) = sim.reset(1, 1);
+    let mut b = brain();
+    let now = Instant::now();
+    // Part of it, before it was whole: nothing to repeat; then it decides once.
+    for (i, r) in s.ranges.iter().enumerate().take(3) {
+        let out = b.handle(BrainEvent::Range(i, r.clone()), now, T0);
+        assert!(repeats(&out).is_empty() && commands(&out).is_empty());
+    }
+    let twist = feed(&mut b, &s, false).expect("complete perception");
+    // Sent again once answered: the ranges draw nothing, the image its command again.
+    for (i, r) in s.ranges.iter().enumerate() {
+        let out = b.handle(BrainEvent::Range(i, r.clone()), now, T0);
+        assert!(
+            commands(&out).is_empty() && repeats(&out).is_empty(),
+            "ranges never repeat"
+        );
+    }
+    let out = b.handle(BrainEvent::Image(s.image.clone()), now, T0);
+    assert!(commands(&out).is_empty(), "no new decision");
+    assert_eq!(
+        repeats(&out),
+        vec![twist],
+        "its command, once per image sent again"
+    );
+    assert_eq!((b.repeats, b.learner().counters().steps), (1, 1));
+    // An image older than the perception answered last is a new time base, never a resend.
+    let CommandEffect::Stepped(s2) = sim.command(&twist, now).0 else {
+        panic!()
+    };
+    assert!(feed(&mut b, &s2, false).is_some());
+    let out = b.handle(BrainEvent::Image(s.image.clone()), now, T0);
+    assert!(repeats(&out).is_empty());
+    assert_eq!(b.repeats, 1);
+}
+
 #[test]
 fn ranges_are_awaited_only_while_an_image_waits_for_them() {
     let mut sim = lock_step_sim();

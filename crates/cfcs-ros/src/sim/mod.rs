@@ -56,6 +56,9 @@ choices! {
 pub enum SimEvent {
     /// A `cmd_vel` command and the writer it came from (an id of the publishing endpoint).
     Command(Twist, [u8; 16]),
+    /// A `cmd_vel_repeat` command and its writer: lock-step, the brain's command repeated for
+    /// a perception sent again (its first answer may have been lost on the way).
+    Repeat(Twist, [u8; 16]),
     /// A `cmd_vel` message that could not be decoded.
     Undecodable(String),
     /// A participant's `ros_discovery_info`: its id and the fully qualified names of the nodes
@@ -158,6 +161,11 @@ pub struct SimCounters {
     pub timeout_stops: u64,
     /// Lock-step perceptions sent again because no command answered them.
     pub resends: u64,
+    /// Lock-step repeated commands that stepped the world (the first answer was lost).
+    pub repeats: u64,
+    /// Repeated commands ignored: a command had stepped the world since the resend (the first
+    /// answer was late, not lost), none was resent, or another participant's.
+    pub ignored_repeats: u64,
     /// Reset requests answered as retries of the episode under way.
     pub repeated_resets: u64,
     /// `cmd_vel` messages that could not be decoded.
@@ -196,6 +204,9 @@ pub struct SimNode {
     /// Lock-step: the GUID prefixes of the participants that host the `brain_node`, as their
     /// `ros_discovery_info` said.
     brain_participants: std::collections::BTreeSet<[u8; 12]>,
+    /// Lock-step: the perception was sent again and no command has stepped the world since,
+    /// so a repeated command answers it.
+    resent: bool,
     /// Counters.
     pub counters: SimCounters,
     node: SimNodeParams,
@@ -270,6 +281,7 @@ impl SimNode {
             reset_by: None,
             paired: None,
             brain_participants: Default::default(),
+            resent: false,
             counters: SimCounters::default(),
             node,
             name: name.to_string(),
@@ -328,6 +340,23 @@ impl SimNode {
                 }
                 self.effect(effect, now, &mut out);
             }
+            SimEvent::Repeat(t, from) => {
+                if self.repeat_answers(&from) {
+                    self.counters.repeats += 1;
+                    let (effect, why) = self.apply(&t, now);
+                    if let Some(why) = why {
+                        if self.throttle.hit(why.key(), now) {
+                            out.log(
+                                LogLevel::Warn,
+                                format!("cmd_vel_repeat refused ({why}); wheels stopped"),
+                            );
+                        }
+                    }
+                    self.effect(effect, now, &mut out);
+                } else {
+                    self.counters.ignored_repeats += 1;
+                }
+            }
             SimEvent::Participant(id, nodes) => self.participant(id, &nodes, &mut out),
             SimEvent::Undecodable(e) => {
                 self.counters.undecodable_commands += 1;
@@ -384,6 +413,7 @@ impl SimNode {
                             out.publish(SimPublish::Sensors(Box::new(s)));
                             self.counters.resends += 1;
                             self.last_sent = Some(now);
+                            self.resent = true;
                         }
                     }
                 }
@@ -442,6 +472,8 @@ impl SimNode {
                     kv("ignored_commands", c.ignored_commands),
                     kv("timeout_stops", c.timeout_stops),
                     kv("resends", c.resends),
+                    kv("repeats", c.repeats),
+                    kv("ignored_repeats", c.ignored_repeats),
                     kv("repeated_resets", c.repeated_resets),
                     kv("foreign_commands", c.foreign_commands),
                     kv("re_paired", c.re_paired),
@@ -491,6 +523,7 @@ impl SimNode {
         self.phase = Phase::Running;
         self.command = (0.0, 0.0);
         self.command_at = None;
+        self.resent = false;
         self.counters.episodes += 1;
         let s = self.sense();
         (self.status(), s)
@@ -554,6 +587,7 @@ impl SimNode {
 
     fn advance(&mut self, left: f32, right: f32) -> CommandEffect {
         let r = self.sim.step(left, right);
+        self.resent = false;
         self.clock_nanos += self.step_nanos;
         self.counters.steps += 1;
         if r.outcome == Outcome::Running {
@@ -633,6 +667,25 @@ impl SimNode {
             }
             self.paired = Some((from, now));
         }
+        self.apply(t, now)
+    }
+
+    /// Whether a repeated command from writer `from` answers the perception now: only in
+    /// lock-step, in an episode, once the perception was sent again with no command stepping
+    /// the world since (else the first answer was late, not lost, and has stepped it), and
+    /// from the paired writer's participant (the brain's, when it is known).
+    fn repeat_answers(&self, from: &[u8; 16]) -> bool {
+        self.mode == ClockMode::LockStep
+            && self.phase == Phase::Running
+            && self.resent
+            && match self.paired {
+                Some((w, _)) => guid_prefix(&w) == guid_prefix(from),
+                None => self.brain_participants.is_empty() || self.is_brain(from),
+            }
+    }
+
+    /// Applies wheel command `t` (its writer accepted): non-finite twists stop the wheels.
+    fn apply(&mut self, t: &Twist, now: Instant) -> (CommandEffect, Option<Rejected>) {
         let (lr, why) = match self.wheels.from_twist(t) {
             Ok(lr) => (lr, None),
             Err(e) => {
@@ -840,6 +893,113 @@ mod tests {
             "not again before another period"
         );
         assert_eq!(c.tick_period(), Duration::from_millis(250));
+    }
+
+    /// A lock-step episode of `c` started at `t0` (its first perception sent then).
+    fn started(c: &mut SimNode, t0: Instant) {
+        let request = ResetEpisodeRequest {
+            run_seed: 2,
+            episode: 1,
+        };
+        let out = c.handle(
+            SimEvent::Reset {
+                client: [1; 16],
+                request,
+            },
+            t0,
+        );
+        assert!(matches!(out.publish[..], [_, SimPublish::Sensors(_)]));
+    }
+
+    fn stepped(out: &SimOutputs) -> bool {
+        matches!(out.publish[..], [SimPublish::Sensors(_)])
+    }
+
+    /// A writer of participant `p` (the GUID prefix's twelve bytes), entity `e`.
+    fn writer(p: u8, e: u8) -> [u8; 16] {
+        let mut id = [p; 16];
+        id[12..].copy_from_slice(&[0, 0, e, 3]);
+        id
+    }
+
+    /// A command lost on the way: the perception is sent again, the brain repeats its command,
+    /// and the repeat steps the world, once.
+    #[test]
+    fn a_repeated_command_answers_only_a_perception_sent_again() {
+        let mut c = core(ClockMode::LockStep);
+        let t0 = Instant::now();
+        started(&mut c, t0);
+        let go = c.wheels().to_twist(0.5, 0.5);
+        let (cmd, repeat) = (writer(1, 3), writer(1, 4));
+        assert!(
+            !stepped(&c.handle(SimEvent::Repeat(go, repeat), t0)),
+            "nothing sent again yet: the first answer is on its way"
+        );
+        assert!(stepped(&c.handle(SimEvent::Command(go, cmd), t0)));
+        // The next command is lost: the perception goes out again, the repeat answers it.
+        let late = t0 + c.node.resend_period;
+        assert!(stepped(&c.handle(SimEvent::Tick, late)), "sent again");
+        assert!(stepped(&c.handle(SimEvent::Repeat(go, repeat), late)));
+        assert!(
+            !stepped(&c.handle(SimEvent::Repeat(go, repeat), late)),
+            "a second repeat of it finds the world stepped"
+        );
+        assert_eq!(
+            (
+                c.counters.steps,
+                c.counters.repeats,
+                c.counters.ignored_repeats
+            ),
+            (2, 1, 2)
+        );
+        assert!(
+            stepped(&c.handle(SimEvent::Command(go, cmd), late)),
+            "the brain's next command steps as ever"
+        );
+    }
+
+    /// A command only late (a stalled brain or simulator): the perception was sent again, the
+    /// late command steps the world, and the repeat the resend drew is ignored, so that no
+    /// perception is answered twice.
+    #[test]
+    fn a_late_command_and_its_repeat_step_the_world_once() {
+        let mut c = core(ClockMode::LockStep);
+        let t0 = Instant::now();
+        started(&mut c, t0);
+        let go = c.wheels().to_twist(0.5, 0.5);
+        let (cmd, repeat) = (writer(1, 3), writer(1, 4));
+        let late = t0 + c.node.resend_period;
+        assert!(stepped(&c.handle(SimEvent::Tick, late)), "sent again");
+        assert!(stepped(&c.handle(SimEvent::Command(go, cmd), late)));
+        assert!(!stepped(&c.handle(SimEvent::Repeat(go, repeat), late)));
+        assert_eq!((c.counters.steps, c.counters.ignored_repeats), (1, 1));
+    }
+
+    /// Only the paired writer's participant repeats, and only in an episode.
+    #[test]
+    fn a_repeat_from_another_participant_or_outside_an_episode_is_ignored() {
+        let mut c = core(ClockMode::LockStep);
+        let t0 = Instant::now();
+        started(&mut c, t0);
+        let go = c.wheels().to_twist(0.5, 0.5);
+        assert!(stepped(&c.handle(SimEvent::Command(go, writer(1, 3)), t0)));
+        let late = t0 + c.node.resend_period;
+        assert!(stepped(&c.handle(SimEvent::Tick, late)));
+        assert!(!stepped(
+            &c.handle(SimEvent::Repeat(go, writer(9, 4)), late)
+        ));
+        assert!(stepped(&c.handle(SimEvent::Repeat(go, writer(1, 4)), late)));
+        // A new episode forgets the resend of the last one.
+        c.reset(2, 2);
+        assert!(!stepped(
+            &c.handle(SimEvent::Repeat(go, writer(1, 4)), late)
+        ));
+        assert_eq!((c.counters.repeats, c.counters.ignored_repeats), (1, 2));
+        // Real time never repeats.
+        let mut rt = core(ClockMode::RealTime);
+        rt.reset(2, 1);
+        rt.resent = true;
+        assert!(!stepped(&rt.handle(SimEvent::Repeat(go, writer(1, 4)), t0)));
     }
 
     /// A resend is the very messages of the step sent (rebuilt, not sensed again), their

@@ -26,6 +26,8 @@ fn specs() -> Vec<Spec> {
         Spec::new("real_time_factor", Double(1.0), "real_time mode: simulated seconds per wall second").within(Domain::Positive),
         Spec::new("cmd_timeout", Double(0.5), "real_time mode: seconds after which a silent cmd_vel stops the wheels").within(Domain::Positive).dynamic(),
         Spec::new("resend_period", Double(0.5), "lock_step mode: seconds after which an unanswered perception is sent again").within(Domain::Positive),
+        Spec::new("cmd_vel_reliable", Bool(false),
+            "read cmd_vel reliable instead of best effort. Best effort (the default) hears reliable and best-effort publishers alike and spares each step the reliable protocol's acknowledgement; in lock_step a lost command is made good by the resend, which the brain answers again on cmd_vel_repeat. Reliable: for a lock-step driver of your own that does not repeat its command, over a lossy link"),
         Spec::new("brain_node", String("cfcs_brain".into()),
             "lock_step mode: the brain node's name (relative names are in this node's namespace); once ros_discovery_info shows a participant hosting it, only that participant's cmd_vel steps the world. Empty: the first writer to command, whoever it is"),
         Spec::new("frame_prefix", String(std::string::String::new()), "prefix of frame ids, e.g. robot1/"),
@@ -54,6 +56,8 @@ pub struct SimNodeParams {
     pub cmd_timeout: Duration,
     /// Lock-step: silence after which a perception is sent again.
     pub resend_period: Duration,
+    /// `cmd_vel` read reliable instead of best effort.
+    pub cmd_vel_reliable: bool,
     /// Lock-step: the brain node's name, empty for none (the node qualifies it with
     /// [`crate::args::RosArgs::qualify`] before [`super::SimNode::new`]).
     pub brain_node: String,
@@ -81,6 +85,7 @@ impl NodeParams for SimNodeParams {
             real_time_factor: t.f64("real_time_factor")?,
             cmd_timeout: Duration::from_secs_f64(t.f64("cmd_timeout")?),
             resend_period: Duration::from_secs_f64(t.f64("resend_period")?),
+            cmd_vel_reliable: t.bool("cmd_vel_reliable")?,
             brain_node: t.string("brain_node")?,
             frame_prefix: t.string("frame_prefix")?,
             seed: t.u64("seed")?,
