@@ -206,6 +206,12 @@ impl SimPublishers {
             let _ = p.publish(r);
         }
         let _ = self.image.publish(s.image);
+        // The perception is whole: let RustDDS's event loop send it now. Pinned to one CPU
+        // with this thread (`launch.py --pin`), it would otherwise wait until this thread
+        // blocks, after odometry, the clock and the loop's bookkeeping (+4.7 and +6.6 % of
+        // lock-step steps/s in two interleaved runs; unpinned, where it runs on the other
+        // CPU, 1.006). A yield after every write costs a context switch each (0.73).
+        std::thread::yield_now();
         let _ = self.odom.publish(s.odom);
         // Every node built on ros2-client reads /clock in its spinner, this one included, so
         // each message wakes the spinners; a step's perception carries its stamp regardless.
