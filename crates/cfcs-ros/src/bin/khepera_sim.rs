@@ -21,6 +21,9 @@ use futures::{FutureExt, StreamExt};
 use ros2_client::ros2::LogLevel::{Info, Warn};
 use ros2_client::NodeEvent;
 
+/// The history depth of the command readers.
+const CMD_DEPTH: usize = 5;
+
 async fn run(args: RosArgs) -> Result<()> {
     let table = ParamTable::new(SimNodeParams::specs(), &args.params)?;
     let p = SimNodeParams::read(&table)?;
@@ -37,12 +40,12 @@ async fn run(args: RosArgs) -> Result<()> {
     let mut core = SimNode::new(world, sim_params, node_params, &fq);
     let mut pubs = SimPublishers::new(&mut sh, p.clock_rate)?;
     let cmd_qos = if p.cmd_vel_reliable {
-        reliable(5)
+        reliable(CMD_DEPTH)
     } else {
-        best_effort(5)
+        best_effort(CMD_DEPTH)
     };
     let cmd = sh.subscription::<Twist>("cmd_vel", cmd_qos)?;
-    let repeat = sh.subscription::<Twist>("cmd_vel_repeat", best_effort(5))?;
+    let repeat = sh.subscription::<Twist>("cmd_vel_repeat", best_effort(CMD_DEPTH))?;
     let reset = sh.server::<ResetEpisode>("reset_episode")?;
     sh.spin()?;
     sh.log(Info, &core.up_line(&world_name, domain_id()?));
@@ -104,8 +107,12 @@ async fn run(args: RosArgs) -> Result<()> {
         };
         if let SimEvent::Repeat(..) = event {
             // A command its writer sent before the repeat came in first: it is taken first,
-            // so that the repeat finds the world stepped and is ignored.
-            while let Some(Some(m)) = cmds.next().now_or_never() {
+            // so that the repeat finds the world stepped and is ignored. At most what the
+            // reader holds, so that a flood of commands cannot hold the repeat back.
+            for _ in 0..CMD_DEPTH {
+                let Some(Some(m)) = cmds.next().now_or_never() else {
+                    break;
+                };
                 let out = core.handle(command(m, false), Instant::now());
                 pubs.execute(&sh, out);
             }
