@@ -166,6 +166,13 @@ impl Assembly {
         self.answered
     }
 
+    /// Whether an input stamped `stamp` belongs to the perception answered last, sent again
+    /// ([`SyncMode::Exact`]; a zero stamp is never a resend): the resend test of
+    /// [`Assembly::on_image`], for the perception answered last alone.
+    pub fn answered_again(&self, stamp: Time) -> bool {
+        self.sync == SyncMode::Exact && stamp != ZERO && self.answered == Some(stamp)
+    }
+
     /// Whether a range can complete a perception now: always with [`SyncMode::Latest`];
     /// with [`SyncMode::Exact`] only while an image awaits its ranges. Until then, ranges
     /// may wait in their readers: each completes nothing before its image is here.

@@ -409,14 +409,9 @@ impl BrainNode {
             }
             BrainEvent::Image(img) => {
                 let done = self.assembly.on_image(&img, now, stamp);
-                // The image of the perception answered last, sent again (exact sync never
-                // takes a zero stamp for a resend): its command may have been lost.
-                let t = img.header.stamp;
-                if matches!(done, Ok((None, _)))
-                    && self.assembly.sync() == SyncMode::Exact
-                    && (t.sec, t.nanosec) != (0, 0)
-                    && self.assembly.answered() == Some(t)
-                {
+                // The image of the perception answered last, sent again: its command may
+                // have been lost.
+                if matches!(done, Ok((None, _))) && self.assembly.answered_again(img.header.stamp) {
                     if let Some(c) = self.last_command {
                         self.repeats += 1;
                         out.publish(BrainPublish::Repeat(c));

@@ -326,33 +326,14 @@ impl SimNode {
         let mut out = SimOutputs::default();
         match event {
             SimEvent::Command(t, from) => {
-                let (effect, why) = self.command_from(&t, from, now);
-                if let Some(why) = why {
-                    if self.throttle.hit(why.key(), now) {
-                        out.log(
-                            LogLevel::Warn,
-                            format!(
-                                "cmd_vel refused ({why}); wheels stopped [{} so far]",
-                                self.counters.rejected_commands
-                            ),
-                        );
-                    }
-                }
-                self.effect(effect, now, &mut out);
+                let done = self.command_from(&t, from, now);
+                self.commanded("cmd_vel", done, now, &mut out);
             }
             SimEvent::Repeat(t, from) => {
                 if self.repeat_answers(&from) {
                     self.counters.repeats += 1;
-                    let (effect, why) = self.apply(&t, now);
-                    if let Some(why) = why {
-                        if self.throttle.hit(why.key(), now) {
-                            out.log(
-                                LogLevel::Warn,
-                                format!("cmd_vel_repeat refused ({why}); wheels stopped"),
-                            );
-                        }
-                    }
-                    self.effect(effect, now, &mut out);
+                    let done = self.apply(&t, now);
+                    self.commanded("cmd_vel_repeat", done, now, &mut out);
                 } else {
                     self.counters.ignored_repeats += 1;
                 }
@@ -426,6 +407,28 @@ impl SimNode {
             }
         }
         out
+    }
+
+    /// A command from `topic` was applied: logs a refusal (throttled), publishes what it did.
+    fn commanded(
+        &mut self,
+        topic: &str,
+        (effect, why): (CommandEffect, Option<Rejected>),
+        now: Instant,
+        out: &mut SimOutputs,
+    ) {
+        if let Some(why) = why {
+            if self.throttle.hit(why.key(), now) {
+                out.log(
+                    LogLevel::Warn,
+                    format!(
+                        "{topic} refused ({why}); wheels stopped [{} so far]",
+                        self.counters.rejected_commands
+                    ),
+                );
+            }
+        }
+        self.effect(effect, now, out);
     }
 
     /// Publishes what a step did.
@@ -895,8 +898,10 @@ mod tests {
         assert_eq!(c.tick_period(), Duration::from_millis(250));
     }
 
-    /// A lock-step episode of `c` started at `t0` (its first perception sent then).
-    fn started(c: &mut SimNode, t0: Instant) {
+    /// A lock-step node with an episode started at `t0` (its first perception sent then), and
+    /// a command that moves the robot.
+    fn started(t0: Instant) -> (SimNode, Twist) {
+        let mut c = core(ClockMode::LockStep);
         let request = ResetEpisodeRequest {
             run_seed: 2,
             episode: 1,
@@ -909,6 +914,8 @@ mod tests {
             t0,
         );
         assert!(matches!(out.publish[..], [_, SimPublish::Sensors(_)]));
+        let go = c.wheels().to_twist(0.5, 0.5);
+        (c, go)
     }
 
     fn stepped(out: &SimOutputs) -> bool {
@@ -926,10 +933,8 @@ mod tests {
     /// and the repeat steps the world, once.
     #[test]
     fn a_repeated_command_answers_only_a_perception_sent_again() {
-        let mut c = core(ClockMode::LockStep);
         let t0 = Instant::now();
-        started(&mut c, t0);
-        let go = c.wheels().to_twist(0.5, 0.5);
+        let (mut c, go) = started(t0);
         let (cmd, repeat) = (writer(1, 3), writer(1, 4));
         assert!(
             !stepped(&c.handle(SimEvent::Repeat(go, repeat), t0)),
@@ -963,10 +968,8 @@ mod tests {
     /// perception is answered twice.
     #[test]
     fn a_late_command_and_its_repeat_step_the_world_once() {
-        let mut c = core(ClockMode::LockStep);
         let t0 = Instant::now();
-        started(&mut c, t0);
-        let go = c.wheels().to_twist(0.5, 0.5);
+        let (mut c, go) = started(t0);
         let (cmd, repeat) = (writer(1, 3), writer(1, 4));
         let late = t0 + c.node.resend_period;
         assert!(stepped(&c.handle(SimEvent::Tick, late)), "sent again");
@@ -978,10 +981,8 @@ mod tests {
     /// Only the paired writer's participant repeats, and only in an episode.
     #[test]
     fn a_repeat_from_another_participant_or_outside_an_episode_is_ignored() {
-        let mut c = core(ClockMode::LockStep);
         let t0 = Instant::now();
-        started(&mut c, t0);
-        let go = c.wheels().to_twist(0.5, 0.5);
+        let (mut c, go) = started(t0);
         assert!(stepped(&c.handle(SimEvent::Command(go, writer(1, 3)), t0)));
         let late = t0 + c.node.resend_period;
         assert!(stepped(&c.handle(SimEvent::Tick, late)));
@@ -1110,11 +1111,6 @@ mod tests {
         let go = c.wheels().to_twist(0.5, 0.5);
         let stepped = |e: &CommandEffect| matches!(e, CommandEffect::Stepped(_));
         // The brain's participant 1..1 and its writer; a stranger's participant 9..9.
-        let writer = |participant: u8, entity: u8| {
-            let mut id = [participant; 16];
-            id[12..].copy_from_slice(&[0, 0, entity, 3]);
-            id
-        };
         let (brain_part, brain) = ([1; 16], writer(1, 3));
         let stranger = [9; 16];
         // A stranger commands before anyone is known: it pairs (the brain is not known yet).
