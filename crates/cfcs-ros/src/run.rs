@@ -8,11 +8,16 @@ use std::time::Duration;
 use crate::args::RosArgs;
 use crate::params::Spec;
 
-/// Sets up `tracing` to stderr (`RUST_LOG` filter, default info; RustDDS's per-datagram
-/// warnings are filtered, and so are the two known upstream ERROR lines of [`KnownUpstream`],
-/// which also thins one known upstream WARN).
+/// Sets up `tracing` to stderr (`RUST_LOG` filter, default info; colour only on a terminal;
+/// RustDDS's per-datagram warnings are filtered, and so are the two known upstream ERROR lines
+/// of [`KnownUpstream`], which also thins one known upstream WARN).
 pub fn init_tracing() {
+    // Colour only on a terminal, and never under NO_COLOR (https://no-color.org): node logs
+    // written to files carry no escape codes.
+    let colour = std::io::IsTerminal::is_terminal(&std::io::stderr())
+        && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
     let _ = tracing_subscriber::fmt()
+        .with_ansi(colour)
         .with_writer(|| KnownUpstream(std::io::stderr()))
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -70,8 +75,9 @@ impl<W: std::io::Write> std::io::Write for KnownUpstream<W> {
             return Ok(buf.len());
         }
         if Self::is_no_locators(&line)
-            && NO_LOCATORS.fetch_add(1, std::sync::atomic::Ordering::Relaxed) % NO_LOCATORS_EVERY
-                != 0
+            && !NO_LOCATORS
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+                .is_multiple_of(NO_LOCATORS_EVERY)
         {
             return Ok(buf.len());
         }

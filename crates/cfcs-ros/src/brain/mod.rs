@@ -449,7 +449,7 @@ impl BrainNode {
                     frame_id: String::new(),
                 })));
                 let every = self.params.checkpoint_every;
-                if ended && every > 0 && resp.episodes % every == 0 {
+                if ended && every > 0 && resp.episodes.is_multiple_of(every) {
                     if let Some(p) = self.state_path("") {
                         if let Err(e) = self.checkpoint(&p) {
                             out.log(
@@ -572,7 +572,7 @@ impl BrainNode {
     fn decide(&mut self, stamp: Time, now: Instant, out: &mut BrainOutputs) {
         let started = Instant::now();
         let period = self.params.rules_period;
-        let explain = period > 0 && (self.learner.counters().steps + 1) % period == 0;
+        let explain = period > 0 && (self.learner.counters().steps + 1).is_multiple_of(period);
         let d = if explain {
             let (d, e) = self.learner.decide_explained(self.assembly.perception());
             self.last_matched = e.matched.len() as u32;

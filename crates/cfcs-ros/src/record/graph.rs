@@ -127,7 +127,7 @@ impl<W: Write + Seek> Observer for InProcess<W> {
 
     fn decide(&mut self, learner: &mut Learner, p: &Perception) -> Decision {
         let period = self.rules_period;
-        let explained = period > 0 && (learner.counters().steps + 1) % period == 0;
+        let explained = period > 0 && (learner.counters().steps + 1).is_multiple_of(period);
         let d = if explained {
             let (d, e) = learner.decide_explained(p);
             self.matched = e.matched.len() as u32;
