@@ -2,7 +2,8 @@
 """Runs training episodes of the CFCS over ROS 2: for each episode, reset the simulator
 (`reset_episode`), wait for the episode to end (`episode_status`), hand the episode's reward to
 the brain (`cfcs/end_episode`). Writes the same `episodes.csv`, `intervals.csv` and summary as
-the in-process `cfcs train`, and stops at the paper's terminal criterion or the interval cap.
+the in-process `cfcs train`, and stops as it does: once the paper's terminal criterion has held and
+the primary measure's episodes are trained, or at the interval cap.
 
 Python stays off the per-step path: the simulator and the brain talk to each other directly;
 this script acts once per episode.
@@ -84,12 +85,18 @@ def load_config(path):
     return json.loads(cfcs("config", *(["--config", path] if path else [])))
 
 
-def criterion_interval(successes, criterion):
-    """The 1-based interval at which the paper's terminal criterion held, or None: Rust's
-    `criterion_interval` (`cfcs criterion`), not a copy of it."""
+def run_progress(successes, cfg, cap):
+    """(the 1-based interval at which the paper's terminal criterion held or None, whether the
+    run is done after these intervals): Rust's `criterion_interval` and
+    `ExperimentConfig::training_done` (`cfcs criterion`), not copies of them. A run goes on past
+    the criterion until it has trained the primary measure's episodes."""
+    c = cfg["criterion"]
     out = cfcs("criterion", "--successes", ",".join(str(s) for s in successes),
-               "--above", str(criterion["successes"]), "--run", str(criterion["run"])).strip()
-    return None if out == "none" else int(out)
+               "--above", str(c["successes"]), "--run", str(c["run"]),
+               "--primary-episodes", str(cfg["primary"]["episodes"]),
+               "--interval-episodes", str(cfg["interval_episodes"]),
+               "--max-intervals", str(cap)).split()
+    return (None if out[0] == "none" else int(out[0])), out[1] == "stop"
 
 
 class Orchestrator:
@@ -273,8 +280,8 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
                 el = time.monotonic() - (orch.first_answer or t0)
                 print(f"interval {interval}/{cap}: {succ}/{n} successes, {steps_sum / n:.0f} steps "
                       f"per episode, {steps_total / el:.0f} steps/s", flush=True)
-            crit = criterion_interval([i["successes"] for i in intervals], cfg["criterion"])
-            if crit is not None:
+            crit, done = run_progress([i["successes"] for i in intervals], cfg, cap)
+            if done:
                 break
     except KeyboardInterrupt:
         interrupted = True

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs the default study (`cfcs compare`, 30 paired seeds) into a temporary directory and
+# Runs the default study (`cfcs compare`, the registered 150 pairs; extra arguments go to it,
+# e.g. --seeds 101..130) into a temporary directory and
 # prints its wall time and episodes per second, as measured by the study itself, and the CPU
 # time it used: 2 x wall - CPU is the core-seconds a thread sat idle (the runs' scheduling),
 # CPU / steps the work per step (this machine's speed drifts 10-40 % between runs).

@@ -8,9 +8,10 @@ use anyhow::{Context, Result};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::power::{pairs_needed, Power};
 use crate::stats::{
-    binomial_two_sided, bootstrap, kaplan_meier, log_rank, mann_whitney, median, spread, wilcoxon,
-    Estimate, KmStep, LogRank, MannWhitney, Spread, Wilcoxon,
+    binomial_two_sided, bootstrap, kaplan_meier, log_rank, mann_whitney, median, rank_biserial,
+    spread, wilcoxon, Estimate, KmStep, LogRank, MannWhitney, Spread, Wilcoxon,
 };
 use cfcs_experiment::config::ExperimentConfig;
 use cfcs_experiment::experiment::{train, Arm, EpisodeRow, RunResult};
@@ -66,6 +67,8 @@ pub struct RunSummary {
     pub episodes: u64,
     /// Decision steps run.
     pub steps: u64,
+    /// The primary measure: successes in the first [`Primary::episodes`] training episodes.
+    pub curve_successes: u32,
     /// Successes of the trained learner in the frozen evaluation (learning off).
     pub frozen_successes: u32,
     /// Episodes of the frozen evaluation.
@@ -90,6 +93,13 @@ pub struct ArmSummary {
     /// Spread of the criterion interval, runs that never reached it counted as
     /// `max_intervals + 1`.
     pub criterion_interval: Option<Spread>,
+    /// Spread of the primary measure.
+    pub curve_successes: Option<Spread>,
+    /// Mean of the primary measure.
+    pub curve_successes_mean: f64,
+    /// Share of the runs at the primary measure's best possible value (every counted episode a
+    /// success): the floor a faster learner could not go below.
+    pub floor_share: f64,
     /// Spread of the successes in the first interval (chance level of the initial rules).
     pub first_interval_successes: Option<Spread>,
     /// Spread of the best interval's successes.
@@ -152,6 +162,43 @@ pub struct Effects {
     pub frozen_difference: Option<Estimate>,
 }
 
+/// Which arm a paired comparison favours.
+pub const FAVOURS_NONE: &str = "none";
+
+/// The study's primary outcome, registered in `docs/STUDY.md` before the held-out run, and its
+/// paired test: one arm (`other`) against another (`base`) on the same seeds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Primary {
+    /// What is measured.
+    pub measure: String,
+    /// How the arms are compared.
+    pub test: String,
+    /// The training episodes the measure counts.
+    pub episodes: u64,
+    /// Its best possible value (every counted episode a success).
+    pub best_possible: u64,
+    /// The arm subtracted (FCS in the study).
+    pub base: String,
+    /// The arm compared with it (CCS in the study).
+    pub other: String,
+    /// The signed-rank test of `other` minus `base`.
+    pub wilcoxon: Wilcoxon,
+    /// Its exact two-sided p-value.
+    pub p: f64,
+    /// The mean paired difference, `other` minus `base` (successes of the counted episodes).
+    pub effect: f64,
+    /// Percentile bootstrap 95% interval of `effect`.
+    pub ci_low: f64,
+    /// Its upper end.
+    pub ci_high: f64,
+    /// The matched-pairs rank-biserial correlation with its bootstrap interval.
+    pub rank_biserial: Option<Estimate>,
+    /// Significance level the verdict uses.
+    pub alpha: f64,
+    /// The arm the test favours at `alpha` (the sign of the effect), or `none`.
+    pub favours: String,
+}
+
 /// The tests of CCS against FCS.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Tests {
@@ -203,7 +250,12 @@ pub struct Summary {
     pub seeds: Vec<u64>,
     /// Both arms.
     pub arms: Arms,
-    /// CCS against FCS.
+    /// The primary outcome, CCS against FCS.
+    pub primary: Primary,
+    /// The pairs the primary test needs for the registered effect, from this study's paired
+    /// differences.
+    pub power: Power,
+    /// CCS against FCS: the paper's criterion and the secondary outcomes.
     pub tests: Tests,
     /// Kaplan-Meier curves of the time to criterion.
     pub kaplan_meier: KaplanMeier,
@@ -231,6 +283,7 @@ pub fn run_summary(r: &RunResult, cfg: &ExperimentConfig) -> RunSummary {
         seed: r.seed,
         successes: r.successes(),
         criterion_interval: r.criterion_interval,
+        curve_successes: r.curve_successes(cfg.curve_episodes()),
         episodes: r.episodes.len() as u64,
         steps: r.steps,
         frozen_successes: r.frozen_successes,
@@ -242,11 +295,18 @@ pub fn run_summary(r: &RunResult, cfg: &ExperimentConfig) -> RunSummary {
     }
 }
 
-fn arm_summary(runs: Vec<RunSummary>, cfg: &ExperimentConfig) -> ArmSummary {
+/// The per-arm aggregate of `runs` (in seed order).
+pub fn arm_summary(runs: Vec<RunSummary>, cfg: &ExperimentConfig) -> ArmSummary {
     let of = |f: &dyn Fn(&RunSummary) -> Option<f64>| -> Vec<f64> {
         runs.iter().filter_map(f).collect()
     };
     let crit = of(&|r| Some(censored(r, cfg)));
+    let curve = of(&|r| Some(r.curve_successes as f64));
+    let best = cfg.curve_episodes();
+    let at_floor = runs
+        .iter()
+        .filter(|r| r.curve_successes as u64 >= best)
+        .count();
     let first = of(&|r| r.successes.first().map(|&s| s as f64));
     let best = of(&|r| r.successes.iter().max().map(|&s| s as f64));
     let frozen = of(&|r| Some(r.frozen_successes as f64));
@@ -258,6 +318,9 @@ fn arm_summary(runs: Vec<RunSummary>, cfg: &ExperimentConfig) -> ArmSummary {
             .filter(|r| r.criterion_interval.is_some())
             .count(),
         criterion_interval: spread(&crit),
+        curve_successes_mean: curve.iter().sum::<f64>() / curve.len().max(1) as f64,
+        curve_successes: spread(&curve),
+        floor_share: at_floor as f64 / runs.len().max(1) as f64,
         first_interval_successes: spread(&first),
         best_interval_successes: spread(&best),
         frozen_success_median: median(&frozen),
@@ -276,9 +339,20 @@ pub fn run_all(
     seeds: &[u64],
     on_done: &(dyn Fn(&RunResult) + Sync),
 ) -> Result<Vec<RunResult>> {
+    run_arms(cfg, seeds, &[Arm::Fcs, Arm::Ccs], on_done)
+}
+
+/// Runs `arms` on every seed in parallel on the current rayon pool, as [`run_all`]; results
+/// come back in (seed, arm) order.
+pub fn run_arms(
+    cfg: &ExperimentConfig,
+    seeds: &[u64],
+    arms: &[Arm],
+    on_done: &(dyn Fn(&RunResult) + Sync),
+) -> Result<Vec<RunResult>> {
     let jobs: Vec<(u64, Arm)> = seeds
         .iter()
-        .flat_map(|&s| [(s, Arm::Fcs), (s, Arm::Ccs)])
+        .flat_map(|&s| arms.iter().map(move |&a| (s, a)))
         .collect();
     // One run per task: an idle thread takes the next run as soon as it is free (greedy list
     // scheduling), instead of working through one of a few large chunks; runs differ up to
@@ -294,7 +368,7 @@ pub fn run_all(
 }
 
 /// Whether two runs went identically, episode for episode (the SLGA's bias counts aside).
-fn identical(a: &RunResult, b: &RunResult) -> bool {
+pub fn identical(a: &RunResult, b: &RunResult) -> bool {
     let strip = |r: &RunResult| -> Vec<EpisodeRow> {
         r.episodes
             .iter()
@@ -380,11 +454,65 @@ fn tests(cfg: &ExperimentConfig, arms: &Arms) -> Tests {
         mann_whitney: mw,
         effects: Effects {
             criterion_difference: bootstrap(&diffs, mean),
-            rank_biserial: bootstrap(&diffs, |d| wilcoxon(d).rank_biserial),
+            rank_biserial: bootstrap(&diffs, rank_biserial),
             reached_difference: bootstrap(&reached_diffs, mean),
             frozen_difference: bootstrap(&frozen_diffs, mean),
         },
         ccs_median_faster: faster,
+    }
+}
+
+/// The paired differences of the primary measure, `other` minus `base`, in seed order.
+pub fn curve_differences(base: &[RunSummary], other: &[RunSummary]) -> Vec<f64> {
+    base.iter()
+        .zip(other)
+        .map(|(b, o)| o.curve_successes as f64 - b.curve_successes as f64)
+        .collect()
+}
+
+/// The primary outcome of `other` against `base` on the same seeds.
+pub fn primary(
+    cfg: &ExperimentConfig,
+    (base_name, base): (&str, &[RunSummary]),
+    (other_name, other): (&str, &[RunSummary]),
+) -> Primary {
+    let k = cfg.curve_episodes();
+    let diffs = curve_differences(base, other);
+    let w = wilcoxon(&diffs);
+    let mean = |xs: &[f64]| xs.iter().sum::<f64>() / xs.len() as f64;
+    let effect = bootstrap(&diffs, mean);
+    let (value, low, high) = effect.map_or((0.0, 0.0, 0.0), |e| (e.value, e.low, e.high));
+    let alpha = cfg.primary.alpha;
+    let favours = if w.p_value < alpha && value > 0.0 {
+        other_name
+    } else if w.p_value < alpha && value < 0.0 {
+        base_name
+    } else {
+        FAVOURS_NONE
+    };
+    Primary {
+        measure: format!(
+            "successes in the first {k} training episodes of a run (the area under its learning \
+             curve; every run trains at least these episodes, even past the criterion)"
+        ),
+        test: format!(
+            "paired by seed: two-sided exact Wilcoxon signed-rank test of {other_name} minus \
+             {base_name} (zero differences dropped) at alpha {alpha}; effect: the mean paired \
+             difference with its percentile bootstrap 95% interval ({} resamples)",
+            crate::stats::BOOTSTRAP_RESAMPLES
+        ),
+        episodes: k,
+        best_possible: k,
+        base: base_name.into(),
+        other: other_name.into(),
+        p: w.p_value,
+        wilcoxon: w,
+        effect: value,
+        ci_low: low,
+        ci_high: high,
+        rank_biserial: bootstrap(&diffs, rank_biserial),
+        alpha,
+        favours: favours.into(),
     }
 }
 
@@ -425,9 +553,21 @@ pub fn summarise(
         })
         .collect();
     let episodes: u64 = results.iter().map(|r| r.episodes.len() as u64).sum();
+    let p = &cfg.primary;
     Summary {
         config: cfg.clone(),
         seeds: seeds.to_vec(),
+        primary: primary(
+            cfg,
+            (Arm::Fcs.name(), &arms.fcs.runs),
+            (Arm::Ccs.name(), &arms.ccs.runs),
+        ),
+        power: pairs_needed(
+            &curve_differences(&arms.fcs.runs, &arms.ccs.runs),
+            p.effect,
+            p.alpha,
+            p.power,
+        ),
         tests: tests(cfg, &arms),
         kaplan_meier: KaplanMeier {
             fcs: kaplan_meier(&survival(&arms.fcs.runs, cfg)),
@@ -457,6 +597,13 @@ fn fmt_estimate(e: &Option<Estimate>) -> String {
     })
 }
 
+/// `s` with its first letter in upper case.
+fn capitalised(s: &str) -> String {
+    let mut c = s.chars();
+    c.next()
+        .map_or(String::new(), |f| f.to_uppercase().chain(c).collect())
+}
+
 /// The human-readable summary.
 pub fn markdown(s: &Summary) -> String {
     let mut m = String::new();
@@ -475,6 +622,41 @@ pub fn markdown(s: &Summary) -> String {
         s.config.max_intervals,
         s.config.frozen_episodes,
     ));
+    let p = &s.primary;
+    m.push_str(&format!(
+        "## Primary outcome\n\n{} (best possible {}).\n\n| arm | mean | median | runs at the best possible value |\n|---|---|---|---|\n",
+        capitalised(&p.measure),
+        p.best_possible
+    ));
+    for (name, a) in [("FCS", &s.arms.fcs), ("CCS", &s.arms.ccs)] {
+        m.push_str(&format!(
+            "| {name} | {:.1} | {} | {:.0}% |\n",
+            a.curve_successes_mean,
+            fmt_spread(&a.curve_successes),
+            100.0 * a.floor_share
+        ));
+    }
+    let w = &s.power;
+    m.push_str(&format!(
+        "\nCCS minus FCS: {:.1} successes (95% CI {:.1} to {:.1}); rank-biserial {}; Wilcoxon signed-rank W+ = {:.1} over {} non-zero differences, p = {:.4}: favours **{}** at alpha {}.\n\n\
+         Power: {} pairs give {:.0}% power against a shift of {} successes (from these {} pairs' differences, sd {:.1}); this study has {}.\n\n",
+        p.effect,
+        p.ci_low,
+        p.ci_high,
+        fmt_estimate(&p.rank_biserial),
+        p.wilcoxon.w_plus,
+        p.wilcoxon.n,
+        p.p,
+        p.favours,
+        p.alpha,
+        w.pairs_needed.map_or("more than 5000".into(), |n| n.to_string()),
+        100.0 * w.target,
+        w.effect,
+        w.from_pairs,
+        w.sd_difference,
+        s.seeds.len(),
+    ));
+    m.push_str("## The paper's criterion and the secondary outcomes\n\n");
     m.push_str("| arm | reached criterion | criterion interval, median | frozen successes, median | no-match share, median | bias changed GA runs, median | successes in interval 1 |\n|---|---|---|---|---|---|---|\n");
     for (name, a) in [("FCS", &s.arms.fcs), ("CCS", &s.arms.ccs)] {
         m.push_str(&format!(

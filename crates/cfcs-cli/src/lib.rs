@@ -7,12 +7,16 @@
 //! | concept | module |
 //! |---|---|
 //! | many paired seeds in parallel, tests, summary.json / summary.md | [`compare`] |
+//! | the ablation of the SLGA's three interactions, ablation.json / ablation.md | [`ablation`] |
 //! | CSV files | [`output`] |
+//! | how many pairs a study needs: power by simulation | [`power`] |
 //! | medians, paired tests, Kaplan-Meier, bootstrap, Mann-Whitney U | [`stats`] |
 //! | Figs. 6-9, Kaplan-Meier curves | [`figures`] |
 #![warn(missing_docs)]
 
+pub mod ablation;
 pub mod compare;
 pub mod figures;
 pub mod output;
+pub mod power;
 pub mod stats;

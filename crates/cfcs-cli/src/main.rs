@@ -50,11 +50,15 @@ enum Cmd {
     /// the Kaplan-Meier curves of the time to criterion.
     Compare {
         /// Experiment configuration (TOML); defaults when absent.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "preset")]
         config: Option<PathBuf>,
+        /// A shipped configuration instead: `default`, `obstacles` or `paper-literal` (the
+        /// files of `configs/`).
+        #[arg(long)]
+        preset: Option<String>,
         /// Paired seeds: `A..B` (inclusive), or a bare N for 1..N. The default is the README's
         /// study, on seeds no tuning decision has seen; tuning used 1..30 only.
-        #[arg(long, default_value = "101..130")]
+        #[arg(long, default_value = HELD_OUT_SEEDS)]
         seeds: SeedRange,
         /// Worker threads (default: all cores). Results do not depend on it.
         #[arg(long)]
@@ -62,6 +66,56 @@ enum Cmd {
         /// Output directory.
         #[arg(long, default_value = "results/compare")]
         out: PathBuf,
+    },
+    /// The ablation of the SLGA's three interactions: FCS, CCS and CCS without extraction,
+    /// without regulation and without bias on the same paired seeds, for each configuration
+    /// given (by default the `default` and `obstacles` presets, the two worlds); each CCS
+    /// variant against FCS and each ablation against CCS on the primary measure, the frozen
+    /// successes and the criterion. Writes ablation.json, ablation.md and fig_ablation.png.
+    Ablation {
+        /// A shipped configuration to run (repeatable): `default`, `obstacles` or
+        /// `paper-literal`.
+        #[arg(long)]
+        preset: Vec<String>,
+        /// A configuration file to run (repeatable).
+        #[arg(long)]
+        config: Vec<PathBuf>,
+        /// Paired seeds: `A..B` (inclusive), or a bare N for 1..N.
+        #[arg(long, default_value = ABLATION_SEEDS)]
+        seeds: SeedRange,
+        /// Worker threads (default: all cores). Results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Output directory.
+        #[arg(long, default_value = "results/ablation")]
+        out: PathBuf,
+    },
+    /// The primary outcome of several finished studies side by side, one panel each (the
+    /// README's figure of both worlds): `--study NAME=PATH/summary.json`, repeatable.
+    StudyFigure {
+        /// A panel: its title, `=`, and a study's summary.json.
+        #[arg(long, required = true)]
+        study: Vec<String>,
+        /// The PNG to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// The pairs a study needs: from the paired differences of the primary measure in an
+    /// earlier study's summary.json (CCS minus FCS), how many pairs give `--power` at
+    /// `--alpha` against a shift of `--effect` successes (defaults: that study's `primary`).
+    Power {
+        /// summary.json of an earlier `cfcs compare`.
+        #[arg(long)]
+        summary: PathBuf,
+        /// The shift to detect, in successes of the counted episodes.
+        #[arg(long)]
+        effect: Option<f64>,
+        /// Two-sided significance level.
+        #[arg(long)]
+        alpha: Option<f64>,
+        /// Target power.
+        #[arg(long)]
+        power: Option<f64>,
     },
     /// Figs. 6 and 7 of a run directory written elsewhere (the ROS 2 orchestrator): reads
     /// `intervals.csv` and, if present, the learner state `learner_state.json`.
@@ -87,7 +141,10 @@ enum Cmd {
         config: Option<PathBuf>,
     },
     /// The paper's terminal criterion over successes per interval: prints the interval at which
-    /// it held, or `none`.
+    /// it held, or `none`. With `--primary-episodes`, also whether a run with these intervals
+    /// is done, as `cfcs train` decides it (`stop` or `continue` after the interval): the
+    /// criterion has held and the primary measure's episodes are trained, or the cap is
+    /// reached.
     Criterion {
         /// Successes per interval, comma-separated.
         #[arg(long, value_delimiter = ',')]
@@ -98,6 +155,15 @@ enum Cmd {
         /// Successive intervals needed.
         #[arg(long)]
         run: usize,
+        /// The training episodes the primary measure counts (`primary.episodes`).
+        #[arg(long, requires_all = ["interval_episodes", "max_intervals"])]
+        primary_episodes: Option<u32>,
+        /// Episodes per interval.
+        #[arg(long, requires = "primary_episodes")]
+        interval_episodes: Option<u32>,
+        /// The interval cap.
+        #[arg(long, requires = "primary_episodes")]
+        max_intervals: Option<u32>,
     },
     /// A saved learner (`learner_state.json`) on new episodes: how many reach the light. The
     /// first `trajectory_episodes` with learning off are Fig. 7's.
@@ -119,6 +185,29 @@ enum Cmd {
         #[arg(long)]
         learning: bool,
     },
+}
+
+/// A study's summary.json.
+fn read_summary(path: &Path) -> Result<cfcs_cli::compare::Summary> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
+}
+
+/// The held-out seeds of the registered study (`docs/STUDY.md`): no tuning decision has seen
+/// them.
+const HELD_OUT_SEEDS: &str = "1001..1150";
+
+/// The held-out seeds of the registered ablation (`docs/STUDY.md`): the first 60 of the
+/// study's, for five arms' running time.
+const ABLATION_SEEDS: &str = "1001..1060";
+
+/// The configuration of a file or of a shipped preset (defaults when neither).
+fn load_either(config: Option<&Path>, preset: Option<&str>) -> Result<ExperimentConfig> {
+    match preset {
+        Some(name) => Ok(ExperimentConfig::preset(name)?),
+        None => load(config),
+    }
 }
 
 fn load(config: Option<&Path>) -> Result<ExperimentConfig> {
@@ -291,6 +380,12 @@ fn cmd_figures(config: Option<PathBuf>, dir: PathBuf, seed: u64, arm: Arm) -> Re
             &successes,
             &cfg.criterion,
         ),
+        // Whole intervals within the counted episodes (Fig. 6 does not draw it).
+        curve_successes: intervals
+            .iter()
+            .take((cfg.curve_episodes() / cfg.interval_episodes as u64) as usize)
+            .map(|i| i.successes)
+            .sum(),
         episodes: intervals.len() as u64 * cfg.interval_episodes as u64,
         steps: intervals
             .iter()
@@ -371,23 +466,79 @@ fn cmd_evaluate(
     Ok(())
 }
 
+/// A rayon pool of `threads` workers (all cores when `None`).
+fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        pool = pool.num_threads(t);
+    }
+    Ok(pool.build()?)
+}
+
+fn cmd_ablation(
+    presets: Vec<String>,
+    configs: Vec<PathBuf>,
+    seeds: SeedRange,
+    threads: Option<usize>,
+    out: PathBuf,
+) -> Result<()> {
+    use cfcs_cli::ablation::{condition, description, markdown, Ablation, ARMS};
+    let mut conditions: Vec<(String, ExperimentConfig)> = Vec::new();
+    let presets = if presets.is_empty() && configs.is_empty() {
+        vec!["default".to_string(), "obstacles".to_string()]
+    } else {
+        presets
+    };
+    for p in presets {
+        conditions.push((p.clone(), ExperimentConfig::preset(&p)?));
+    }
+    for c in configs {
+        conditions.push((c.display().to_string(), load(Some(&c))?));
+    }
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let seeds = seeds.seeds();
+    let pool = thread_pool(threads)?;
+    let total = (conditions.len() * seeds.len() * ARMS.len()) as u64;
+    let pb = bar(total, "{elapsed_precise} [{bar:40}] runs {pos}/{len} {msg}");
+    let mut done = Vec::new();
+    for (name, cfg) in &conditions {
+        pb.set_message(name.clone());
+        let start = Instant::now();
+        let results =
+            pool.install(|| cfcs_cli::compare::run_arms(cfg, &seeds, &ARMS, &|_| pb.inc(1)))?;
+        let seconds = start.elapsed().as_secs_f64();
+        done.push(pool.install(|| condition(name, cfg, &seeds, &results, seconds)));
+    }
+    pb.finish();
+    let ablation = Ablation {
+        description: description(),
+        conditions: done,
+    };
+    std::fs::write(
+        out.join("ablation.json"),
+        serde_json::to_string_pretty(&ablation)?,
+    )
+    .context("writing ablation.json")?;
+    let md = markdown(&ablation);
+    std::fs::write(out.join("ablation.md"), &md).context("writing ablation.md")?;
+    figures::fig_ablation(&out.join("fig_ablation.png"), &ablation)?;
+    print!("{md}");
+    println!("Results and figure in {}", out.display());
+    Ok(())
+}
+
 fn cmd_compare(
-    config: Option<PathBuf>,
+    cfg: ExperimentConfig,
     seeds: SeedRange,
     threads: Option<usize>,
     out: PathBuf,
 ) -> Result<()> {
     let seeds = seeds.seeds();
-    let cfg = load(config.as_deref())?;
     let runs_dir = out.join("runs");
     std::fs::create_dir_all(&runs_dir)
         .with_context(|| format!("creating {}", runs_dir.display()))?;
     let n = seeds.len() as u64;
-    let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(t) = threads {
-        pool = pool.num_threads(t);
-    }
-    let pool = pool.build()?;
+    let pool = thread_pool(threads)?;
     let pb = bar(2 * n, "{elapsed_precise} [{bar:40}] runs {pos}/{len} {msg}");
     let start = Instant::now();
     let results = pool.install(|| {
@@ -434,6 +585,7 @@ fn draw_comparison(
         ],
     )?;
     figures::fig_km(&out.join("fig_km_criterion.png"), cfg, summary)?;
+    figures::fig_primary(&out.join("fig_primary.png"), cfg, summary)?;
     let world = world_of(cfg)?;
     // Trained robots of the study's first seed (not a chosen one): each panel's title gives
     // its frozen evaluation.
@@ -477,10 +629,55 @@ fn main() -> Result<()> {
         } => cmd_train(config, seed, arm, out, record),
         Cmd::Compare {
             config,
+            preset,
             seeds,
             threads,
             out,
-        } => cmd_compare(config, seeds, threads, out),
+        } => cmd_compare(
+            load_either(config.as_deref(), preset.as_deref())?,
+            seeds,
+            threads,
+            out,
+        ),
+        Cmd::Ablation {
+            preset,
+            config,
+            seeds,
+            threads,
+            out,
+        } => cmd_ablation(preset, config, seeds, threads, out),
+        Cmd::StudyFigure { study, out } => {
+            let mut studies = Vec::new();
+            for st in &study {
+                let (name, path) = st
+                    .split_once('=')
+                    .with_context(|| format!("--study {st:?} is not NAME=PATH"))?;
+                studies.push((name.to_string(), read_summary(Path::new(path))?));
+            }
+            let panels: Vec<(&str, &cfcs_cli::compare::Summary)> =
+                studies.iter().map(|(n, s)| (n.as_str(), s)).collect();
+            figures::fig_primary_panels(&out, &panels)?;
+            println!("{}", out.display());
+            Ok(())
+        }
+        Cmd::Power {
+            summary,
+            effect,
+            alpha,
+            power,
+        } => {
+            let s = read_summary(&summary)?;
+            let p = &s.config.primary;
+            let diffs = cfcs_cli::compare::curve_differences(&s.arms.fcs.runs, &s.arms.ccs.runs);
+            let w = cfcs_cli::power::pairs_needed(
+                &diffs,
+                effect.unwrap_or(p.effect),
+                alpha.unwrap_or(p.alpha),
+                power.unwrap_or(p.power),
+            );
+            println!("{}", serde_json::to_string_pretty(&w)?);
+            Ok(())
+        }
         Cmd::Figures {
             config,
             run,
@@ -495,14 +692,29 @@ fn main() -> Result<()> {
             successes,
             above,
             run,
+            primary_episodes,
+            interval_episodes,
+            max_intervals,
         } => {
             let c = cfcs_experiment::config::CriterionConfig {
                 successes: above,
                 run,
             };
-            match cfcs_experiment::criterion::criterion_interval(&successes, &c) {
-                Some(i) => println!("{i}"),
-                None => println!("none"),
+            let held = cfcs_experiment::criterion::criterion_interval(&successes, &c)
+                .map_or("none".to_string(), |i| i.to_string());
+            match (primary_episodes, interval_episodes, max_intervals) {
+                (Some(episodes), Some(interval_episodes), Some(max_intervals)) => {
+                    let mut cfg = ExperimentConfig {
+                        criterion: c,
+                        interval_episodes,
+                        max_intervals,
+                        ..ExperimentConfig::default()
+                    };
+                    cfg.primary.episodes = episodes;
+                    let done = cfg.training_done(&successes);
+                    println!("{held} {}", if done { "stop" } else { "continue" });
+                }
+                _ => println!("{held}"),
             }
             Ok(())
         }

@@ -148,21 +148,12 @@ pub struct Wilcoxon {
     pub rank_biserial: f64,
 }
 
-/// Wilcoxon signed-rank test of the differences `d`.
-pub fn wilcoxon(d: &[f64]) -> Wilcoxon {
+/// The non-zero differences of `d` and their doubled midranks of `|d|` (integers), in the
+/// order of `d`; the number of zero differences dropped.
+fn signed_ranks(d: &[f64]) -> (Vec<f64>, Vec<u64>, usize) {
     let nonzero: Vec<f64> = d.iter().copied().filter(|x| *x != 0.0).collect();
     let zeros = d.len() - nonzero.len();
     let n = nonzero.len();
-    if n == 0 {
-        return Wilcoxon {
-            n,
-            zeros,
-            w_plus: 0.0,
-            p_value: 1.0,
-            rank_biserial: 0.0,
-        };
-    }
-    // Midranks of |d|, doubled so that they are integers.
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| nonzero[a].abs().total_cmp(&nonzero[b].abs()));
     let mut rank2 = vec![0u64; n];
@@ -178,6 +169,59 @@ pub fn wilcoxon(d: &[f64]) -> Wilcoxon {
             rank2[k] = (i + 1 + j) as u64;
         }
         i = j;
+    }
+    (nonzero, rank2, zeros)
+}
+
+/// The matched-pairs rank-biserial correlation of the differences `d`, `(W+ - W-) / (W+ + W-)`
+/// (0 when no difference is non-zero): [`Wilcoxon::rank_biserial`] without the p-value's cost,
+/// for resampling.
+pub fn rank_biserial(d: &[f64]) -> f64 {
+    let (nonzero, rank2, _) = signed_ranks(d);
+    let total2: u64 = rank2.iter().sum();
+    if total2 == 0 {
+        return 0.0;
+    }
+    let w2_plus: u64 = (0..nonzero.len())
+        .filter(|&k| nonzero[k] > 0.0)
+        .map(|k| rank2[k])
+        .sum();
+    (2.0 * w2_plus as f64 - total2 as f64) / total2 as f64
+}
+
+/// The two-sided p-value of the Wilcoxon signed-rank test of `d` by the normal approximation
+/// with the tie correction (zero differences dropped; 1 when none is left): for resampling
+/// large samples, where the exact distribution of [`wilcoxon`] is costly and the
+/// approximation good.
+pub fn wilcoxon_normal_p(d: &[f64]) -> f64 {
+    let (nonzero, rank2, _) = signed_ranks(d);
+    // In doubled ranks: E[2W+] = sum(r2) / 2, Var[2W+] = sum(r2^2) / 4.
+    let total2: f64 = rank2.iter().map(|&r| r as f64).sum();
+    let var: f64 = rank2.iter().map(|&r| (r as f64).powi(2)).sum::<f64>() / 4.0;
+    if var <= 0.0 {
+        return 1.0;
+    }
+    let w2_plus: f64 = (0..nonzero.len())
+        .filter(|&k| nonzero[k] > 0.0)
+        .map(|k| rank2[k] as f64)
+        .sum();
+    let z = (w2_plus - total2 / 2.0) / var.sqrt();
+    let normal = Normal::standard();
+    (2.0 * (1.0 - normal.cdf(z.abs()))).min(1.0)
+}
+
+/// Wilcoxon signed-rank test of the differences `d`.
+pub fn wilcoxon(d: &[f64]) -> Wilcoxon {
+    let (nonzero, rank2, zeros) = signed_ranks(d);
+    let n = nonzero.len();
+    if n == 0 {
+        return Wilcoxon {
+            n,
+            zeros,
+            w_plus: 0.0,
+            p_value: 1.0,
+            rank_biserial: 0.0,
+        };
     }
     let total2: u64 = rank2.iter().sum();
     let w2_plus: u64 = (0..n).filter(|&k| nonzero[k] > 0.0).map(|k| rank2[k]).sum();

@@ -163,6 +163,39 @@ fn summary_round_trips_and_matches_the_csvs() {
     }
     assert!(v["identical_pairs"].is_u64());
     assert_eq!(v["seeds"], serde_json::json!([4, 5]));
+    // The primary outcome and its power, under the keys other tools read.
+    let p = &v["primary"];
+    assert!(p["measure"]
+        .as_str()
+        .unwrap()
+        .contains("successes in the first"));
+    assert!(p["test"].as_str().unwrap().contains("Wilcoxon"));
+    for k in ["p", "effect", "ci_low", "ci_high"] {
+        assert!(p[k].is_number(), "primary.{k}");
+    }
+    assert!(p["ci_low"].as_f64() <= p["ci_high"].as_f64());
+    assert!(["ccs", "fcs", "none"].contains(&p["favours"].as_str().unwrap()));
+    let k = cfg.curve_episodes();
+    for (arm, runs) in [("fcs", &s.arms.fcs.runs), ("ccs", &s.arms.ccs.runs)] {
+        let f = v["arms"][arm]["floor_share"].as_f64().unwrap();
+        let at = runs
+            .iter()
+            .filter(|r| r.curve_successes as u64 == k)
+            .count();
+        assert_eq!(f, at as f64 / runs.len() as f64, "{arm}");
+    }
+    let mean_diff = s
+        .arms
+        .ccs
+        .runs
+        .iter()
+        .zip(&s.arms.fcs.runs)
+        .map(|(c, f)| c.curve_successes as f64 - f.curve_successes as f64)
+        .sum::<f64>()
+        / 2.0;
+    assert!((p["effect"].as_f64().unwrap() - mean_diff).abs() < 1e-9);
+    assert_eq!(v["power"]["effect"].as_f64(), Some(cfg.primary.effect));
+    assert!(v["power"].get("pairs_needed").is_some());
     assert!(v["wall_seconds"].is_number());
     // Frozen evaluation: the same worlds for both arms of a pair, counted per run.
     for r in &results {
@@ -223,9 +256,23 @@ fn the_binary_writes_every_file_and_figure() {
         "fig8_activated_rules.png",
         "fig9_biased_rules.png",
         "fig_km_criterion.png",
+        "fig_primary.png",
     ] {
         assert_png(&out.join(f));
     }
+    let panels = dir.path().join("panels.png");
+    let st = Command::new(env!("CARGO_BIN_EXE_cfcs"))
+        .arg("study-figure")
+        .arg("--study")
+        .arg(format!("one={}", out.join("summary.json").display()))
+        .arg("--study")
+        .arg(format!("two={}", out.join("summary.json").display()))
+        .arg("--out")
+        .arg(&panels)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    assert_png(&panels);
     for f in [
         "summary.json",
         "summary.md",
@@ -337,4 +384,113 @@ fn the_paper_literal_preset_reproduces_the_study_before_issue_11() {
     assert_eq!(r.steps, 22_013);
     let distinct: usize = r.episodes.iter().map(|e| e.distinct_rules).sum();
     assert_eq!(distinct, 1_645);
+}
+
+#[test]
+fn the_ablations_switch_off_one_interaction_each() {
+    use cfcs_cli::ablation::{condition, ARMS};
+    use cfcs_cli::compare::{identical, run_arms};
+    // Every decision observed and pairs of rules as individuals, so that extraction counts
+    // occurrences even in runs this short (the default observes rewarded episodes only).
+    let mut cfg = tiny();
+    cfg.learner.slga.observe = cfcs::config::Observe::All;
+    cfg.learner.slga.length = 2;
+    let seeds = [1, 2, 3];
+    let results = run_arms(&cfg, &seeds, &ARMS, &|_| {}).unwrap();
+    let run = |arm: Arm, seed: u64| {
+        results
+            .iter()
+            .find(|r| r.arm == arm && r.seed == seed)
+            .unwrap()
+    };
+    // Without bias the SLGA changes nothing the classifier module does: FCS, run for run.
+    for &s in &seeds {
+        assert!(
+            identical(run(Arm::CcsNoBias, s), run(Arm::Fcs, s)),
+            "seed {s}"
+        );
+    }
+    // Without extraction or without regulation the protected rules differ from CCS's.
+    for arm in [Arm::CcsNoExtraction, Arm::CcsNoRegulation] {
+        assert!(
+            seeds
+                .iter()
+                .any(|&s| !identical(run(arm, s), run(Arm::Ccs, s))),
+            "{arm} ran as CCS on every seed"
+        );
+    }
+    let c = condition("tiny", &cfg, &seeds, &results, 1.0);
+    assert_eq!(c.arms.len(), ARMS.len());
+    let no_bias = c.arms.iter().find(|a| a.arm == Arm::CcsNoBias).unwrap();
+    assert_eq!(no_bias.identical_to_fcs, seeds.len());
+    for x in &c.contrasts {
+        assert!(x.primary_p_holm >= x.primary.p && x.primary_p_holm <= 1.0);
+    }
+}
+
+#[test]
+fn the_ablation_command_writes_its_tables_and_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("tiny.toml");
+    std::fs::write(&cfg, TINY).unwrap();
+    let out = dir.path().join("ablation");
+    let st = Command::new(env!("CARGO_BIN_EXE_cfcs"))
+        .args(["ablation", "--seeds", "1..2", "--threads", "2", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    assert_png(&out.join("fig_ablation.png"));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("ablation.json")).unwrap()).unwrap();
+    let arms: Vec<&str> = v["conditions"][0]["arms"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["arm"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        arms,
+        [
+            "fcs",
+            "ccs",
+            "ccs-no-extraction",
+            "ccs-no-regulation",
+            "ccs-no-bias"
+        ]
+    );
+    let md = std::fs::read_to_string(out.join("ablation.md")).unwrap();
+    assert!(md.contains("ccs-no-bias"), "{md}");
+}
+
+#[test]
+fn the_criterion_command_says_when_training_is_done() {
+    let ask = |succ: &str| -> String {
+        let o = Command::new(env!("CARGO_BIN_EXE_cfcs"))
+            .args([
+                "criterion",
+                "--above",
+                "80",
+                "--run",
+                "2",
+                "--primary-episodes",
+                "400",
+                "--interval-episodes",
+                "100",
+                "--max-intervals",
+                "6",
+                "--successes",
+                succ,
+            ])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap().trim().to_string()
+    };
+    assert_eq!(ask("90,90"), "2 continue");
+    assert_eq!(ask("90,90,10,10"), "2 stop");
+    assert_eq!(ask("10,10,10,10,90"), "none continue");
+    assert_eq!(ask("0,0,0,0,0,0"), "none stop");
 }

@@ -5,221 +5,18 @@
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use cfcs::{ActionKind, Decision, Image, Learner, Perception, IR_SENSORS};
+use cfcs::{Decision, Image, Learner, Perception, IR_SENSORS};
 use khepera::{reading_of_range, IrReading, Outcome, Run, Sim, WorldSpec, IR_COUNT};
-use serde::{Deserialize, Serialize};
 
+pub use crate::arm::Arm;
 use crate::config::ExperimentConfig;
 use crate::criterion::criterion_interval;
+pub use crate::rows::{Activations, EpisodeRow, IntervalRow, ANGLE_BINS};
+use crate::seeds::EVAL_STREAM;
+pub use crate::seeds::{episode_seed, learner_seed, mix};
 use crate::ExperimentError;
 
 type Result<T> = std::result::Result<T, ExperimentError>;
-
-/// Which learner a run trains.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Arm {
-    /// The plain fuzzy classifier system (SLGA off).
-    Fcs,
-    /// The proposed coevolutionary fuzzy classifier system.
-    Ccs,
-}
-
-impl std::str::FromStr for Arm {
-    type Err = String;
-
-    /// `fcs` or `ccs`.
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "fcs" => Ok(Arm::Fcs),
-            "ccs" => Ok(Arm::Ccs),
-            _ => Err(format!("{s:?} is not fcs or ccs")),
-        }
-    }
-}
-
-impl std::fmt::Display for Arm {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl Arm {
-    /// Lower-case name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Arm::Fcs => "fcs",
-            Arm::Ccs => "ccs",
-        }
-    }
-
-    /// The learner configuration of this arm: identical but for the SLGA switch.
-    pub fn learner_config(self, cfg: &ExperimentConfig) -> cfcs::CfcsConfig {
-        let mut c = cfg.learner.clone();
-        c.slga.enabled = self == Arm::Ccs;
-        c
-    }
-}
-
-/// SplitMix64 finaliser: independent streams from one seed.
-pub fn mix(seed: u64, stream: u64, index: u64) -> u64 {
-    let mut z = seed
-        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        .wrapping_add(stream.wrapping_mul(0xBF58_476D_1CE4_E5B9))
-        .wrapping_add(index)
-        .wrapping_add(0x94D0_49BB_1331_11EB);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-const LEARNER_STREAM: u64 = 1;
-const EPISODE_STREAM: u64 = 2;
-const EVAL_STREAM: u64 = 3;
-
-/// The world seed of training episode `episode` (1-based) of the run seeded `seed`; the ROS
-/// simulator's reset service derives it the same way.
-pub fn episode_seed(seed: u64, episode: u64) -> u64 {
-    mix(seed, EPISODE_STREAM, episode)
-}
-
-/// The learner seed of the run seeded `seed`; the ROS brain's `seed` parameter means the same.
-pub fn learner_seed(seed: u64) -> u64 {
-    mix(seed, LEARNER_STREAM, 0)
-}
-
-/// One episode's record.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EpisodeRow {
-    /// Episode number, 1-based.
-    pub episode: u64,
-    /// Interval number, 1-based.
-    pub interval: u32,
-    /// Reached the light.
-    pub success: bool,
-    /// Decision steps.
-    pub steps: u32,
-    /// Sum of rewards.
-    pub reward: f64,
-    /// Steps in contact with a wall or obstacle.
-    pub collisions: u32,
-    /// Distinct rules activated.
-    pub distinct_rules: usize,
-    /// Decisions whose fired rule was biased by the SLGA.
-    pub biased_decisions: u32,
-    /// Decisions that created a rule by covering.
-    pub covered_decisions: u32,
-}
-
-/// One interval's record.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct IntervalRow {
-    /// Interval number, 1-based.
-    pub interval: u32,
-    /// Successful episodes in it.
-    pub successes: u32,
-    /// Mean steps per episode.
-    pub mean_steps: f64,
-    /// Mean steps of the successful episodes (0 when none).
-    pub mean_success_steps: f64,
-    /// Rules replaced by the rule GA so far.
-    pub replacements: u64,
-    /// Rules created by covering so far.
-    pub covers: u64,
-    /// Mean rule strength at the interval's end.
-    pub mean_strength: f64,
-}
-
-/// Number of view-angle bins in Figs. 8 and 9 (10 degrees each over [-180, 180)).
-pub const ANGLE_BINS: usize = 36;
-
-/// Counts of fired rules by view angle to the light and action kind.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Activations {
-    /// All fired rules: `[action kind][angle bin]`.
-    pub all: Vec<Vec<u64>>,
-    /// Fired rules that matched and are photo rules (camera degree >= IR degree).
-    pub photo: Vec<Vec<u64>>,
-    /// Fired rules that matched and are IR rules.
-    pub ir: Vec<Vec<u64>>,
-    /// Firings with no rule matching (the no-match policy's choice): neither photo nor IR.
-    #[serde(default)]
-    pub no_match: Vec<Vec<u64>>,
-    /// Fired photo rules biased by the SLGA.
-    pub biased_photo: Vec<Vec<u64>>,
-    /// Fired IR rules biased by the SLGA.
-    pub biased_ir: Vec<Vec<u64>>,
-}
-
-impl Activations {
-    fn new() -> Self {
-        let z = || vec![vec![0u64; ANGLE_BINS]; ActionKind::ALL.len()];
-        Self {
-            all: z(),
-            photo: z(),
-            ir: z(),
-            no_match: z(),
-            biased_photo: z(),
-            biased_ir: z(),
-        }
-    }
-
-    /// The bin of a bearing in radians.
-    pub fn bin(bearing: f32) -> usize {
-        let deg = bearing.to_degrees().clamp(-180.0, 179.999);
-        (((deg + 180.0) / 10.0) as usize).min(ANGLE_BINS - 1)
-    }
-
-    fn record(&mut self, bearing: f32, d: &cfcs::Decision) {
-        let (k, b) = (d.action.kind().index(), Self::bin(bearing));
-        self.all[k][b] += 1;
-        if !d.matched {
-            self.no_match[k][b] += 1;
-            return;
-        }
-        let photo = d.degree.is_photo();
-        if photo {
-            self.photo[k][b] += 1;
-        } else {
-            self.ir[k][b] += 1;
-        }
-        if d.biased {
-            if photo {
-                self.biased_photo[k][b] += 1;
-            } else {
-                self.biased_ir[k][b] += 1;
-            }
-        }
-    }
-
-    /// Share of all firings at which no rule matched.
-    pub fn no_match_share(&self) -> f64 {
-        let sum = |v: &Vec<Vec<u64>>| v.iter().flatten().sum::<u64>() as f64;
-        sum(&self.no_match) / sum(&self.all).max(1.0)
-    }
-
-    /// Adds another set of counts (an empty `Default` set takes the other's shape).
-    pub fn merge(&mut self, o: &Activations) {
-        if self.all.is_empty() {
-            *self = o.clone();
-            return;
-        }
-        for (mine, theirs) in [
-            (&mut self.all, &o.all),
-            (&mut self.photo, &o.photo),
-            (&mut self.ir, &o.ir),
-            (&mut self.no_match, &o.no_match),
-            (&mut self.biased_photo, &o.biased_photo),
-            (&mut self.biased_ir, &o.biased_ir),
-        ] {
-            for (a, b) in mine.iter_mut().zip(theirs) {
-                for (x, y) in a.iter_mut().zip(b) {
-                    *x += y;
-                }
-            }
-        }
-    }
-}
 
 /// A finished run.
 #[derive(Clone, Debug)]
@@ -232,7 +29,7 @@ pub struct RunResult {
     pub episodes: Vec<EpisodeRow>,
     /// Per interval.
     pub intervals: Vec<IntervalRow>,
-    /// Interval where the terminal criterion held.
+    /// Interval where the terminal criterion first held (training may go on after it).
     pub criterion_interval: Option<u32>,
     /// Activation counts over the last `activation_intervals` intervals.
     pub activations: Activations,
@@ -254,6 +51,16 @@ impl RunResult {
     /// Successes per interval.
     pub fn successes(&self) -> Vec<u32> {
         self.intervals.iter().map(|i| i.successes).collect()
+    }
+
+    /// The primary measure: successes in the first `episodes` training episodes (the area
+    /// under the learning curve; [`ExperimentConfig::curve_episodes`]).
+    pub fn curve_successes(&self, episodes: u64) -> u32 {
+        self.episodes
+            .iter()
+            .take(episodes as usize)
+            .filter(|e| e.success)
+            .count() as u32
     }
 
     /// Share of the training decisions at which no rule matched.
@@ -376,7 +183,9 @@ pub fn world_of(cfg: &ExperimentConfig) -> Result<WorldSpec> {
     Ok(WorldSpec::named_or_file(&cfg.world)?)
 }
 
-/// Trains one arm with one seed until the criterion holds or `max_intervals` pass.
+/// Trains one arm with one seed until it is done ([`ExperimentConfig::training_done`]: the
+/// criterion has held and the primary measure's episodes are trained, or `max_intervals`
+/// passed).
 /// `on_interval` is called after each interval (progress reporting).
 pub fn train(
     cfg: &ExperimentConfig,
@@ -464,8 +273,8 @@ pub fn train_observed(
             recent.pop_front();
         }
         let succ: Vec<u32> = intervals.iter().map(|i| i.successes).collect();
-        if let Some(c) = criterion_interval(&succ, &cfg.criterion) {
-            criterion = Some(c);
+        criterion = criterion_interval(&succ, &cfg.criterion);
+        if cfg.training_done(&succ) {
             break 'intervals;
         }
     }

@@ -11,12 +11,18 @@
 //! |---|---|
 //! | experiment configuration, TOML | [`config`] |
 //! | terminal criterion | [`criterion`] |
-//! | one run: seed streams, the in-process loop, evaluation episodes | [`experiment`] |
+//! | the arms: FCS, CCS and the ablations | [`arm`] |
+//! | seed streams | [`seeds`] |
+//! | a run's records: episode and interval rows, activation counts | [`rows`] |
+//! | one run: the in-process loop, evaluation episodes | [`experiment`] |
 #![warn(missing_docs)]
 
+pub mod arm;
 pub mod config;
 pub mod criterion;
 pub mod experiment;
+pub mod rows;
+pub mod seeds;
 
 use thiserror::Error;
 

@@ -366,6 +366,17 @@ pub struct SlgaConfig {
     pub collapse_repeats: bool,
     /// Number of the fittest individuals whose rules are protected from the rule GA (bias).
     pub bias_individuals: usize,
+    /// Extraction, the first of the paper's three interactions: the fitness of an individual
+    /// counts its occurrences `N_m` in the observed sequence of activated rules. Off (an
+    /// ablation): nothing is observed, and `F(j)` is the sum of its rules' strengths.
+    pub extraction: bool,
+    /// Regulation: an allele is an index of the rule base, so when the rule GA replaces a rule
+    /// the allele names its successor. Off (an ablation): an allele names the rule it was
+    /// written for, and is dead once that rule is replaced (see [`crate::slga`]).
+    pub regulation: bool,
+    /// Bias: the rules of the fittest individuals are protected from the rule GA. Off (an
+    /// ablation): nothing is protected, and the classifier module runs exactly as the FCS.
+    pub bias: bool,
 }
 
 impl Default for SlgaConfig {
@@ -382,6 +393,9 @@ impl Default for SlgaConfig {
             observe_matched_only: true,
             collapse_repeats: true,
             bias_individuals: 3,
+            extraction: true,
+            regulation: true,
+            bias: true,
         }
     }
 }

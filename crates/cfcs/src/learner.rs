@@ -144,7 +144,8 @@ impl Learner {
                 .collect(),
         );
         let mut slga_rng = CfcsRng::from_rng(&mut rng);
-        let slga = Slga::random(&config.slga, n, &mut slga_rng);
+        let mut slga = Slga::random(&config.slga, n, &mut slga_rng);
+        slga.stamp(&rules);
         let matcher = Matcher::new(&config);
         Ok(Self {
             s: State {
@@ -256,7 +257,7 @@ impl Learner {
                 self.s.active.push((rule, uid));
             }
             let slga = &self.s.config.slga;
-            if slga.enabled && (matched || !slga.observe_matched_only) {
+            if slga.enabled && slga.extraction && (matched || !slga.observe_matched_only) {
                 match slga.observe {
                     Observe::All => self.observe(rule),
                     Observe::Rewarded => {
@@ -267,7 +268,12 @@ impl Learner {
                     }
                 }
             }
-            if self.s.counters.steps % self.s.config.rule_ga.interval == 0 {
+            if self
+                .s
+                .counters
+                .steps
+                .is_multiple_of(self.s.config.rule_ga.interval)
+            {
                 self.ga_block();
             }
         }
@@ -351,12 +357,21 @@ impl Learner {
         let s = &mut self.s;
         s.counters.ga_runs += 1;
         let n = s.rules.len();
-        if s.config.slga.enabled {
-            s.slga
-                .evaluate(s.observed.make_contiguous(), &s.rules, s.config.slga.gamma);
-            s.biased = s.slga.biased_rules(s.config.slga.bias_individuals, n);
+        let slga = &s.config.slga;
+        if slga.enabled {
+            s.slga.evaluate(
+                s.observed.make_contiguous(),
+                &s.rules,
+                slga.gamma,
+                slga.regulation,
+            );
+            if slga.bias {
+                s.biased = s
+                    .slga
+                    .biased_rules(slga.bias_individuals, &s.rules, slga.regulation);
+            }
         }
-        if s.config.slga.enabled {
+        if slga.enabled && slga.bias {
             // What protection changed, seen on a copy of the random stream, so that measuring
             // it shifts nothing.
             let unprotected = vec![false; n];
@@ -388,6 +403,7 @@ impl Learner {
         if s.config.slga.enabled {
             s.slga.evolve(&s.config.slga, n, &mut s.slga_rng);
             s.counters.regulated_alleles += s.slga.regulate(n) as u64;
+            s.slga.stamp(&s.rules);
         }
     }
 

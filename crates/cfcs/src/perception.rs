@@ -209,9 +209,9 @@ impl ImageSummary {
         // Chunks of a row's bytes are reduced over the band's rows in registers; a row that is
         // not a whole number of chunks ends with a chunk that overlaps the one before (min and
         // max do not mind), and a row shorter than a chunk is reduced row by row.
-        let starts = (0..row_bytes / CHUNK)
-            .map(|j| j * CHUNK)
-            .chain((row_bytes % CHUNK != 0 && row_bytes > CHUNK).then(|| row_bytes - CHUNK));
+        let starts = (0..row_bytes / CHUNK).map(|j| j * CHUNK).chain(
+            (!row_bytes.is_multiple_of(CHUNK) && row_bytes > CHUNK).then(|| row_bytes - CHUNK),
+        );
         for (ty, band) in image.rgb.chunks(row_bytes * TILE).enumerate() {
             let [acc_lo, acc_hi, _, _] = &mut self.scratch;
             if row_bytes < CHUNK {

@@ -2,15 +2,23 @@
 //! selection, 2-point crossover, mutation) over fixed-length sequences of rule indices, the
 //! strategic knowledge of the agent.
 //!
-//! Its three interactions with the classifier module live here:
+//! Its three interactions with the classifier module live here, and each can be switched off
+//! for the ablation study (`slga.extraction`, `slga.regulation`, `slga.bias`):
 //! * **extraction** ([`Slga::evaluate`]): `F(j) = gamma * N_m + sum_i str_i`, where `N_m`
 //!   counts the occurrences of the chromosome as a contiguous run (overlaps counted) in the
-//!   observed sequence of activated rules and the sum runs over the chromosome's alleles;
+//!   observed sequence of activated rules and the sum runs over the chromosome's alleles.
+//!   Without extraction nothing is observed: `N_m = 0`, and the fitness is the strength sum;
 //! * **bias** ([`Slga::biased_rules`]): the rules named by the fittest individuals, which the
-//!   rule GA must not replace;
-//! * **regulation** ([`Slga::regulate`]): alleles are indices of the rule base, always below
-//!   its size. Rules are replaced in place, so an allele keeps naming whatever rule holds its
-//!   index; `regulate` repairs any allele that is out of range (after an import or a load).
+//!   rule GA must not replace. Without bias nothing is protected, and the classifier module
+//!   runs exactly as the plain FCS;
+//! * **regulation**: alleles are indices of the rule base, so the rule set regulates what they
+//!   mean. Rules are replaced in place, and an allele keeps naming whatever rule holds its
+//!   index: when the rule GA replaces a rule, the SLGA's knowledge follows to its successor.
+//!   Without regulation an allele names the rule it was written for (its uid, stamped by
+//!   [`Slga::stamp`]); once that rule is replaced the allele is dead: it matches nothing in
+//!   extraction, adds no strength and protects nothing, until crossover or mutation
+//!   overwrites it. [`Slga::regulate`] also repairs any allele that is out of range (after an
+//!   import or a load).
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -27,6 +35,24 @@ pub struct Individual {
     pub fitness: f64,
     /// N_m at the last evaluation.
     pub matches: u32,
+    /// Per allele, the uid of the rule it was written for ([`UNSTAMPED`] until
+    /// [`Slga::stamp`] sees it); only the SLGA without regulation reads them.
+    #[serde(default)]
+    pub uids: Vec<u64>,
+}
+
+/// The uid of an allele not stamped yet: it counts as naming the rule its index holds.
+pub const UNSTAMPED: u64 = u64::MAX;
+
+impl Individual {
+    /// Whether allele `k` still names the rule it was written for (always, under regulation).
+    fn alive(&self, k: usize, rules: &RuleBase, regulation: bool) -> bool {
+        regulation
+            || self
+                .uids
+                .get(k)
+                .is_none_or(|&u| u == UNSTAMPED || rules[self.genes[k]].stats.uid == u)
+    }
 }
 
 /// The SLGA population.
@@ -79,16 +105,45 @@ impl Slga {
                     .collect(),
                 fitness: 0.0,
                 matches: 0,
+                uids: vec![UNSTAMPED; cfg.length],
             })
             .collect();
         Self { population }
     }
 
-    /// Extraction: evaluates every individual against the observed activated-rule sequence.
-    pub fn evaluate(&mut self, observed: &[usize], rules: &RuleBase, gamma: f64) {
+    /// Stamps every allele written since the last stamp with the uid of the rule its index
+    /// holds now: what the allele was written for.
+    pub fn stamp(&mut self, rules: &RuleBase) {
         for ind in &mut self.population {
-            ind.matches = count_matches(&ind.genes, observed);
-            let strength: f64 = ind.genes.iter().map(|&g| rules[g].strength).sum();
+            ind.uids.resize(ind.genes.len(), UNSTAMPED);
+            for (u, &g) in ind.uids.iter_mut().zip(&ind.genes) {
+                if *u == UNSTAMPED && g < rules.len() {
+                    *u = rules[g].stats.uid;
+                }
+            }
+        }
+    }
+
+    /// Extraction: evaluates every individual against the observed activated-rule sequence
+    /// (empty without extraction). Without `regulation`, a dead allele adds no strength and an
+    /// individual with one matches nothing.
+    pub fn evaluate(&mut self, observed: &[usize], rules: &RuleBase, gamma: f64, regulation: bool) {
+        for ind in &mut self.population {
+            let alive: Vec<bool> = (0..ind.genes.len())
+                .map(|k| ind.alive(k, rules, regulation))
+                .collect();
+            ind.matches = if alive.iter().all(|&a| a) {
+                count_matches(&ind.genes, observed)
+            } else {
+                0
+            };
+            let strength: f64 = ind
+                .genes
+                .iter()
+                .zip(&alive)
+                .filter(|(_, &a)| a)
+                .map(|(&g, _)| rules[g].strength)
+                .sum();
             ind.fitness = gamma * ind.matches as f64 + strength;
         }
     }
@@ -107,12 +162,15 @@ impl Slga {
     }
 
     /// Bias: a mask over the rule base, true for every rule named by one of the `k` fittest
-    /// individuals.
-    pub fn biased_rules(&self, k: usize, rule_count: usize) -> Vec<bool> {
-        let mut mask = vec![false; rule_count];
+    /// individuals (by a live allele, without `regulation`).
+    pub fn biased_rules(&self, k: usize, rules: &RuleBase, regulation: bool) -> Vec<bool> {
+        let mut mask = vec![false; rules.len()];
         for j in self.best(k) {
-            for &g in &self.population[j].genes {
-                mask[g] = true;
+            let ind = &self.population[j];
+            for (a, &g) in ind.genes.iter().enumerate() {
+                if ind.alive(a, rules, regulation) {
+                    mask[g] = true;
+                }
             }
         }
         mask
@@ -138,14 +196,19 @@ impl Slga {
                 if c1 > c2 {
                     std::mem::swap(&mut c1, &mut c2);
                 }
+                a.uids.resize(len, UNSTAMPED);
+                b.uids.resize(len, UNSTAMPED);
                 for k in c1..c2 {
                     std::mem::swap(&mut a.genes[k], &mut b.genes[k]);
+                    std::mem::swap(&mut a.uids[k], &mut b.uids[k]);
                 }
             }
             for child in [&mut a, &mut b] {
-                for g in child.genes.iter_mut() {
+                child.uids.resize(child.genes.len(), UNSTAMPED);
+                for (g, u) in child.genes.iter_mut().zip(child.uids.iter_mut()) {
                     if rng.random_bool(cfg.mutation_prob) {
                         *g = rng.random_range(0..rule_count);
+                        *u = UNSTAMPED;
                     }
                 }
                 child.fitness = 0.0;
@@ -164,9 +227,11 @@ impl Slga {
     pub fn regulate(&mut self, rule_count: usize) -> usize {
         let mut repaired = 0;
         for ind in &mut self.population {
-            for g in ind.genes.iter_mut() {
+            ind.uids.resize(ind.genes.len(), UNSTAMPED);
+            for (g, u) in ind.genes.iter_mut().zip(ind.uids.iter_mut()) {
                 if *g >= rule_count {
                     *g %= rule_count;
+                    *u = UNSTAMPED;
                     repaired += 1;
                 }
             }
@@ -188,6 +253,46 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
+    /// Regulation: once rule 2 is replaced, an allele naming index 2 names the successor; without
+    /// regulation it is dead (no strength, no matches, no protection) until it is rewritten.
+    #[test]
+    fn without_regulation_an_allele_dies_with_its_rule() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let mut rules = RuleBase::with_strengths(&mut rng, [5.0, 15.0, 10.0, 20.0]);
+        let mut slga = Slga {
+            population: vec![Individual {
+                genes: vec![2, 3],
+                fitness: 0.0,
+                matches: 0,
+                uids: Vec::new(),
+            }],
+        };
+        slga.stamp(&rules);
+        slga.evaluate(&[2, 3], &rules, 5.0, false);
+        assert_eq!(
+            (slga.population[0].matches, slga.population[0].fitness),
+            (1, 35.0)
+        );
+        rules.stats_mut(2).uid = 1000;
+        for regulation in [true, false] {
+            slga.evaluate(&[2, 3], &rules, 5.0, regulation);
+            let ind = &slga.population[0];
+            let mask = slga.biased_rules(1, &rules, regulation);
+            if regulation {
+                assert_eq!((ind.matches, ind.fitness), (1, 35.0));
+                assert_eq!(mask, vec![false, false, true, true]);
+            } else {
+                assert_eq!((ind.matches, ind.fitness), (0, 20.0));
+                assert_eq!(mask, vec![false, false, false, true]);
+            }
+        }
+        // Rewritten and stamped again, the allele lives.
+        slga.population[0].uids[0] = UNSTAMPED;
+        slga.stamp(&rules);
+        slga.evaluate(&[2, 3], &rules, 5.0, false);
+        assert_eq!(slga.population[0].fitness, 35.0);
+    }
+
     /// The paper's Fig. 3: strengths {0: 5, 1: 15, 2: 10, 3: 20}, observed 2 2 3 0 1 2 2 3,
     /// gamma = 5: "0 1 2" scores 35, "2 2 3" scores 50.
     #[test]
@@ -200,22 +305,27 @@ mod tests {
                     genes: vec![0, 1, 2],
                     fitness: 0.0,
                     matches: 0,
+                    uids: Vec::new(),
                 },
                 Individual {
                     genes: vec![2, 2, 3],
                     fitness: 0.0,
                     matches: 0,
+                    uids: Vec::new(),
                 },
             ],
         };
-        slga.evaluate(&[2, 2, 3, 0, 1, 2, 2, 3], &rules, 5.0);
+        slga.evaluate(&[2, 2, 3, 0, 1, 2, 2, 3], &rules, 5.0, true);
         assert_eq!(slga.population[0].matches, 1);
         assert_eq!(slga.population[0].fitness, 35.0);
         assert_eq!(slga.population[1].matches, 2);
         assert_eq!(slga.population[1].fitness, 50.0);
         assert_eq!(slga.best(1), vec![1]);
-        assert_eq!(slga.biased_rules(1, 4), vec![false, false, true, true]);
-        assert_eq!(slga.biased_rules(2, 4), vec![true; 4]);
+        assert_eq!(
+            slga.biased_rules(1, &rules, true),
+            vec![false, false, true, true]
+        );
+        assert_eq!(slga.biased_rules(2, &rules, true), vec![true; 4]);
     }
 
     #[test]
@@ -265,6 +375,7 @@ mod tests {
                 genes: vec![0, 9, 12],
                 fitness: 0.0,
                 matches: 0,
+                uids: vec![UNSTAMPED; 3],
             }],
         };
         assert_eq!(slga.regulate(10), 1);

@@ -1,0 +1,78 @@
+//! The arms of a study: the paper's FCS and CCS, and CCS without one of the SLGA's three
+//! interactions (the ablation), each as the learner configuration it trains.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::ExperimentConfig;
+
+/// Which learner a run trains: the paper's two, and CCS without one of its three
+/// interactions (the ablation study).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Arm {
+    /// The plain fuzzy classifier system (SLGA off).
+    Fcs,
+    /// The proposed coevolutionary fuzzy classifier system.
+    Ccs,
+    /// CCS without extraction: the SLGA's fitness is its rules' strength sum, `N_m = 0`.
+    CcsNoExtraction,
+    /// CCS without regulation: an allele is dead once the rule it named is replaced.
+    CcsNoRegulation,
+    /// CCS without bias: the SLGA protects nothing (the classifier module runs as FCS's).
+    CcsNoBias,
+}
+
+impl std::str::FromStr for Arm {
+    type Err = String;
+
+    /// `fcs`, `ccs`, `ccs-no-extraction`, `ccs-no-regulation` or `ccs-no-bias`.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        Arm::ALL.into_iter().find(|a| a.name() == s).ok_or_else(|| {
+            let names: Vec<&str> = Arm::ALL.iter().map(|a| a.name()).collect();
+            format!("{s:?} is not one of {}", names.join(", "))
+        })
+    }
+}
+
+impl std::fmt::Display for Arm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl Arm {
+    /// Every arm: the paper's two, then the ablations in the paper's order of the
+    /// interactions.
+    pub const ALL: [Arm; 5] = [
+        Arm::Fcs,
+        Arm::Ccs,
+        Arm::CcsNoExtraction,
+        Arm::CcsNoRegulation,
+        Arm::CcsNoBias,
+    ];
+
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Arm::Fcs => "fcs",
+            Arm::Ccs => "ccs",
+            Arm::CcsNoExtraction => "ccs-no-extraction",
+            Arm::CcsNoRegulation => "ccs-no-regulation",
+            Arm::CcsNoBias => "ccs-no-bias",
+        }
+    }
+
+    /// The learner configuration of this arm: identical but for the SLGA switch and, in the
+    /// ablations, the interaction switched off.
+    pub fn learner_config(self, cfg: &ExperimentConfig) -> cfcs::CfcsConfig {
+        let mut c = cfg.learner.clone();
+        c.slga.enabled = self != Arm::Fcs;
+        match self {
+            Arm::CcsNoExtraction => c.slga.extraction = false,
+            Arm::CcsNoRegulation => c.slga.regulation = false,
+            Arm::CcsNoBias => c.slga.bias = false,
+            Arm::Fcs | Arm::Ccs => {}
+        }
+        c
+    }
+}
