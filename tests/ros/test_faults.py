@@ -747,11 +747,15 @@ class CheckpointKillTest(unittest.TestCase):
         rounds, leftovers = 0, 0
         rng = random.Random(5)
         # Until two kills have landed mid-write (a temporary file left behind proves it): the
-        # test is about those, so it asserts they happened. About one kill in 5-15 lands
-        # mid-write; 30 rounds once saw none (a 4 % chance), 60 make that about 0.2 %.
-        while leftovers < 2 and rounds < 60:
+        # test is about those, so it asserts they happened. About one kill in 5-15 landed
+        # mid-write when this was written, but later runs saw 2 in 54, 0 in 60 (a fresh clone's
+        # debug build), 2 in 117 and 2 in 170, so the rounds go on to 600: at one kill in 85,
+        # none in 600 has a chance of about 0.1 %. A round takes some 0.4 s.
+        # One domain for every round (ids run out at 232): a SIGKILLed brain sends nothing more,
+        # so the next round's fresh client discovers only the new one.
+        d = fresh_domain()
+        while leftovers < 2 and rounds < 600:
             rounds += 1
-            d = fresh_domain()
             b = Proc("cfcs_brain", ["--ros-args", "-p", f"checkpoint_path:={ckpt}", "-p", "resume:=true"], d, tmp)
             up(b)
             c = Client(d)

@@ -2,6 +2,8 @@
 
 use std::time::Duration;
 
+use cfcs_experiment::config::ExperimentConfig;
+
 use crate::args::Value;
 use crate::convert::Wheels;
 use crate::params::{use_sim_time, Domain, NodeParams, ParamError, ParamTable, Spec};
@@ -20,7 +22,7 @@ fn specs() -> Vec<Spec> {
         use_sim_time("stamp /diagnostics and episode-end /cfcs/rules with the latest /clock instead of the wall clock"),
         Spec::new("seed", Integer(1), "run seed; the learner's random streams derive from it as in `cfcs train --seed`").within(Domain::NonNegative),
         Spec::new("slga", Bool(true), "true: the proposed CCS (SLGA on); false: the plain FCS"),
-        Spec::new("config_file", String(std::string::String::new()), "experiment TOML (as `cfcs train --config`); its learner section is used. Empty: defaults"),
+        Spec::new("config_file", String(std::string::String::new()), "experiment TOML (as `cfcs train --config`); its learner section is used, and its sim section gives the wheels and the camera size unless set below. Empty: defaults"),
         Spec::new("learning", Bool(true), "false: act only, learn nothing (needs state_file)").dynamic(),
         Spec::new("state_file", String(std::string::String::new()), "learner state to load at start (from save_state, a checkpoint or `cfcs train`)"),
         Spec::new("resume", Bool(false), "start from checkpoint_path when it exists (after a crash), else as configured"),
@@ -37,10 +39,10 @@ fn specs() -> Vec<Spec> {
         Spec::new("max_frame_id", Integer(256), "longest frame_id accepted on a range or image, in bytes").within(Domain::Positive),
         Spec::new("max_image_bytes", Integer(8 << 20), "largest image data accepted, in bytes").within(Domain::Positive),
         Spec::new("max_stamp_lead", Double(5.0), "sync latest: seconds a sensor stamp may lead the local clock (ROS time) before it is refused; 0: no check").within(Domain::NonNegative),
-        Spec::new("camera_width", Integer(80), "image width the rule base expects; other sizes are rescaled").within(Domain::Positive),
-        Spec::new("camera_height", Integer(60), "image height the rule base expects").within(Domain::Positive),
-        Spec::new("max_wheel_speed", Double(0.15), "m/s at wheel action 1 (Khepera: see docs)").within(Domain::Positive),
-        Spec::new("wheel_separation", Double(0.052), "m between the wheels (Khepera I: 0.052)").within(Domain::Positive),
+        Spec::new("camera_width", Integer(0), "image width the rule base expects; other sizes are rescaled (0: sim.camera.width of config_file, 80 by default)").within(Domain::NonNegative),
+        Spec::new("camera_height", Integer(0), "image height the rule base expects (0: sim.camera.height of config_file, 60 by default)").within(Domain::NonNegative),
+        Spec::new("max_wheel_speed", Double(0.0), "m/s at wheel action 1 (0: sim.robot.max_wheel_speed of config_file, the simulator's; 0.15 by default)").within(Domain::NonNegative),
+        Spec::new("wheel_separation", Double(0.0), "m between the wheels (0: sim.robot.wheel_separation of config_file, the simulator's; Khepera I 0.052 by default)").within(Domain::NonNegative),
         Spec::new("diagnostics_period", Double(1.0), "seconds between /diagnostics messages (0: none)").within(Domain::NonNegative),
     ]
 }
@@ -109,7 +111,8 @@ impl NodeParams for BrainParams {
         if let Some(s) = t.choice::<SyncMode>("sync")? {
             profile = profile.with_sync(s);
         }
-        Ok(Self {
+        let config = t.string("config_file")?;
+        Self {
             seed: t.u64("seed")?,
             slga: t.bool("slga")?,
             config_file: t.string("config_file")?,
@@ -142,7 +145,48 @@ impl NodeParams for BrainParams {
                 separation: t.f64("wheel_separation")?,
             },
             diagnostics_period: t.f64("diagnostics_period")?,
-        })
+        }
+        .with_robot_of(&config)
+    }
+}
+
+impl BrainParams {
+    /// The wheels and the camera size left at 0 taken from the experiment configuration's
+    /// robot and camera, the ones the simulator runs with: one source for both nodes'
+    /// kinematics.
+    fn with_robot_of(mut self, config: &str) -> Result<Self, ParamError> {
+        let unset = |x: f64| x == 0.0;
+        if !(unset(self.wheels.max_speed)
+            || unset(self.wheels.separation)
+            || self.camera_width == 0
+            || self.camera_height == 0)
+        {
+            return Ok(self);
+        }
+        let cfg = match config {
+            "" => ExperimentConfig::default(),
+            f => ExperimentConfig::from_file(std::path::Path::new(f)).map_err(|e| {
+                ParamError::Domain {
+                    name: "config_file".into(),
+                    value: format!("{f:?}"),
+                    domain: format!("cannot be read: {e}"),
+                }
+            })?,
+        };
+        let of = Wheels::of(&cfg.sim.robot);
+        if unset(self.wheels.max_speed) {
+            self.wheels.max_speed = of.max_speed;
+        }
+        if unset(self.wheels.separation) {
+            self.wheels.separation = of.separation;
+        }
+        if self.camera_width == 0 {
+            self.camera_width = cfg.sim.camera.width;
+        }
+        if self.camera_height == 0 {
+            self.camera_height = cfg.sim.camera.height;
+        }
+        Ok(self)
     }
 }
 
@@ -161,6 +205,40 @@ mod tests {
             (80, 60, 100)
         );
         crate::params::assert_every_spec_is_read::<BrainParams>();
+    }
+
+    /// The wheels and the camera come from the configuration the simulator reads, unless set.
+    #[test]
+    fn the_robot_comes_from_the_experiment_configuration() {
+        let p = BrainParams::defaults();
+        assert_eq!(
+            p.wheels,
+            Wheels::of(&khepera::robot::RobotParams::default())
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("robot.toml");
+        std::fs::write(
+            &f,
+            "[sim.robot]\nmax_wheel_speed = 0.2\n[sim.camera]\nwidth = 40\nheight = 30\n",
+        )
+        .unwrap();
+        let mut o = BTreeMap::new();
+        o.insert(
+            "config_file".to_string(),
+            Value::String(f.display().to_string()),
+        );
+        let p = BrainParams::read(&ParamTable::new(specs(), &o).unwrap()).unwrap();
+        assert_eq!(p.wheels.max_speed, 0.2);
+        assert_eq!(p.wheels.separation, 0.052);
+        assert_eq!((p.camera_width, p.camera_height), (40, 30));
+        o.insert("max_wheel_speed".to_string(), Value::Double(0.1));
+        let p = BrainParams::read(&ParamTable::new(specs(), &o).unwrap()).unwrap();
+        assert_eq!(p.wheels.max_speed, 0.1);
+        o.insert(
+            "config_file".to_string(),
+            Value::String("/nonexistent.toml".into()),
+        );
+        assert!(BrainParams::read(&ParamTable::new(specs(), &o).unwrap()).is_err());
     }
 
     #[test]
