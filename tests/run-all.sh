@@ -12,6 +12,11 @@ cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 cargo test --workspace --locked
+# The in-process command links no DDS (docs/ARCHITECTURE.md, crates/cfcs-wire).
+if cargo tree --locked -p cfcs-cli -e normal --prefix none | grep -E '^(ros2-client|rustdds|tokio) '; then
+  echo "run-all: cfcs-cli depends on DDS" >&2
+  exit 1
+fi
 PY="$(./sim_py/setup.sh)"
 cargo build --locked -p cfcs-ros -p cfcs-cli --bins --examples
 CFCS_PY="$PY" ./tests/ros/run.sh

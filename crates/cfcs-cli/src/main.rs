@@ -9,7 +9,6 @@ use cfcs_cli::compare::{run_all, run_summary, summarise, write_summary, SeedRang
 use cfcs_cli::{figures, output};
 use cfcs_experiment::config::ExperimentConfig;
 use cfcs_experiment::experiment::{evaluate, train, train_observed, world_of, Arm, RunResult};
-use cfcs_ros::params::NodeParams;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use khepera::render::Panel;
@@ -288,11 +287,11 @@ fn cmd_train(
     let r = match &record {
         None => train(&cfg, arm, seed, &mut on_interval)?,
         Some(path) => {
-            let rec = cfcs_ros::record::Recorder::create(path)?;
-            // The brain's default cadence of /cfcs/rules.
-            let brain = cfcs_ros::brain::params::BrainParams::defaults();
-            let mut obs =
-                cfcs_ros::record::InProcess::new(rec, seed, brain.rules_period, brain.wheels);
+            use cfcs_wire::record::{InProcess, Recorder, DEFAULT_RULES_PERIOD};
+            let rec = Recorder::create(path)?;
+            // The brain's defaults: its cadence of /cfcs/rules, the configuration's wheels.
+            let wheels = cfcs_wire::convert::Wheels::of(&cfg.sim.robot);
+            let mut obs = InProcess::new(rec, seed, DEFAULT_RULES_PERIOD, wheels);
             let r = train_observed(&cfg, arm, seed, &mut on_interval, &mut obs)?;
             let (counts, bytes) = obs.finish()?;
             let size = std::fs::metadata(path)?.len();

@@ -7,10 +7,20 @@ use std::time::Duration;
 
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{Context, Name, QosProfile, ROSTime};
+use ros2_client::{Context, MessageTypeName, Name, QosProfile, ROSTime, ServiceTypeName};
 
 use crate::error::NodeError;
-use crate::msg::Time;
+use crate::msg::{RosService, RosType, Time};
+
+/// The ros2-client name of message type `M`.
+pub fn type_name<M: RosType>() -> MessageTypeName {
+    MessageTypeName::new(M::PACKAGE, M::NAME)
+}
+
+/// The ros2-client name of service type `S`.
+pub fn service_type_name<S: RosService>() -> ServiceTypeName {
+    ServiceTypeName::new(S::PACKAGE, S::NAME)
+}
 
 /// The domain id from `ROS_DOMAIN_ID` (default 0; 0..=232 as ROS 2 allows).
 pub fn domain_id() -> Result<u16, NodeError> {

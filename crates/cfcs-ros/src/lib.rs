@@ -7,8 +7,7 @@
 //!
 //! | module | owns |
 //! |---|---|
-//! | [`msg`] | the wire types (standard and `cfcs_msgs`) |
-//! | [`convert`] | messages <-> library types: ranges, images, twists, rules; refusals |
+//! | [`msg`], [`convert`], [`record`] | the wire, from `cfcs-wire` (no DDS in it): message types, conversions, MCAP recording |
 //! | [`args`] | `--ros-args`: remapping, namespaces, parameters, params files |
 //! | [`params`] | declared parameters, their domains, checks of values at start and changes |
 //! | [`profile`] | topic profiles of the brain (our simulator, webots_ros2) |
@@ -18,23 +17,21 @@
 //! | [`dds`] | DDS context, domain, QoS, names, stamps |
 //! | [`shell`] | a running node: parameters in ros2-client's store, endpoints, services, logging |
 //! | [`run`] | a node process: `--help`, exit codes, runtime, signals, timers |
-//! | [`record`] | MCAP recording: `ros2msg` schemas, messages as published, the in-process recorder of `cfcs train --record` |
 //! | [`throttle`] | log lines throttled per reason |
 //! | [`error`] | the crate's errors |
 #![warn(missing_docs)]
 
 pub mod args;
 pub mod brain;
-pub mod convert;
 pub mod dds;
 pub mod error;
 pub mod event;
 pub mod loopback;
-pub mod msg;
 pub mod params;
 pub mod profile;
-pub mod record;
 pub mod run;
 pub mod shell;
 pub mod sim;
 pub mod throttle;
+
+pub use cfcs_wire::{convert, msg, record};

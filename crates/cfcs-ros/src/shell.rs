@@ -11,7 +11,7 @@ use ros2_client::dds::rustdds::{DomainParticipant, Topic, GUID};
 use ros2_client::request_id::RmwRequestId;
 use ros2_client::ros2::LogLevel;
 use ros2_client::{
-    Context, Node, NodeName, NodeOptions, Publisher, QosProfile, Server, ServiceMapping,
+    Context, Message, Node, NodeName, NodeOptions, Publisher, QosProfile, Server, ServiceMapping,
     Subscription,
 };
 use tokio::sync::mpsc::{unbounded_channel, UnboundedReceiver};
@@ -53,20 +53,32 @@ fn node_name(args: &RosArgs) -> Result<NodeName, NodeError> {
 /// How long a service waits for the asking client's reply reader before replying anyway.
 pub const REPLY_WAIT: Duration = Duration::from_secs(5);
 
+/// A service whose request and response ros2-client can carry (every [`RosService`] of
+/// `cfcs-wire`, whose `ros2-client` feature implements `Message` for them).
+pub trait DdsService: RosService<Request: Message, Response: Message> {}
+
+impl<S> DdsService for S
+where
+    S: RosService,
+    S::Request: Message,
+    S::Response: Message,
+{
+}
+
 /// A service server that replies only once it can be heard.
 ///
 /// A client may send its request as soon as it has matched the server, while RustDDS has not
 /// yet matched the client's reply reader: a reply written then reaches nobody (volatile), and
 /// the client waits in vain. rmw_fastrtps waits for that match before replying; so does this,
 /// by the participant's discovery of a reply reader in the requesting client's participant.
-pub struct Service<S: RosService> {
+pub struct Service<S: DdsService> {
     server: Server<S::Request, S::Response>,
     name: String,
     reply_topic: String,
     participant: DomainParticipant,
 }
 
-impl<S: RosService> Service<S>
+impl<S: DdsService> Service<S>
 where
     S::Request: serde::de::DeserializeOwned,
     S::Response: serde::Serialize,
@@ -324,7 +336,7 @@ impl Shell {
         let resolved = self.args.resolve(topic);
         let t = self
             .node
-            .create_topic(&dds::name(&resolved)?, M::type_name(), qos)
+            .create_topic(&dds::name(&resolved)?, dds::type_name::<M>(), qos)
             .map_err(|e| NodeError::dds(format!("topic {resolved}"), e))?;
         Ok((resolved, t))
     }
@@ -354,7 +366,7 @@ impl Shell {
     }
 
     /// A service server on `service` (resolved and remapped), with the mapping rclpy speaks.
-    pub fn server<S: RosService>(&mut self, service: &str) -> Result<Service<S>, NodeError>
+    pub fn server<S: DdsService>(&mut self, service: &str) -> Result<Service<S>, NodeError>
     where
         S::Request: serde::de::DeserializeOwned,
         S::Response: serde::Serialize,
@@ -368,7 +380,7 @@ impl Shell {
             .create_server::<S::Request, S::Response>(
                 ServiceMapping::Enhanced,
                 &service_name,
-                &S::type_name(),
+                &dds::service_type_name::<S>(),
                 qos.clone(),
                 qos,
             )
@@ -419,7 +431,7 @@ impl Shell {
 
     /// Waits until `service` can answer request `id` ([`Service::await_client`]), logging a
     /// warning if it gave up waiting; returns `id`.
-    pub async fn heard<S: RosService>(&self, service: &Service<S>, id: RmwRequestId) -> RmwRequestId
+    pub async fn heard<S: DdsService>(&self, service: &Service<S>, id: RmwRequestId) -> RmwRequestId
     where
         S::Request: serde::de::DeserializeOwned,
         S::Response: serde::Serialize,

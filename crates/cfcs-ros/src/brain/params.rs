@@ -29,7 +29,7 @@ fn specs() -> Vec<Spec> {
         Spec::new("checkpoint_path", String(std::string::String::new()), "file for periodic checkpoints and the default of save_state/load_state (empty: none)"),
         Spec::new("checkpoint_every", Integer(1), "episodes between checkpoints to checkpoint_path (0: none; 1, the default, loses at most the episode in progress to a crash)").within(Domain::NonNegative),
         Spec::new("checkpoint_sync", Bool(true), "flush each checkpoint to the disk (fsync of the file and its directory) before going on, so that it survives a crash of the machine; false: put in place atomically only, which a crash of the node never leaves partial either (what resume needs), and some 1-3 ms a checkpoint faster here"),
-        Spec::new("rules_period", Integer(100), "decisions between /cfcs/rules messages, also sent at each episode end (0: episode ends only)").within(Domain::NonNegative),
+        Spec::new("rules_period", Integer(cfcs_wire::record::DEFAULT_RULES_PERIOD as i64), "decisions between /cfcs/rules messages, also sent at each episode end (0: episode ends only)").within(Domain::NonNegative),
         Spec::new("profile", String("sim".into()), "topic profile: sim (our simulator: ir0..ir7, camera/image_raw, Twist cmd_vel, exact sync) or webots (webots_ros2: /<robot_name>/ds0..ds7, /<robot_name>/camera/image_color, TwistStamped /<robot_name>/cmd_vel, latest sync, best-effort sensors)").within(Domain::OneOf(ProfileName::CHOICES)),
         Spec::new("robot_name", String("Khepera".into()), "webots profile: the robot's node name, prefix of its device topics"),
         Spec::new("ir_prefix", String(std::string::String::new()), "IR topic prefix instead of the profile's (e.g. ps for an e-puck's ps0..ps7); empty: the profile's"),

@@ -6,12 +6,14 @@
 //! time a timer steps it with the latest command, or with the wheels stopped once commands are
 //! older than the timeout. The `khepera_sim` binary only wires this to topics and timers.
 
-pub mod messages;
 pub mod params;
+
+pub use cfcs_wire::sensors::Sensors;
 
 use std::time::{Duration, Instant};
 
 use cfcs_experiment::config::ExperimentConfig;
+use cfcs_wire::sensors;
 use khepera::{IrReading, Outcome, Sim, SimParams, WorldSpec, IR_COUNT};
 use ros2_client::ros2::LogLevel;
 
@@ -20,8 +22,8 @@ use crate::convert::{Rejected, Wheels};
 use crate::error::{choices, NodeError};
 use crate::event::Outputs;
 use crate::msg::{
-    Clock, DiagnosticArray, DiagnosticStatus, EpisodeStatus, Header, Image, KeyValue, Odometry,
-    Range, ResetEpisodeRequest, ResetEpisodeResponse, Time, Twist,
+    Clock, DiagnosticArray, DiagnosticStatus, EpisodeStatus, Header, KeyValue, Odometry,
+    ResetEpisodeRequest, ResetEpisodeResponse, Time, Twist,
 };
 use crate::throttle::Throttle;
 
@@ -106,19 +108,6 @@ pub enum Phase {
     Done,
 }
 
-/// Everything published for one step.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Sensors {
-    /// The eight IR ranges, `ir0`..`ir7`.
-    pub ranges: Vec<Range>,
-    /// The camera image.
-    pub image: Image,
-    /// Ground-truth pose.
-    pub odom: Odometry,
-    /// Simulated time.
-    pub clock: Clock,
-}
-
 /// What a command did.
 #[derive(Clone, Debug)]
 pub enum CommandEffect {
@@ -195,7 +184,7 @@ pub struct SimNode {
     last: Option<Sensed>,
     command: (f32, f32),
     command_at: Option<std::time::Instant>,
-    frames: messages::Frames,
+    frames: sensors::Frames,
     /// Who asked for the episode under way, and which one: (client, run seed, episode).
     reset_by: Option<([u8; 16], u64, u64)>,
     /// Lock-step: the writer whose commands step the world (the first to command, kept across
@@ -260,8 +249,8 @@ impl SimNode {
         let c = &sim.params().camera;
         let image = vec![0; c.width * c.height * 3];
         let (step_nanos, launch_nanos) = (
-            messages::step_nanos(sim.params()),
-            messages::launch_nanos(sim.params()),
+            sensors::step_nanos(sim.params()),
+            sensors::launch_nanos(sim.params()),
         );
         Self {
             sim,
@@ -277,7 +266,7 @@ impl SimNode {
             last: None,
             command: (0.0, 0.0),
             command_at: None,
-            frames: messages::Frames::new(&node.frame_prefix),
+            frames: sensors::Frames::new(&node.frame_prefix),
             reset_by: None,
             paired: None,
             brain_participants: Default::default(),
@@ -548,7 +537,7 @@ impl SimNode {
 
     /// The episode status now.
     pub fn status(&self) -> EpisodeStatus {
-        messages::episode_status(&self.sim, self.episode, self.seed, &self.frames, self.now())
+        sensors::episode_status(&self.sim, self.episode, self.seed, &self.frames, self.now())
     }
 
     /// Reads the sensors in the in-process order (IR, then camera) and builds the messages.
@@ -566,7 +555,7 @@ impl SimNode {
 
     /// The messages of what was sensed (with the camera's last image).
     fn messages(&self, s: &Sensed) -> Sensors {
-        messages::sensors(
+        sensors::sensors(
             &self.sim,
             &s.ir,
             &self.image,
@@ -579,7 +568,7 @@ impl SimNode {
 
     /// The ground-truth odometry now.
     fn odom(&self) -> Odometry {
-        messages::odometry(
+        sensors::odometry(
             &self.sim,
             self.command,
             &self.wheels,

@@ -1,7 +1,7 @@
 //! The in-process recorder: an [`Observer`] of `cfcs_experiment`'s training loop that writes
 //! what `khepera_sim` and `cfcs_brain` (default parameters, lock-step) publish in the same run,
-//! message for message, built by the nodes' own functions (`crate::sim::messages`,
-//! `crate::convert`): at a reset the episode's status and first sensors; per decision the
+//! message for message, built by the nodes' own functions ([`crate::sensors`],
+//! [`crate::convert`]): at a reset the episode's status and first sensors; per decision the
 //! command and, every `rules_period` decisions, the rule base; per step the next sensors; at an
 //! episode's end its status, pose and clock, then the rule base after profit sharing.
 
@@ -13,7 +13,7 @@ use khepera::{IrReading, Outcome, Sim, IR_COUNT};
 
 use crate::convert::{rule_base_msg, Wheels};
 use crate::msg::{Header, RosType, Time};
-use crate::sim::messages;
+use crate::sensors;
 
 use super::{RecordError, Recorder};
 
@@ -30,13 +30,14 @@ pub struct InProcess<W: Write + Seek> {
     last: Option<Decision>,
     matched: u32,
     /// The simulator's frames, unprefixed as with the node's default `frame_prefix`.
-    frames: messages::Frames,
+    frames: sensors::Frames,
     error: Option<RecordError>,
 }
 
 impl<W: Write + Seek> InProcess<W> {
     /// A recorder of the run seeded `run_seed`, with the brain's `rules_period` and wheel
-    /// kinematics (`BrainParams`; defaults 100 and the Khepera's).
+    /// kinematics (the brain's parameters; by default [`super::DEFAULT_RULES_PERIOD`] and the
+    /// configuration's robot).
     pub fn new(rec: Recorder<W>, run_seed: u64, rules_period: u64, brain_wheels: Wheels) -> Self {
         Self {
             rec,
@@ -49,7 +50,7 @@ impl<W: Write + Seek> InProcess<W> {
             command: (0.0, 0.0),
             last: None,
             matched: 0,
-            frames: messages::Frames::new(""),
+            frames: sensors::Frames::new(""),
             error: None,
         }
     }
@@ -96,8 +97,8 @@ impl<W: Write + Seek> InProcess<W> {
         if let Some(w) = self.wheels {
             return w;
         }
-        self.step_nanos = messages::step_nanos(sim.params());
-        self.clock_nanos = messages::launch_nanos(sim.params());
+        self.step_nanos = sensors::step_nanos(sim.params());
+        self.clock_nanos = sensors::launch_nanos(sim.params());
         let w = Wheels::of(&sim.params().robot);
         self.wheels = Some(w);
         w
@@ -109,13 +110,13 @@ impl<W: Write + Seek> Observer for InProcess<W> {
         self.wheels(sim);
         self.command = (0.0, 0.0);
         let seed = episode_seed(self.run_seed, episode);
-        let st = messages::episode_status(sim, episode, seed, &self.frames, self.now());
+        let st = sensors::episode_status(sim, episode, seed, &self.frames, self.now());
         self.put("/episode_status", &st);
     }
 
     fn sensed(&mut self, sim: &Sim, ir: &[IrReading; IR_COUNT], rgb: &[u8]) {
         let w = self.wheels(sim);
-        let s = messages::sensors(sim, ir, rgb, self.command, &w, &self.frames, self.now());
+        let s = sensors::sensors(sim, ir, rgb, self.command, &w, &self.frames, self.now());
         // The order of `SimPublishers::sensors`.
         for (i, r) in s.ranges.iter().enumerate() {
             self.put(&format!("/ir{i}"), r);
@@ -155,7 +156,7 @@ impl<W: Write + Seek> Observer for InProcess<W> {
         self.clock_nanos += self.step_nanos;
         if sim.outcome() != Outcome::Running {
             let clock = crate::msg::Clock { clock: self.now() };
-            let odom = messages::odometry(sim, self.command, &w, &self.frames, self.now());
+            let odom = sensors::odometry(sim, self.command, &w, &self.frames, self.now());
             self.put("/clock", &clock);
             self.put("/odom", &odom);
         }
@@ -163,7 +164,7 @@ impl<W: Write + Seek> Observer for InProcess<W> {
 
     fn ended(&mut self, sim: &Sim, learner: &Learner, episode: u64) {
         let seed = episode_seed(self.run_seed, episode);
-        let st = messages::episode_status(sim, episode, seed, &self.frames, self.now());
+        let st = sensors::episode_status(sim, episode, seed, &self.frames, self.now());
         self.put("/episode_status", &st);
         // The brain stamps it with the perception it answered last, one step before the end.
         let last = Time::from_nanos(self.clock_nanos - self.step_nanos);

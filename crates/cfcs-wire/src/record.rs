@@ -8,8 +8,6 @@
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
-use ros2_client::dds::rustdds::no_key::SerializerAdapter;
-use ros2_client::dds::rustdds::CDRSerializerAdapter;
 use serde::Serialize;
 
 use crate::msg::RosType;
@@ -19,6 +17,10 @@ mod schema;
 
 pub use graph::InProcess;
 pub use schema::{definition, schema_text};
+
+/// The brain's default number of decisions between `/cfcs/rules` messages (its `rules_period`
+/// parameter), which `cfcs train --record` records with.
+pub const DEFAULT_RULES_PERIOD: u64 = 100;
 
 /// Why a recording failed.
 #[derive(Debug, thiserror::Error)]
@@ -43,12 +45,13 @@ pub enum RecordError {
 }
 
 /// A message as our DDS writers publish it: CDR little-endian, with its encapsulation header.
+/// RustDDS serialises with the same `cdr-encoding` serializer (a test of `cfcs-ros` checks the
+/// bytes against its adapter).
 pub fn cdr_bytes<M: Serialize>(m: &M) -> Result<Vec<u8>, RecordError> {
-    let body = <CDRSerializerAdapter<M> as SerializerAdapter<M>>::to_bytes(m)
-        .map_err(|e| RecordError::Serialize(format!("{e:?}")))?;
-    let mut out = Vec::with_capacity(body.len() + 4);
+    let mut out = Vec::with_capacity(std::mem::size_of_val(m) * 2 + 4);
     out.extend_from_slice(&[0x00, 0x01, 0x00, 0x00]);
-    out.extend_from_slice(&body);
+    cdr_encoding::to_writer::<M, byteorder::LittleEndian, _>(&mut out, m)
+        .map_err(|e| RecordError::Serialize(format!("{e:?}")))?;
     Ok(out)
 }
 
@@ -82,7 +85,7 @@ impl<W: Write + Seek> Recorder<W> {
     pub fn new(w: W) -> Result<Self, RecordError> {
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
-            .library(concat!("cfcs-ros ", env!("CARGO_PKG_VERSION")))
+            .library(concat!("cfcs-wire ", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd))
             .create(w)?;
         Ok(Self {

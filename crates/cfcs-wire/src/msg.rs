@@ -1,43 +1,46 @@
 //! The messages on the wire, as serde structs in .msg field order (CDR is positional): the
 //! standard types the nodes use and the `cfcs_msgs` package of `msgs/cfcs_msgs`. Each type
-//! names its ROS type, so a publisher and its topic cannot disagree.
+//! names its ROS type, so a publisher and its topic cannot disagree. With the `ros2-client`
+//! feature each type also implements `ros2_client::Message`, which the nodes' services need;
+//! without it this module, like the whole crate, has no DDS in it.
 
-use ros2_client::{Message, MessageTypeName, ServiceTypeName};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 /// A ROS type this crate can put on the wire.
-pub trait RosType: Message + Clone + 'static {
+pub trait RosType: Serialize + DeserializeOwned + Clone + 'static {
     /// Package name, e.g. `sensor_msgs`.
     const PACKAGE: &'static str;
     /// Type name, e.g. `Range`.
     const NAME: &'static str;
-    /// The ros2-client type name.
-    fn type_name() -> MessageTypeName {
-        MessageTypeName::new(Self::PACKAGE, Self::NAME)
-    }
 }
 
 /// A ROS service type.
 pub trait RosService {
     /// What a client sends.
-    type Request: Message + Clone + 'static;
+    type Request: Serialize + DeserializeOwned + Clone + 'static;
     /// What the server answers.
-    type Response: Message + Clone + 'static;
+    type Response: Serialize + DeserializeOwned + Clone + 'static;
     /// Package name.
     const PACKAGE: &'static str;
     /// Service name, e.g. `ResetEpisode`.
     const NAME: &'static str;
-    /// The ros2-client service type name.
-    fn type_name() -> ServiceTypeName {
-        ServiceTypeName::new(Self::PACKAGE, Self::NAME)
-    }
+}
+
+/// `ros2_client::Message` for `$t`, with the `ros2-client` feature.
+macro_rules! ros2_message {
+    ($($t:ty),*) => {
+        $(
+            #[cfg(feature = "ros2-client")]
+            impl ros2_client::Message for $t {}
+        )*
+    };
 }
 
 /// A service type named `$name` in `$pkg` with its request and response structs.
 macro_rules! ros_service {
     ($(#[$doc:meta])* $svc:ident, $req:ty, $resp:ty, $pkg:literal) => {
-        impl Message for $req {}
-        impl Message for $resp {}
+        ros2_message!($req, $resp);
         $(#[$doc])*
         pub struct $svc;
         impl RosService for $svc {
@@ -51,7 +54,7 @@ macro_rules! ros_service {
 
 macro_rules! ros_type {
     ($t:ty, $pkg:literal, $name:literal) => {
-        impl Message for $t {}
+        ros2_message!($t);
         impl RosType for $t {
             const PACKAGE: &'static str = $pkg;
             const NAME: &'static str = $name;
@@ -585,10 +588,7 @@ ros_service!(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ros2_client::dds::rustdds::no_key::{DeserializerAdapter, SerializerAdapter};
-    use ros2_client::dds::rustdds::{
-        CDRDeserializerAdapter, CDRSerializerAdapter, RepresentationIdentifier,
-    };
+    use byteorder::LittleEndian;
 
     /// `Image` as serde derives it without `serde_bytes`: one call per byte.
     #[derive(Serialize)]
@@ -630,16 +630,13 @@ mod tests {
                 step: len as u32,
                 data,
             };
-            let bytes = CDRSerializerAdapter::<Image>::to_bytes(&image).unwrap();
+            let bytes = cdr_encoding::to_vec::<_, LittleEndian>(&image).unwrap();
             assert_eq!(
                 bytes,
-                CDRSerializerAdapter::<PlainImage>::to_bytes(&plain).unwrap()
+                cdr_encoding::to_vec::<_, LittleEndian>(&plain).unwrap()
             );
-            let back: Image = CDRDeserializerAdapter::<Image>::from_bytes(
-                &bytes,
-                RepresentationIdentifier::CDR_LE,
-            )
-            .unwrap();
+            let (back, _): (Image, _) =
+                cdr_encoding::from_bytes::<_, LittleEndian>(&bytes).unwrap();
             assert_eq!(back, image);
         }
     }

@@ -1,17 +1,28 @@
 //! The simulator's messages of a world state: what `khepera_sim` publishes for a step (the
 //! eight ranges, the image, odometry, the clock) and for an episode (its status). Free
 //! functions of the simulator and the node's frames and clock, so that the in-process
-//! recorder (`crate::record`) writes the very messages the node publishes.
+//! recorder ([`crate::record`]) writes the very messages the node publishes.
 
 use khepera::{IrReading, Outcome, Sim, SimParams, IR_COUNT};
 
 use crate::convert::{image_msg, range_msg, Wheels};
 use crate::msg::{
-    Clock, EpisodeStatus, Header, Odometry, Point, Pose, PoseWithCovariance, Quaternion, Time,
-    Twist, TwistWithCovariance, Vector3,
+    Clock, EpisodeStatus, Header, Image, Odometry, Point, Pose, PoseWithCovariance, Quaternion,
+    Range, Time, Twist, TwistWithCovariance, Vector3,
 };
 
-use super::Sensors;
+/// Everything published for one step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sensors {
+    /// The eight IR ranges, `ir0`..`ir7`.
+    pub ranges: Vec<Range>,
+    /// The camera image.
+    pub image: Image,
+    /// Ground-truth pose.
+    pub odom: Odometry,
+    /// Simulated time.
+    pub clock: Clock,
+}
 
 /// Nanoseconds of simulated time per step: whole microseconds (dt = 0.1 as f32 is 100 ms on
 /// the clock, not 100000001 ns).
