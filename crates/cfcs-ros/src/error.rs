@@ -1,6 +1,7 @@
 //! The errors of this crate, one `thiserror` enum per kind of failure: a node that cannot start
 //! ([`NodeError`]), a parameter value that is refused ([`ParamError`], in [`crate::params`]), a
-//! name that is not one of a parameter's choices ([`ParseError`]), an input refused off the
+//! name that is not one of a parameter's choices
+//! ([`ParseError`](crate::choice::ParseError), in [`crate::choice`]), an input refused off the
 //! wire ([`Rejected`](crate::convert::Rejected)) and a state file that cannot be used
 //! ([`StateFileError`]).
 
@@ -8,53 +9,6 @@ use thiserror::Error;
 
 use crate::args::ArgsError;
 use crate::params::ParamError;
-
-/// A word that is not one of the accepted choices (clock modes, sync modes, profiles, command
-/// types).
-#[derive(Clone, Debug, Error, PartialEq, Eq)]
-#[error("{value:?} is not {expected}")]
-pub struct ParseError {
-    /// What was given.
-    pub value: String,
-    /// The choices, as a phrase ("lock_step or real_time").
-    pub expected: &'static str,
-}
-
-/// An enum of named choices (a parameter's words): the variants with their names,
-/// `CHOICES` (the names, for the parameter's domain) and `FromStr` ([`ParseError`] naming them).
-macro_rules! choices {
-    (
-        $(#[$meta:meta])*
-        $vis:vis enum $name:ident { $( $(#[$vmeta:meta])* $variant:ident = $word:literal ),+ $(,)? }
-        expected $expected:literal
-    ) => {
-        $(#[$meta])*
-        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-        $vis enum $name {
-            $( $(#[$vmeta])* $variant ),+
-        }
-
-        impl $name {
-            /// The accepted names.
-            pub const CHOICES: &'static [&'static str] = &[$($word),+];
-        }
-
-        impl std::str::FromStr for $name {
-            type Err = $crate::error::ParseError;
-
-            fn from_str(s: &str) -> Result<Self, Self::Err> {
-                match s {
-                    $( $word => Ok(Self::$variant), )+
-                    _ => Err($crate::error::ParseError {
-                        value: s.into(),
-                        expected: $expected,
-                    }),
-                }
-            }
-        }
-    };
-}
-pub(crate) use choices;
 
 /// A learner state file that cannot be read, parsed or written.
 #[derive(Debug, Error)]

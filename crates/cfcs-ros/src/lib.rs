@@ -7,7 +7,7 @@
 //!
 //! | module | owns |
 //! |---|---|
-//! | [`msg`], [`convert`], [`record`] | the wire, from `cfcs-wire` (no DDS in it): message types, conversions, MCAP recording |
+//! | [`msg`], [`convert`], [`record`], [`topics`] | the wire, from `cfcs-wire` (no DDS in it): message types, conversions, MCAP recording, the nodes' topic names |
 //! | [`args`] | `--ros-args`: remapping, namespaces, parameters, params files |
 //! | [`params`] | declared parameters, their domains, checks of values at start and changes |
 //! | [`profile`] | topic profiles of the brain (our simulator, webots_ros2) |
@@ -18,11 +18,13 @@
 //! | [`shell`] | a running node: parameters in ros2-client's store, endpoints, services, logging |
 //! | [`run`] | a node process: `--help`, exit codes, runtime, signals, timers |
 //! | [`throttle`] | log lines throttled per reason |
+//! | [`choice`] | enums of named words (`choices!`) and `ParseError` |
 //! | [`error`] | the crate's errors |
 #![warn(missing_docs)]
 
 pub mod args;
 pub mod brain;
+pub mod choice;
 pub mod dds;
 pub mod error;
 pub mod event;
@@ -34,4 +36,4 @@ pub mod shell;
 pub mod sim;
 pub mod throttle;
 
-pub use cfcs_wire::{convert, msg, record};
+pub use cfcs_wire::{convert, msg, record, topics};

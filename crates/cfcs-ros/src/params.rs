@@ -320,7 +320,7 @@ impl ParamTable {
 
     /// The start value of a string parameter read as one of a `choices!` enum; `None` when
     /// empty (a parameter whose empty value means "the profile's default").
-    pub fn choice<T: std::str::FromStr<Err = crate::error::ParseError>>(
+    pub fn choice<T: std::str::FromStr<Err = crate::choice::ParseError>>(
         &self,
         name: &str,
     ) -> Result<Option<T>, ParamError> {
@@ -330,7 +330,7 @@ impl ParamTable {
         }
         s.parse()
             .map(Some)
-            .map_err(|e: crate::error::ParseError| ParamError::Domain {
+            .map_err(|e: crate::choice::ParseError| ParamError::Domain {
                 name: name.into(),
                 value: format!("{s:?}"),
                 domain: format!("is not {}", e.expected),

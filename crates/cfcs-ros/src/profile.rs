@@ -1,8 +1,21 @@
 //! Topic profiles of the brain: which topics carry the IR ranges, the camera and the wheel
 //! command, of which type, and how a perception is assembled. Remapping applies on top.
 
-use crate::brain::assembly::SyncMode;
-use crate::error::{choices, ParseError};
+use cfcs_wire::topics;
+
+use crate::choice::{choices, ParseError};
+
+choices! {
+    /// How ranges and images are paired into a perception.
+    pub enum SyncMode {
+        /// All six front ranges and the image carry the same stamp (our simulator, lock-step).
+        Exact = "exact",
+        /// Each image is paired with the latest ranges no older than the staleness limit
+        /// (real robots, whose sensors are not stamped together).
+        Latest = "latest",
+    }
+    expected "exact or latest"
+}
 
 choices! {
     /// The named profiles.
@@ -50,11 +63,11 @@ impl Profile {
         Ok(match name {
             // Our simulator: relative names, stamped together, lock-step.
             ProfileName::Sim => Profile {
-                ir_topics: (0..8).map(|i| format!("ir{i}")).collect(),
-                camera: "camera/image_raw".into(),
-                cmd_vel: "cmd_vel".into(),
+                ir_topics: topics::sim::IR.map(String::from).to_vec(),
+                camera: topics::sim::CAMERA.into(),
+                cmd_vel: topics::sim::CMD_VEL.into(),
                 cmd_vel_type: CmdVelType::Twist,
-                cmd_vel_repeat: Some("cmd_vel_repeat".into()),
+                cmd_vel_repeat: Some(topics::sim::CMD_VEL_REPEAT.into()),
                 sync: SyncMode::Exact,
             },
             // webots_ros2: device topics under the robot's name, TwistStamped (Jazzy).

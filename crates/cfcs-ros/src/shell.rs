@@ -1,9 +1,8 @@
 //! A running node as its binary sees it: the ros2-client node with its parameters declared
 //! (ros2-client's store holds them; [`ParamTable::check`] decides every change, and accepted
-//! changes come back as events), endpoints created under resolved and remapped names (and the
-//! nodes' publishers that need more than one line: the wheel command of a profile's type, the
-//! simulator's set), service servers that reply only once they can be heard, and logging to
-//! `tracing` and `/rosout`.
+//! changes come back as events), endpoints created under resolved and remapped names, service
+//! servers that reply only once they can be heard, and logging to `tracing` and `/rosout`. Each
+//! node's own endpoints are its module's (`sim::endpoints`, `brain::endpoints`).
 
 use std::time::{Duration, Instant};
 
@@ -19,14 +18,8 @@ use tokio::sync::mpsc::{unbounded_channel, UnboundedReceiver};
 use crate::args::{RosArgs, Value};
 use crate::dds::{self, reliable};
 use crate::error::NodeError;
-use crate::msg::{
-    Clock, DiagnosticArray, EpisodeStatus, Header, Image, Odometry, Range, RosService, RosType,
-    Time, Twist, TwistStamped,
-};
+use crate::msg::{RosService, RosType, Time};
 use crate::params::ParamTable;
-use crate::profile::CmdVelType;
-use crate::sim::{Sensors, SimOutputs, SimPublish};
-use crate::throttle::RateLimit;
 
 /// A parameter change ros2-client accepted and stored: name and new value.
 pub type ParamChange = (String, Value);
@@ -147,111 +140,6 @@ pub fn indexed<'a, M: RosType + serde::de::DeserializeOwned>(
             .enumerate()
             .map(|(i, s)| Box::pin(s.async_stream().map(move |m| (i, m)))),
     )
-}
-
-/// The wheel command publisher, of the type a profile asks for.
-pub enum CmdVel {
-    /// `geometry_msgs/Twist`.
-    Twist(Publisher<Twist>),
-    /// `geometry_msgs/TwistStamped`, stamped when published, frame `base_link`.
-    Stamped(Publisher<TwistStamped>),
-}
-
-impl CmdVel {
-    /// A publisher of `kind` on `topic`.
-    pub fn new(sh: &mut Shell, topic: &str, kind: CmdVelType) -> Result<Self, NodeError> {
-        Ok(match kind {
-            CmdVelType::Twist => CmdVel::Twist(sh.publisher(topic, reliable(5))?),
-            CmdVelType::TwistStamped => CmdVel::Stamped(sh.publisher(topic, reliable(5))?),
-        })
-    }
-
-    /// Publishes `twist` (stamped `stamp` when the type has a header). A full history waits
-    /// 100 ms at most; the next decision supersedes a lost command.
-    pub fn publish(&self, twist: Twist, stamp: Time) {
-        match self {
-            CmdVel::Twist(p) => drop(p.publish(twist)),
-            CmdVel::Stamped(p) => drop(p.publish(TwistStamped {
-                header: Header {
-                    stamp,
-                    frame_id: "base_link".into(),
-                },
-                twist,
-            })),
-        }
-    }
-}
-
-/// The simulator's publishers: the eight ranges, the camera, odometry, `/clock`, the episode
-/// status and diagnostics.
-pub struct SimPublishers {
-    ranges: Vec<Publisher<Range>>,
-    image: Publisher<Image>,
-    odom: Publisher<Odometry>,
-    clock: Publisher<Clock>,
-    status: Publisher<EpisodeStatus>,
-    diagnostics: Publisher<DiagnosticArray>,
-    /// The rate limit of `/clock` (the `clock_rate` parameter).
-    clock_rate: RateLimit,
-}
-
-impl SimPublishers {
-    /// Creates them on `sh`, `/clock` limited to `clock_rate` messages per wall-clock second
-    /// (0: every step).
-    pub fn new(sh: &mut Shell, clock_rate: f64) -> Result<Self, NodeError> {
-        Ok(Self {
-            ranges: (0..8)
-                .map(|i| sh.publisher::<Range>(&format!("ir{i}"), reliable(5)))
-                .collect::<Result<_, _>>()?,
-            image: sh.publisher("camera/image_raw", reliable(5))?,
-            odom: sh.publisher("odom", reliable(5))?,
-            clock: sh.publisher("/clock", reliable(1))?,
-            status: sh.publisher("episode_status", reliable(10))?,
-            diagnostics: sh.publisher("/diagnostics", reliable(10))?,
-            clock_rate: RateLimit::per_second(clock_rate),
-        })
-    }
-
-    fn sensors(&mut self, s: Sensors, now: Instant) {
-        // The perception first (the brain waits for it), then odometry and the clock.
-        for (p, r) in self.ranges.iter().zip(s.ranges) {
-            let _ = p.publish(r);
-        }
-        let _ = self.image.publish(s.image);
-        // The perception is whole: let RustDDS's event loop send it now. Pinned to one CPU
-        // with this thread (`launch.py --pin`), it would otherwise wait until this thread
-        // blocks, after odometry, the clock and the loop's bookkeeping (+4.7 and +6.6 % of
-        // lock-step steps/s in two interleaved runs; unpinned, where it runs on the other
-        // CPU, 1.006). A yield after every write costs a context switch each (0.73).
-        std::thread::yield_now();
-        let _ = self.odom.publish(s.odom);
-        // Every node built on ros2-client reads /clock in its spinner, this one included, so
-        // each message wakes the spinners; a step's perception carries its stamp regardless.
-        if self.clock_rate.due(now) {
-            let _ = self.clock.publish(s.clock);
-        }
-    }
-
-    /// Publishes and logs what the simulator's logic asked for (a full history waits 100 ms at
-    /// most; lock-step resends what is lost).
-    pub fn execute(&mut self, sh: &Shell, out: SimOutputs) {
-        sh.log_all(&out.log);
-        let now = Instant::now();
-        for m in out.publish {
-            match m {
-                SimPublish::Sensors(s) => self.sensors(*s, now),
-                SimPublish::Ended(st, odom, clock) => {
-                    // An episode's last clock is always sent.
-                    self.clock_rate.force(now);
-                    let _ = self.clock.publish(clock);
-                    let _ = self.odom.publish(*odom);
-                    let _ = self.status.publish(st);
-                }
-                SimPublish::Status(st) => drop(self.status.publish(st)),
-                SimPublish::Diagnostics(d) => drop(self.diagnostics.publish(d)),
-            }
-        }
-    }
 }
 
 /// A running node and the arguments that named it.

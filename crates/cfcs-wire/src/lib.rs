@@ -9,6 +9,7 @@
 //! | [`msg`] | the wire types (standard and `cfcs_msgs`) |
 //! | [`convert`] | messages <-> library types: ranges, images, twists, rules; refusals |
 //! | [`sensors`] | what the simulator publishes of a world state: ranges, image, odometry, clock, status |
+//! | [`topics`] | the nodes' topic and service names, one table per node |
 //! | [`record`] | MCAP recording: CDR bytes, `ros2msg` schemas, the in-process recorder of `cfcs train --record` |
 #![warn(missing_docs)]
 
@@ -16,3 +17,4 @@ pub mod convert;
 pub mod msg;
 pub mod record;
 pub mod sensors;
+pub mod topics;

@@ -3,48 +3,39 @@
 //! assembles one perception per step, decides, publishes `cmd_vel`, `/cfcs/rules` and
 //! `/diagnostics`. Episodes end through the `cfcs/end_episode` service (with the reward);
 //! per-step rewards may arrive on `cfcs/reward`. State: `cfcs/save_state`, `cfcs/load_state`,
-//! periodic atomic checkpoints. The logic is `cfcs_ros::brain::BrainNode`; this file wires it.
+//! periodic atomic checkpoints. The logic is `cfcs_ros::brain::BrainNode`, the endpoints
+//! `cfcs_ros::brain::endpoints`; this file runs the loop.
 
 use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Result;
 use cfcs_ros::args::RosArgs;
+use cfcs_ros::brain::endpoints::{Asked, BrainEndpoints};
 use cfcs_ros::brain::params::BrainParams;
-use cfcs_ros::brain::{
-    make_learner, resumes_checkpoint, BrainEvent, BrainNode, BrainOutputs, BrainPublish, BrainReply,
-};
-use cfcs_ros::dds::{best_effort, domain_id, reliable, sensor_data, SENSOR_DEPTH};
-use cfcs_ros::msg::{
-    DiagnosticArray, EndEpisode, Float64, Image, Range, RuleBase, StateFile, Twist,
-};
+use cfcs_ros::brain::{make_learner, resumes_checkpoint, BrainEvent, BrainNode};
+use cfcs_ros::dds::{domain_id, SENSOR_DEPTH};
+use cfcs_ros::msg::Range;
 use cfcs_ros::params::{NodeParams, ParamTable};
 use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
-use cfcs_ros::shell::{indexed, CmdVel, Shell};
+use cfcs_ros::shell::{indexed, Shell};
+use futures::future::LocalBoxFuture;
+use futures::stream::FuturesOrdered;
 use futures::{FutureExt, StreamExt};
-use ros2_client::request_id::RmwRequestId;
-use ros2_client::ros2::LogLevel::{Info, Warn};
+use ros2_client::ros2::LogLevel::Info;
 
-/// The service request an event answers.
-enum Asked {
-    End(RmwRequestId),
-    Save(RmwRequestId),
-    Load(RmwRequestId),
-}
-
-/// IR sensor `i`'s message as an event.
-fn range_event(
-    i: usize,
-    m: ros2_client::error::ReadResult<(Range, ros2_client::MessageInfo)>,
-) -> BrainEvent {
-    m.map_or_else(|e| undecodable("ir", e), |(r, _)| BrainEvent::Range(i, r))
-}
+type Read<M> = ros2_client::error::ReadResult<(M, ros2_client::MessageInfo)>;
 
 fn undecodable(topic: &'static str, e: impl std::fmt::Debug) -> BrainEvent {
     BrainEvent::Undecodable {
         topic,
         error: format!("{e:?}"),
     }
+}
+
+/// IR sensor `i`'s message as an event.
+fn range_event(i: usize, m: Read<Range>) -> BrainEvent {
+    m.map_or_else(|e| undecodable("ir", e), |(r, _)| BrainEvent::Range(i, r))
 }
 
 async fn run(args: RosArgs) -> Result<()> {
@@ -56,78 +47,38 @@ async fn run(args: RosArgs) -> Result<()> {
     let fq = sh.args.fully_qualified_node();
     let mut brain = BrainNode::new(p.clone(), learner, &fq);
     let resume_note = resumed.then(|| brain.resumed());
-    let qos = sensor_data();
-    let ranges = (0..8)
-        .map(|i| sh.subscription::<Range>(&p.profile.ir_topics[i], qos.clone()))
-        .collect::<Result<Vec<_>, _>>()?;
-    let image = sh.subscription::<Image>(&p.profile.camera, qos)?;
-    let reward = sh.subscription::<Float64>("cfcs/reward", reliable(10))?;
-    let cmd = CmdVel::new(&mut sh, &p.profile.cmd_vel, p.profile.cmd_vel_type)?;
-    // Best effort, as the simulator reads it: a lost repeat is made good by the next resend.
-    let repeat = match &p.profile.cmd_vel_repeat {
-        Some(t) => Some(sh.publisher::<Twist>(t, best_effort(5))?),
-        None => None,
-    };
-    let rules = sh.publisher::<RuleBase>("cfcs/rules", reliable(5))?;
-    let diag = sh.publisher::<DiagnosticArray>("/diagnostics", reliable(10))?;
-    let end = sh.server::<EndEpisode>("cfcs/end_episode")?;
-    let save = sh.server::<StateFile>("cfcs/save_state")?;
-    let load = sh.server::<StateFile>("cfcs/load_state")?;
+    let ep = BrainEndpoints::new(&mut sh, &p.profile)?;
     sh.spin()?;
-    if let Some(o) = &origin {
-        sh.log(Info, o);
-    }
-    if let Some(n) = &resume_note {
-        sh.log(Info, n);
+    for line in [&origin, &resume_note].into_iter().flatten() {
+        sh.log(Info, line);
     }
     sh.log(Info, &brain.up_line(domain_id()?));
-    let mut range_stream = indexed(&ranges);
-    let (mut images, mut rewards) = (
-        Box::pin(image.async_stream()),
-        Box::pin(reward.async_stream()),
-    );
-    let (mut ends, mut saves, mut loads) = (end.requests(), save.requests(), load.requests());
+    let (sh_, ep_) = (&sh, &ep);
+    let mut range_stream = indexed(&ep.ranges);
+    let mut images = Box::pin(ep.image.async_stream());
+    let mut rewards = Box::pin(ep.reward.async_stream());
+    let (mut ends, mut saves, mut loads) =
+        (ep.end.requests(), ep.save.requests(), ep.load.requests());
+    // Requests wait here, in their order, until their clients can hear the reply; the loop
+    // goes on meanwhile.
+    let mut heard: FuturesOrdered<LocalBoxFuture<'_, (Asked, BrainEvent)>> = FuturesOrdered::new();
     let mut diag_tick = period_timer(p.diagnostics_period);
     let mut watchdog = period_timer((p.sensor_timeout.as_secs_f64() / 4.0).min(0.25));
     let stop = shutdown_signal();
     let dds_ended = sh.event_loop_ended();
     tokio::pin!(stop, dds_ended);
-    // Sends what the brain asked for and answers the request that asked.
-    let emit = |out: BrainOutputs, asked: Option<Asked>| {
-        sh.log_all(&out.log);
-        for m in out.publish {
-            match m {
-                BrainPublish::Command(t) => cmd.publish(t, sh.now()),
-                BrainPublish::Repeat(t) => {
-                    if let Some(r) = &repeat {
-                        drop(r.publish(t));
-                    }
-                }
-                BrainPublish::Rules(r) => drop(rules.publish(r)),
-                BrainPublish::Diagnostics(d) => drop(diag.publish(d)),
-            }
-        }
-        let sent = match (asked, out.reply) {
-            (Some(Asked::End(id)), Some(BrainReply::EndEpisode(r))) => end.reply(id, r),
-            (Some(Asked::Save(id)), Some(BrainReply::State(r))) => save.reply(id, r),
-            (Some(Asked::Load(id)), Some(BrainReply::State(r))) => load.reply(id, r),
-            _ => Ok(()),
-        };
-        if let Err(e) = sent {
-            sh.log(Warn, &e.to_string());
-        }
-    };
     loop {
         // The ranges already in their readers, taken without a wake-up of their own: our
         // simulator publishes a step's ranges before its image, so in lock-step the node
         // wakes once a step, for the image, instead of some four times (each wake-up costs
         // this thread and RustDDS's). At most what the readers hold, so that a flood of
         // ranges cannot starve the other inputs.
-        for _ in 0..ranges.len() * SENSOR_DEPTH {
+        for _ in 0..ep.ranges.len() * SENSOR_DEPTH {
             let Some(Some((i, m))) = range_stream.next().now_or_never() else {
                 break;
             };
-            emit(
+            ep.execute(
+                &sh,
                 brain.handle(range_event(i, m), Instant::now(), sh.now()),
                 None,
             );
@@ -139,16 +90,18 @@ async fn run(args: RosArgs) -> Result<()> {
             Some((i, m)) = range_stream.next(), if wake_for_ranges => range_event(i, m),
             Some(m) = images.next() => m.map_or_else(|e| undecodable("image", e), |(img, _)| BrainEvent::Image(img)),
             Some(m) = rewards.next() => m.map_or_else(|e| undecodable("reward", e), |(r, _)| BrainEvent::Reward(r.data)),
-            Some(Ok((id, req))) = ends.next() => { asked = Some(Asked::End(sh.heard(&end, id).await)); BrainEvent::EndEpisode(req) }
-            Some(Ok((id, req))) = saves.next() => { asked = Some(Asked::Save(sh.heard(&save, id).await)); BrainEvent::SaveState(req) }
-            Some(Ok((id, req))) = loads.next() => { asked = Some(Asked::Load(sh.heard(&load, id).await)); BrainEvent::LoadState(req) }
+            Some(Ok((id, req))) = ends.next() => { heard.push_back(async move { (Asked::End(sh_.heard(&ep_.end, id).await), BrainEvent::EndEpisode(req)) }.boxed_local()); continue; }
+            Some(Ok((id, req))) = saves.next() => { heard.push_back(async move { (Asked::Save(sh_.heard(&ep_.save, id).await), BrainEvent::SaveState(req)) }.boxed_local()); continue; }
+            Some(Ok((id, req))) = loads.next() => { heard.push_back(async move { (Asked::Load(sh_.heard(&ep_.load, id).await), BrainEvent::LoadState(req)) }.boxed_local()); continue; }
+            Some((a, ev)) = heard.next(), if !heard.is_empty() => { asked = Some(a); ev }
             Some((name, value)) = changes.recv() => BrainEvent::Parameter(name, value),
             _ = watchdog.tick() => BrainEvent::Watchdog,
             _ = diag_tick.tick(), if p.diagnostics_period > 0.0 => BrainEvent::Diagnostics,
             e = &mut dds_ended => return Err(e.into()),
         };
-        emit(brain.handle(event, Instant::now(), sh.now()), asked);
+        ep.execute(&sh, brain.handle(event, Instant::now(), sh.now()), asked);
     }
+    drop(heard);
     sh.shutdown().await;
     Ok(())
 }

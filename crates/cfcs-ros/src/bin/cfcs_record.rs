@@ -14,6 +14,7 @@ use cfcs_ros::params::{use_sim_time, NodeParams, ParamError, ParamTable, Spec};
 use cfcs_ros::record::Recorder;
 use cfcs_ros::run::{node_main, shutdown_signal};
 use cfcs_ros::shell::Shell;
+use cfcs_ros::topics::{brain, sim};
 use futures::StreamExt;
 use ros2_client::ros2::LogLevel::{Info, Warn};
 
@@ -77,25 +78,26 @@ async fn run(args: RosArgs) -> Result<()> {
     let mut rec = Recorder::create(std::path::Path::new(&p.path))?;
     let (_ctx, mut sh, _changes) = Shell::new(args, &table)?;
     let q = || reliable(100);
-    let ranges = (0..8)
-        .map(|i| sh.subscription::<Range>(&format!("ir{i}"), q()))
+    let ranges = sim::IR
+        .iter()
+        .map(|t| sh.subscription::<Range>(t, q()))
         .collect::<Result<Vec<_>, _>>()?;
-    let image = sh.subscription::<Image>("camera/image_raw", q())?;
-    let cmd = sh.subscription::<Twist>("cmd_vel", q())?;
-    let odom = sh.subscription::<Odometry>("odom", q())?;
-    let clock = sh.subscription::<Clock>("/clock", q())?;
-    let rules = sh.subscription::<RuleBase>("cfcs/rules", q())?;
-    let status = sh.subscription::<EpisodeStatus>("episode_status", q())?;
+    let image = sh.subscription::<Image>(sim::CAMERA, q())?;
+    let cmd = sh.subscription::<Twist>(sim::CMD_VEL, q())?;
+    let odom = sh.subscription::<Odometry>(sim::ODOM, q())?;
+    let clock = sh.subscription::<Clock>(sim::CLOCK, q())?;
+    let rules = sh.subscription::<RuleBase>(brain::RULES, q())?;
+    let status = sh.subscription::<EpisodeStatus>(sim::EPISODE_STATUS, q())?;
     sh.spin()?;
-    let names: Vec<String> = (0..8).map(|i| sh.args.resolve(&format!("ir{i}"))).collect();
+    let names: Vec<String> = sim::IR.iter().map(|t| sh.args.resolve(t)).collect();
     let topic = |t: &str| sh.args.resolve(t);
     let (t_image, t_cmd, t_odom, t_clock, t_rules, t_status) = (
-        topic("camera/image_raw"),
-        topic("cmd_vel"),
-        topic("odom"),
-        topic("/clock"),
-        topic("cfcs/rules"),
-        topic("episode_status"),
+        topic(sim::CAMERA),
+        topic(sim::CMD_VEL),
+        topic(sim::ODOM),
+        topic(sim::CLOCK),
+        topic(brain::RULES),
+        topic(sim::EPISODE_STATUS),
     );
     let mut arrivals = futures::stream::select_all(
         ranges

@@ -3,26 +3,44 @@
 //! `episode_status`; takes `cmd_vel` (`geometry_msgs/Twist`, and in lock-step the brain's
 //! `cmd_vel_repeat`); serves `reset_episode`.
 //! Run with `--ros-args` as any ROS 2 node; parameters are listed by `--help`. The logic is
-//! `cfcs_ros::sim::SimNode`; this file wires it.
+//! `cfcs_ros::sim::SimNode`, the endpoints `cfcs_ros::sim::endpoints`; this file runs the loop.
 
 use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Result;
 use cfcs_ros::args::RosArgs;
-use cfcs_ros::dds::{best_effort, domain_id, reliable};
-use cfcs_ros::msg::{ResetEpisode, Twist};
+use cfcs_ros::dds::domain_id;
+use cfcs_ros::msg::Twist;
 use cfcs_ros::params::{NodeParams, ParamTable};
 use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
-use cfcs_ros::shell::{Shell, SimPublishers};
+use cfcs_ros::shell::Shell;
+use cfcs_ros::sim::endpoints::{SimInputs, SimPublishers, CMD_DEPTH};
 use cfcs_ros::sim::params::SimNodeParams;
 use cfcs_ros::sim::{world_of, SimEvent, SimNode};
+use futures::future::LocalBoxFuture;
+use futures::stream::FuturesOrdered;
 use futures::{FutureExt, StreamExt};
+use ros2_client::request_id::RmwRequestId;
 use ros2_client::ros2::LogLevel::{Info, Warn};
 use ros2_client::NodeEvent;
 
-/// The history depth of the command readers.
-const CMD_DEPTH: usize = 5;
+type Read<M> = ros2_client::error::ReadResult<(M, ros2_client::MessageInfo)>;
+
+/// A command, or its lock-step repeat, as an event.
+fn command(m: Read<Twist>, repeated: bool) -> SimEvent {
+    m.map_or_else(
+        |e| SimEvent::Undecodable(format!("{e:?}")),
+        |(t, info)| {
+            let from = info.publisher_gid().to_bytes16();
+            if repeated {
+                SimEvent::Repeat(t, from)
+            } else {
+                SimEvent::Command(t, from)
+            }
+        },
+    )
+}
 
 async fn run(args: RosArgs) -> Result<()> {
     let table = ParamTable::new(SimNodeParams::specs(), &args.params)?;
@@ -39,36 +57,21 @@ async fn run(args: RosArgs) -> Result<()> {
     };
     let mut core = SimNode::new(world, sim_params, node_params, &fq);
     let mut pubs = SimPublishers::new(&mut sh, p.clock_rate)?;
-    let cmd_qos = if p.cmd_vel_reliable {
-        reliable(CMD_DEPTH)
-    } else {
-        best_effort(CMD_DEPTH)
-    };
-    let cmd = sh.subscription::<Twist>("cmd_vel", cmd_qos)?;
-    let repeat = sh.subscription::<Twist>("cmd_vel_repeat", best_effort(CMD_DEPTH))?;
-    let reset = sh.server::<ResetEpisode>("reset_episode")?;
+    let inputs = SimInputs::new(&mut sh, p.cmd_vel_reliable)?;
     sh.spin()?;
     sh.log(Info, &core.up_line(&world_name, domain_id()?));
     pubs.execute(&sh, core.start(Instant::now()));
     let mut ticker = period_timer(core.tick_period().as_secs_f64());
     let mut diag = period_timer(p.diagnostics_period);
-    let mut cmds = Box::pin(cmd.async_stream());
-    let mut repeats = Box::pin(repeat.async_stream());
-    let command = |m: ros2_client::error::ReadResult<(Twist, ros2_client::MessageInfo)>,
-                   repeated: bool| {
-        m.map_or_else(
-            |e| SimEvent::Undecodable(format!("{e:?}")),
-            |(t, info)| {
-                let from = info.publisher_gid().to_bytes16();
-                if repeated {
-                    SimEvent::Repeat(t, from)
-                } else {
-                    SimEvent::Command(t, from)
-                }
-            },
-        )
-    };
+    let mut cmds = Box::pin(inputs.cmd.async_stream());
+    let mut repeats = Box::pin(inputs.repeat.async_stream());
+    let reset = &inputs.reset;
     let mut resets = reset.requests();
+    // Resets wait here, in their order, until their clients can hear the reply (a lost reply
+    // makes the client retry); the loop goes on meanwhile.
+    let sh_ = &sh;
+    let mut heard: FuturesOrdered<LocalBoxFuture<'_, (RmwRequestId, SimEvent)>> =
+        FuturesOrdered::new();
     // ros_discovery_info updates: which participant hosts the brain node.
     let mut graph = Box::pin(
         sh.node
@@ -86,13 +89,13 @@ async fn run(args: RosArgs) -> Result<()> {
             Some(m) = repeats.next() => command(m, true),
             Some(r) = resets.next() => match r {
                 Ok((id, request)) => {
-                    // Only once the reply can be heard: a lost reply makes the client retry.
                     let client = *id.writer_gid.as_bytes();
-                    asked = Some(sh.heard(&reset, id).await);
-                    SimEvent::Reset { client, request }
+                    heard.push_back(async move { (sh_.heard(reset, id).await, SimEvent::Reset { client, request }) }.boxed_local());
+                    continue;
                 }
                 Err(e) => { sh.log(Warn, &format!("reset_episode request unreadable: {e:?}")); continue; }
             },
+            Some((id, ev)) = heard.next(), if !heard.is_empty() => { asked = Some(id); ev }
             Some(ev) = graph.next() => match ev {
                 NodeEvent::ParticipantEntities(p) => SimEvent::Participant(
                     p.gid().to_bytes16(),
@@ -126,6 +129,7 @@ async fn run(args: RosArgs) -> Result<()> {
             }
         }
     }
+    drop(heard);
     sh.shutdown().await;
     Ok(())
 }

@@ -7,20 +7,8 @@ use std::time::{Duration, Instant};
 use cfcs::{Image, Perception, IR_SENSORS};
 
 use crate::convert::{check_image, decode_checked, ir_of_range, Rejected};
-use crate::error::choices;
 use crate::msg::{self, Range, Time};
-
-choices! {
-    /// How ranges and images are paired into a perception.
-    pub enum SyncMode {
-        /// All six front ranges and the image carry the same stamp (our simulator, lock-step).
-        Exact = "exact",
-        /// Each image is paired with the latest ranges no older than the staleness limit
-        /// (real robots, whose sensors are not stamped together).
-        Latest = "latest",
-    }
-    expected "exact or latest"
-}
+use crate::profile::SyncMode;
 
 /// Bounds on what an input may carry (parameters of the brain).
 #[derive(Clone, Copy, Debug, PartialEq)]

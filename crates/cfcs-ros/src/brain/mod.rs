@@ -6,6 +6,7 @@
 
 pub mod assembly;
 mod diagnostics;
+pub mod endpoints;
 pub mod params;
 
 use std::collections::BTreeMap;
@@ -28,7 +29,8 @@ use crate::msg::{
 };
 use crate::throttle::Throttle;
 
-use assembly::{Assembly, SyncMode};
+use crate::profile::SyncMode;
+use assembly::Assembly;
 use params::BrainParams;
 
 /// Everything that can happen to the brain.

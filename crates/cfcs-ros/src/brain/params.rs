@@ -7,9 +7,9 @@ use cfcs_experiment::config::ExperimentConfig;
 use crate::args::Value;
 use crate::convert::Wheels;
 use crate::params::{use_sim_time, Domain, NodeParams, ParamError, ParamTable, Spec};
-use crate::profile::{CmdVelType, Profile, ProfileName};
+use crate::profile::{CmdVelType, Profile, ProfileName, SyncMode};
 
-use super::assembly::{Limits, SyncMode};
+use super::assembly::Limits;
 use super::Durability;
 
 const CMD_VEL_TYPES: &[&str] = &["", "twist", "twist_stamped"];

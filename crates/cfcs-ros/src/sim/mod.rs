@@ -6,6 +6,7 @@
 //! time a timer steps it with the latest command, or with the wheels stopped once commands are
 //! older than the timeout. The `khepera_sim` binary only wires this to topics and timers.
 
+pub mod endpoints;
 pub mod params;
 
 pub use cfcs_wire::sensors::Sensors;
@@ -13,13 +14,14 @@ pub use cfcs_wire::sensors::Sensors;
 use std::time::{Duration, Instant};
 
 use cfcs_experiment::config::ExperimentConfig;
-use cfcs_wire::sensors;
+use cfcs_wire::{sensors, topics};
 use khepera::{IrReading, Outcome, Sim, SimParams, WorldSpec, IR_COUNT};
 use ros2_client::ros2::LogLevel;
 
 use crate::args::Value;
+use crate::choice::choices;
 use crate::convert::{Rejected, Wheels};
-use crate::error::{choices, NodeError};
+use crate::error::NodeError;
 use crate::event::Outputs;
 use crate::msg::{
     Clock, DiagnosticArray, DiagnosticStatus, EpisodeStatus, Header, KeyValue, Odometry,
@@ -316,13 +318,13 @@ impl SimNode {
         match event {
             SimEvent::Command(t, from) => {
                 let done = self.command_from(&t, from, now);
-                self.commanded("cmd_vel", done, now, &mut out);
+                self.commanded(topics::sim::CMD_VEL, done, now, &mut out);
             }
             SimEvent::Repeat(t, from) => {
                 if self.repeat_answers(&from) {
                     self.counters.repeats += 1;
                     let done = self.apply(&t, now);
-                    self.commanded("cmd_vel_repeat", done, now, &mut out);
+                    self.commanded(topics::sim::CMD_VEL_REPEAT, done, now, &mut out);
                 } else {
                     self.counters.ignored_repeats += 1;
                 }

@@ -96,7 +96,7 @@ impl NodeParams for SimNodeParams {
 }
 
 /// A choice parameter that has no empty default.
-fn req<T: std::str::FromStr<Err = crate::error::ParseError>>(
+fn req<T: std::str::FromStr<Err = crate::choice::ParseError>>(
     t: &ParamTable,
     name: &str,
 ) -> Result<T, ParamError> {

@@ -14,6 +14,7 @@ use khepera::{IrReading, Outcome, Sim, IR_COUNT};
 use crate::convert::{rule_base_msg, Wheels};
 use crate::msg::{Header, RosType, Time};
 use crate::sensors;
+use crate::topics::{at_root, brain, sim};
 
 use super::{RecordError, Recorder};
 
@@ -90,7 +91,7 @@ impl<W: Write + Seek> InProcess<W> {
             frame_id: String::new(),
         };
         let m = rule_base_msg(learner, self.last.as_ref(), self.matched, header);
-        self.put("/cfcs/rules", &m);
+        self.put(&at_root(brain::RULES), &m);
     }
 
     fn wheels(&mut self, sim: &Sim) -> Wheels {
@@ -111,7 +112,7 @@ impl<W: Write + Seek> Observer for InProcess<W> {
         self.command = (0.0, 0.0);
         let seed = episode_seed(self.run_seed, episode);
         let st = sensors::episode_status(sim, episode, seed, &self.frames, self.now());
-        self.put("/episode_status", &st);
+        self.put(&at_root(sim::EPISODE_STATUS), &st);
     }
 
     fn sensed(&mut self, sim: &Sim, ir: &[IrReading; IR_COUNT], rgb: &[u8]) {
@@ -119,11 +120,11 @@ impl<W: Write + Seek> Observer for InProcess<W> {
         let s = sensors::sensors(sim, ir, rgb, self.command, &w, &self.frames, self.now());
         // The order of `SimPublishers::sensors`.
         for (i, r) in s.ranges.iter().enumerate() {
-            self.put(&format!("/ir{i}"), r);
+            self.put(&at_root(sim::IR[i]), r);
         }
-        self.put("/camera/image_raw", &s.image);
-        self.put("/odom", &s.odom);
-        self.put("/clock", &s.clock);
+        self.put(&at_root(sim::CAMERA), &s.image);
+        self.put(&at_root(sim::ODOM), &s.odom);
+        self.put(sim::CLOCK, &s.clock);
     }
 
     fn decide(&mut self, learner: &mut Learner, p: &Perception) -> Decision {
@@ -138,7 +139,7 @@ impl<W: Write + Seek> Observer for InProcess<W> {
         };
         // What the brain publishes for the decision, before the world steps.
         let twist = self.brain_wheels.to_twist(d.action.left, d.action.right);
-        self.put("/cmd_vel", &twist);
+        self.put(&at_root(sim::CMD_VEL), &twist);
         // The simulator reads the wheels back off the twist (a non-finite one never comes).
         let sim = self
             .wheels
@@ -157,15 +158,15 @@ impl<W: Write + Seek> Observer for InProcess<W> {
         if sim.outcome() != Outcome::Running {
             let clock = crate::msg::Clock { clock: self.now() };
             let odom = sensors::odometry(sim, self.command, &w, &self.frames, self.now());
-            self.put("/clock", &clock);
-            self.put("/odom", &odom);
+            self.put(sim::CLOCK, &clock);
+            self.put(&at_root(sim::ODOM), &odom);
         }
     }
 
     fn ended(&mut self, sim: &Sim, learner: &Learner, episode: u64) {
         let seed = episode_seed(self.run_seed, episode);
         let st = sensors::episode_status(sim, episode, seed, &self.frames, self.now());
-        self.put("/episode_status", &st);
+        self.put(&at_root(sim::EPISODE_STATUS), &st);
         // The brain stamps it with the perception it answered last, one step before the end.
         let last = Time::from_nanos(self.clock_nanos - self.step_nanos);
         self.rules(learner, last);
