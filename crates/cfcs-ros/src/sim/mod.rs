@@ -667,14 +667,19 @@ impl SimNode {
     /// Whether a repeated command from writer `from` answers the perception now: only in
     /// lock-step, in an episode, once the perception was sent again with no command stepping
     /// the world since (else the first answer was late, not lost, and has stepped it), and
-    /// from the paired writer's participant (the brain's, when it is known).
+    /// from the brain's participant once it is known (even while a stranger that commanded
+    /// first still holds the pairing: the brain's answer to this perception may have been
+    /// refused as foreign before the brain was known, and then only its repeat can step the
+    /// world), else from the paired writer's participant.
     fn repeat_answers(&self, from: &[u8; 16]) -> bool {
         self.mode == ClockMode::LockStep
             && self.phase == Phase::Running
             && self.resent
-            && match self.paired {
-                Some((w, _)) => guid_prefix(&w) == guid_prefix(from),
-                None => self.brain_participants.is_empty() || self.is_brain(from),
+            && if self.brain_participants.is_empty() {
+                self.paired
+                    .is_none_or(|(w, _)| guid_prefix(&w) == guid_prefix(from))
+            } else {
+                self.is_brain(from)
             }
     }
 

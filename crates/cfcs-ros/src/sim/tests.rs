@@ -511,3 +511,35 @@ fn real_time_starts_episode_zero_and_follows_its_cmd_timeout() {
     assert_eq!(out.log.len(), 1);
     assert_eq!(c.counters.undecodable_commands, 1);
 }
+
+/// The brain answered the latest perception while a stranger that commanded first held the
+/// pairing, so its command was refused as foreign; then its participant became known, and the
+/// stranger's commands are foreign from then on. Only the brain's repeat, drawn by the resend,
+/// can step the world now: it does (a stalled world in `PreemptiveForeignTest`, now and then).
+#[test]
+fn a_known_brains_repeat_answers_while_a_stranger_holds_the_pairing() {
+    let t0 = Instant::now();
+    let (mut c, go) = started(t0);
+    let (brain_part, brain, brain_repeat) = ([1; 16], writer(1, 3), writer(1, 4));
+    let stranger = writer(9, 3);
+    assert!(stepped(&c.handle(SimEvent::Command(go, stranger), t0)));
+    assert!(
+        !stepped(&c.handle(SimEvent::Command(go, brain), t0)),
+        "not yet known: the stranger holds the pairing"
+    );
+    let name = c.node.brain_node.clone();
+    c.handle(SimEvent::Participant(brain_part, vec![name]), t0);
+    assert!(!stepped(&c.handle(SimEvent::Command(go, stranger), t0)));
+    let late = t0 + c.node.resend_period;
+    assert!(stepped(&c.handle(SimEvent::Tick, late)), "sent again");
+    assert!(
+        !stepped(&c.handle(SimEvent::Repeat(go, writer(9, 4)), late)),
+        "a stranger's repeat is not the brain's"
+    );
+    assert!(
+        stepped(&c.handle(SimEvent::Repeat(go, brain_repeat), late)),
+        "the brain's repeat answers the perception sent again"
+    );
+    assert!(stepped(&c.handle(SimEvent::Command(go, brain), late)));
+    assert_eq!(c.counters.re_paired, 1);
+}
