@@ -20,9 +20,9 @@ services:
     <<: *node
     network_mode: "service:sim"
     depends_on: [sim]
-    command: ["sh", "-c", "exec cfcs_brain --ros-args -p seed:=${SEED:-1} -p slga:=$$( [ \"${ARM:-ccs}\" = ccs ] && echo true || echo false) -p checkpoint_path:=/results/checkpoint.json"]
+    command: ["sh", "-c", "exec cfcs_brain --ros-args -p seed:=${SEED:-1} -p arm:=${ARM:-ccs} -p checkpoint_path:=/results/checkpoint.json"]
   orchestrator:
     <<: *node
     network_mode: "service:sim"
     depends_on: [sim, brain]
-    command: ["python3", "sim_py/orchestrator.py", "--seed", "${SEED:-1}", "--arm", "${ARM:-ccs}", "--out", "/results"]
+    command: ["python3", "sim_py/orchestrator.py", "--seed", "${SEED:-1}", "--out", "/results"]

@@ -86,7 +86,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=os.path.join(ROOT, "results", "ros"))
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--arm", choices=["ccs", "fcs"], default="ccs")
+    ap.add_argument("--arm", default="ccs",
+                    help="the brain's arm parameter: ccs, fcs or an ablation, as for cfcs train "
+                         "(the brain checks it; the orchestrator reads it from the brain)")
     ap.add_argument("--config", default="", help="experiment TOML, as for cfcs train")
     ap.add_argument("--max-intervals", type=int, default=None)
     ap.add_argument("--namespace", default="")
@@ -165,7 +167,7 @@ def main(argv=None):
         # A recording holds every step's /clock, as `cfcs train --record` does.
         "khepera_sim": [bins["khepera_sim"]] + ros + (["-p", "clock_rate:=0.0"] if a.record else []),
         "cfcs_brain": [bins["cfcs_brain"]] + ros + [
-            "-p", f"seed:={a.seed}", "-p", f"slga:={'true' if a.arm == 'ccs' else 'false'}",
+            "-p", f"seed:={a.seed}", "-p", f"arm:={a.arm}",
             "-p", f"checkpoint_path:={os.path.join(out, 'checkpoint.json')}",
             "-p", f"checkpoint_every:={a.checkpoint_every}",
             "-p", f"checkpoint_sync:={'true' if a.checkpoint_sync else 'false'}"],
@@ -177,7 +179,7 @@ def main(argv=None):
             f"{n} to CPU {','.join(map(str, sorted(os.sched_getaffinity(p.pid))))}" for n, p in procs.items()),
             file=sys.stderr)
     orch_cmd = [sys.executable, os.path.join(HERE, "orchestrator.py"), "--seed", str(a.seed),
-                "--arm", a.arm, "--out", out, "--namespace", a.namespace, "--executor", a.executor]
+                "--out", out, "--namespace", a.namespace, "--executor", a.executor]
     if cfg:
         orch_cmd += ["--config", cfg]
     if a.max_intervals:

@@ -24,6 +24,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from cfcs_msgs.msg import EpisodeStatus
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import GetParameters
 from cfcs_msgs.srv import EndEpisode, ResetEpisode, StateFile
 
 # Seconds before a reset_episode request is sent again: longer than the 5 s a node's service
@@ -182,6 +184,19 @@ class Orchestrator:
                                         f"(attempt {attempt + 1}/{retries + 1})")
         raise NodeMissing(f"{what}: no answer after {retries + 1} attempts")
 
+    def brain_arm(self, brain="cfcs_brain"):
+        """The brain's `arm` parameter (ccs, fcs or an ablation): the one source of the arm a
+        run trains, read over the brain's parameter service."""
+        client = self.node.create_client(GetParameters, self.prefix + brain + "/get_parameters")
+        try:
+            r = self.call(client, GetParameters.Request(names=["arm"]), f"{brain}/get_parameters",
+                          retries=2)
+        finally:
+            self.node.destroy_client(client)
+        if len(r.values) != 1 or r.values[0].type != ParameterType.PARAMETER_STRING:
+            raise NodeMissing(f"{brain} has no arm parameter: is it an older cfcs_brain?")
+        return r.values[0].string_value
+
     def save_state(self, path):
         """Asks the brain to save its learner state to `path` (absolute)."""
         r = self.call(self.save, StateFile.Request(path=path), "cfcs/save_state")
@@ -322,8 +337,11 @@ def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--arm", choices=["ccs", "fcs"], default="ccs",
-                    help="label for the results (the brain's slga parameter decides)")
+    ap.add_argument("--arm", default=None,
+                    help="the arm expected (the brain's arm parameter decides; by default it is "
+                         "read from the brain, and a brain of another arm is an error)")
+    ap.add_argument("--brain-node", default="cfcs_brain",
+                    help="the brain's node name (under --namespace), whose arm is read")
     ap.add_argument("--config", default="", help="experiment TOML, as for cfcs train")
     ap.add_argument("--out", default="results/ros")
     ap.add_argument("--namespace", default="", help="namespace of the sim and brain")
@@ -351,6 +369,11 @@ def main(argv=None):
         import signal
         signal.signal(signal.SIGUSR1, orch.nodes_restarted)
         orch.wait_for_nodes(a.wait)
+        arm = orch.brain_arm(a.brain_node)
+        if a.arm not in (None, arm):
+            print(f"orchestrator: --arm {a.arm}, but the brain's arm is {arm}", file=sys.stderr)
+            return 2
+        a.arm = arm
         s = train(orch, cfg, a.seed, a.arm, a.out, a.max_intervals)
         if s["run"]["interrupted"]:
             print(f"orchestrator: interrupted after {s['run']['episodes']} episodes; "

@@ -101,7 +101,7 @@ ENV=(-e ROS_DOMAIN_ID=7 -e ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
 "${RUN[@]}" -d --pod cfcs-test --name cfcs-test-sim "${ENV[@]}" localhost/cfcs:test \
   khepera_sim --ros-args -p config_file:=/results/run.toml >/dev/null
 "${RUN[@]}" -d --pod cfcs-test --name cfcs-test-brain "${ENV[@]}" localhost/cfcs:test \
-  cfcs_brain --ros-args -p config_file:=/results/run.toml -p seed:=3 -p slga:=true >/dev/null
+  cfcs_brain --ros-args -p config_file:=/results/run.toml -p seed:=3 -p arm:=ccs >/dev/null
 tr=$(date +%s)
 if ! "${RUN[@]}" --pod cfcs-test --name cfcs-test-orchestrator "${ENV[@]}" localhost/cfcs:test \
     python3 sim_py/orchestrator.py --seed 3 --arm ccs --config /results/run.toml --out /results/ros \

@@ -131,9 +131,9 @@ class NodeSetTest(Graph):
         self.assertAlmostEqual(r.values[1].double_value, 0.5)
         self.assertEqual(r.values[2].type, ParameterType.PARAMETER_BOOL)
         bget = self.c.node.create_client(GetParameters, "/cfcs_brain/get_parameters")
-        r = self.c.call(bget, GetParameters.Request(names=["seed", "slga", "config_file"]))
+        r = self.c.call(bget, GetParameters.Request(names=["seed", "arm", "config_file"]))
         self.assertEqual(r.values[0].integer_value, 9)
-        self.assertTrue(r.values[1].bool_value)
+        self.assertEqual(r.values[1].string_value, "ccs")
         self.assertEqual(r.values[2].string_value, self.config)
         bset = self.c.node.create_client(SetParameters, "/cfcs_brain/set_parameters")
 

@@ -51,15 +51,18 @@ impl Arm {
         Arm::CcsNoBias,
     ];
 
+    /// The names of [`Arm::ALL`], in its order (a parameter's choices).
+    pub const NAMES: [&'static str; 5] = [
+        "fcs",
+        "ccs",
+        "ccs-no-extraction",
+        "ccs-no-regulation",
+        "ccs-no-bias",
+    ];
+
     /// Lower-case name.
     pub fn name(self) -> &'static str {
-        match self {
-            Arm::Fcs => "fcs",
-            Arm::Ccs => "ccs",
-            Arm::CcsNoExtraction => "ccs-no-extraction",
-            Arm::CcsNoRegulation => "ccs-no-regulation",
-            Arm::CcsNoBias => "ccs-no-bias",
-        }
+        Self::NAMES[self as usize]
     }
 
     /// The learner configuration of this arm: identical but for the SLGA switch and, in the
@@ -74,5 +77,20 @@ impl Arm {
             Arm::Fcs | Arm::Ccs => {}
         }
         c
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_arm_is_named_in_its_place_and_parsed_back() {
+        for (i, a) in Arm::ALL.into_iter().enumerate() {
+            assert_eq!(a as usize, i);
+            assert_eq!(a.name().parse::<Arm>(), Ok(a));
+            assert_eq!(a.to_string(), Arm::NAMES[i]);
+        }
+        assert!("slga".parse::<Arm>().is_err());
     }
 }

@@ -17,6 +17,7 @@
 //! | [`dds`] | DDS context, domain, QoS, names, stamps |
 //! | [`shell`] | a running node: parameters in ros2-client's store, endpoints, services, logging |
 //! | [`run`] | a node process: `--help`, exit codes, runtime, signals, timers |
+//! | [`recorder`] | the `cfcs_record` node: its parameters, subscriptions and writes |
 //! | [`throttle`] | log lines throttled per reason |
 //! | [`choice`] | enums of named words (`choices!`) and `ParseError` |
 //! | [`error`] | the crate's errors |
@@ -31,6 +32,7 @@ pub mod event;
 pub mod loopback;
 pub mod params;
 pub mod profile;
+pub mod recorder;
 pub mod run;
 pub mod shell;
 pub mod sim;

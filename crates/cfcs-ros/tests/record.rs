@@ -42,7 +42,7 @@ fn published_by_the_nodes(config_file: &str) -> Topics {
     let bp = BrainParams {
         config_file: config_file.into(),
         seed: SEED,
-        slga: true,
+        arm: Arm::Ccs,
         rules_period: RULES_PERIOD,
         ..BrainParams::defaults()
     };

@@ -11,11 +11,10 @@ use std::time::Instant;
 use anyhow::Result;
 use cfcs_ros::args::RosArgs;
 use cfcs_ros::dds::domain_id;
-use cfcs_ros::msg::Twist;
 use cfcs_ros::params::{NodeParams, ParamTable};
 use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
 use cfcs_ros::shell::Shell;
-use cfcs_ros::sim::endpoints::{SimInputs, SimPublishers, CMD_DEPTH};
+use cfcs_ros::sim::endpoints::{command, participant, SimInputs, SimPublishers, CMD_DEPTH};
 use cfcs_ros::sim::params::SimNodeParams;
 use cfcs_ros::sim::{world_of, SimEvent, SimNode};
 use futures::future::LocalBoxFuture;
@@ -23,24 +22,6 @@ use futures::stream::FuturesOrdered;
 use futures::{FutureExt, StreamExt};
 use ros2_client::request_id::RmwRequestId;
 use ros2_client::ros2::LogLevel::{Info, Warn};
-use ros2_client::NodeEvent;
-
-type Read<M> = ros2_client::error::ReadResult<(M, ros2_client::MessageInfo)>;
-
-/// A command, or its lock-step repeat, as an event.
-fn command(m: Read<Twist>, repeated: bool) -> SimEvent {
-    m.map_or_else(
-        |e| SimEvent::Undecodable(format!("{e:?}")),
-        |(t, info)| {
-            let from = info.publisher_gid().to_bytes16();
-            if repeated {
-                SimEvent::Repeat(t, from)
-            } else {
-                SimEvent::Command(t, from)
-            }
-        },
-    )
-}
 
 async fn run(args: RosArgs) -> Result<()> {
     let table = ParamTable::new(SimNodeParams::specs(), &args.params)?;
@@ -96,13 +77,7 @@ async fn run(args: RosArgs) -> Result<()> {
                 Err(e) => { sh.log(Warn, &format!("reset_episode request unreadable: {e:?}")); continue; }
             },
             Some((id, ev)) = heard.next(), if !heard.is_empty() => { asked = Some(id); ev }
-            Some(ev) = graph.next() => match ev {
-                NodeEvent::ParticipantEntities(p) => SimEvent::Participant(
-                    p.gid().to_bytes16(),
-                    p.nodes().iter().map(|n| n.fully_qualified_name()).collect(),
-                ),
-                NodeEvent::Graph(_) => continue,
-            },
+            Some(ev) = graph.next() => match participant(ev) { Some(e) => e, None => continue },
             Some((name, value)) = changes.recv() => SimEvent::Parameter(name, value),
             _ = ticker.tick() => SimEvent::Tick,
             _ = diag.tick(), if p.diagnostics_period > 0.0 => SimEvent::Diagnostics,
@@ -123,11 +98,7 @@ async fn run(args: RosArgs) -> Result<()> {
         let mut out = core.handle(event, Instant::now());
         let reply = out.reply.take();
         pubs.execute(&sh, out);
-        if let (Some(id), Some(r)) = (asked, reply) {
-            if let Err(e) = reset.reply(id, r) {
-                sh.log(Warn, &e.to_string());
-            }
-        }
+        inputs.answer(&sh, asked, reply);
     }
     drop(heard);
     sh.shutdown().await;

@@ -2,6 +2,7 @@
 
 use std::time::Duration;
 
+use cfcs_experiment::arm::Arm;
 use cfcs_experiment::config::ExperimentConfig;
 
 use crate::args::Value;
@@ -21,7 +22,7 @@ fn specs() -> Vec<Spec> {
     vec![
         use_sim_time("stamp /diagnostics and episode-end /cfcs/rules with the latest /clock instead of the wall clock"),
         Spec::new("seed", Integer(1), "run seed; the learner's random streams derive from it as in `cfcs train --seed`").within(Domain::NonNegative),
-        Spec::new("slga", Bool(true), "true: the proposed CCS (SLGA on); false: the plain FCS"),
+        Spec::new("arm", String("ccs".into()), "the learner: ccs (the proposed CCS, SLGA on), fcs (the plain FCS), or an ablation of CCS (ccs-no-extraction, ccs-no-regulation, ccs-no-bias), as `cfcs train --arm`").within(Domain::OneOf(&Arm::NAMES)),
         Spec::new("config_file", String(std::string::String::new()), "experiment TOML (as `cfcs train --config`); its learner section is used, and its sim section gives the wheels and the camera size unless set below. Empty: defaults"),
         Spec::new("learning", Bool(true), "false: act only, learn nothing (needs state_file)").dynamic(),
         Spec::new("state_file", String(std::string::String::new()), "learner state to load at start (from save_state, a checkpoint or `cfcs train`)"),
@@ -52,8 +53,8 @@ fn specs() -> Vec<Spec> {
 pub struct BrainParams {
     /// Run seed.
     pub seed: u64,
-    /// CCS (true) or the plain FCS.
-    pub slga: bool,
+    /// The learner: CCS, FCS or an ablation.
+    pub arm: Arm,
     /// Experiment TOML, empty for the defaults.
     pub config_file: String,
     /// Learning on (may change at run time).
@@ -114,7 +115,14 @@ impl NodeParams for BrainParams {
         let config = t.string("config_file")?;
         Self {
             seed: t.u64("seed")?,
-            slga: t.bool("slga")?,
+            arm: t
+                .string("arm")?
+                .parse()
+                .map_err(|e: std::string::String| ParamError::Domain {
+                    name: "arm".into(),
+                    value: e.clone(),
+                    domain: e,
+                })?,
             config_file: t.string("config_file")?,
             learning: t.bool("learning")?,
             state_file: t.string("state_file")?,

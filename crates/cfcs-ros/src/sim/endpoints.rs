@@ -5,20 +5,53 @@
 use std::time::Instant;
 
 use cfcs_wire::topics::sim as topics;
-use ros2_client::{Publisher, Subscription};
+use ros2_client::request_id::RmwRequestId;
+use ros2_client::ros2::LogLevel::Warn;
+use ros2_client::{NodeEvent, Publisher, Subscription};
 
 use crate::dds::{best_effort, reliable};
 use crate::error::NodeError;
 use crate::msg::{
-    Clock, DiagnosticArray, EpisodeStatus, Image, Odometry, Range, ResetEpisode, Twist,
+    Clock, DiagnosticArray, EpisodeStatus, Image, Odometry, Range, ResetEpisode,
+    ResetEpisodeResponse, Twist,
 };
 use crate::shell::{Service, Shell};
 use crate::throttle::RateLimit;
 
-use super::{Sensors, SimOutputs, SimPublish};
+use super::{Sensors, SimEvent, SimOutputs, SimPublish};
 
 /// The history depth of the command readers.
 pub const CMD_DEPTH: usize = 5;
+
+/// A message as a subscription's stream yields it.
+pub type Read<M> = ros2_client::error::ReadResult<(M, ros2_client::MessageInfo)>;
+
+/// A command, or its lock-step repeat, as an event (with its writer, for the pairing).
+pub fn command(m: Read<Twist>, repeated: bool) -> SimEvent {
+    m.map_or_else(
+        |e| SimEvent::Undecodable(format!("{e:?}")),
+        |(t, info)| {
+            let from = info.publisher_gid().to_bytes16();
+            if repeated {
+                SimEvent::Repeat(t, from)
+            } else {
+                SimEvent::Command(t, from)
+            }
+        },
+    )
+}
+
+/// A `ros_discovery_info` update as an event (which participant hosts which nodes: the
+/// brain's, for the pairing); other graph events are none.
+pub fn participant(ev: NodeEvent) -> Option<SimEvent> {
+    match ev {
+        NodeEvent::ParticipantEntities(p) => Some(SimEvent::Participant(
+            p.gid().to_bytes16(),
+            p.nodes().iter().map(|n| n.fully_qualified_name()).collect(),
+        )),
+        NodeEvent::Graph(_) => None,
+    }
+}
 
 /// What the simulator reads: the wheel command, its lock-step repeat, the reset service.
 pub struct SimInputs {
@@ -43,6 +76,20 @@ impl SimInputs {
             repeat: sh.subscription(topics::CMD_VEL_REPEAT, best_effort(CMD_DEPTH))?,
             reset: sh.server(topics::RESET_EPISODE)?,
         })
+    }
+
+    /// Sends `reply` to the reset request `asked`, if both are there.
+    pub fn answer(
+        &self,
+        sh: &Shell,
+        asked: Option<RmwRequestId>,
+        reply: Option<ResetEpisodeResponse>,
+    ) {
+        if let (Some(id), Some(r)) = (asked, reply) {
+            if let Err(e) = self.reset.reply(id, r) {
+                sh.log(Warn, &e.to_string());
+            }
+        }
     }
 }
 
