@@ -1,18 +1,18 @@
 #!/usr/bin/env python3
 """Runs training episodes of the CFCS over ROS 2: for each episode, reset the simulator
 (`reset_episode`), wait for the episode to end (`episode_status`), hand the episode's reward to
-the brain (`cfcs/end_episode`). Writes the same `episodes.csv`, `intervals.csv` and summary as
-the in-process `cfcs train`, and stops as it does: once the paper's terminal criterion has held and
-the primary measure's episodes are trained, or at the interval cap.
+the brain (`cfcs/end_episode`). Hands each episode's raw record (its final status and the
+brain's answer) to Rust (`cfcs run-files`), which writes the same `episodes.csv` and
+`intervals.csv` as the in-process `cfcs train` and the run's summary, and decides as it does
+when the run stops: once the paper's terminal criterion has held and the primary measure's
+episodes are trained, or at the interval cap.
 
 Python stays off the per-step path: the simulator and the brain talk to each other directly;
 this script acts once per episode.
 """
 
 import argparse
-import csv
 import json
-import math
 import os
 import subprocess
 import sys
@@ -36,29 +36,8 @@ RESET_TIMEOUT = 6.0
 # new simulator matched it is lost outright and a quick retry gets the run going again sooner.
 RESET_TIMEOUT_AFTER_RESTART = 2.0
 
-EPISODE_FIELDS = ["episode", "interval", "success", "steps", "reward", "collisions",
-                  "distinct_rules", "biased_decisions", "covered_decisions"]
-INTERVAL_FIELDS = ["interval", "successes", "mean_steps", "mean_success_steps", "replacements",
-                   "covers", "mean_strength"]
-
-
 class NodeMissing(RuntimeError):
     """A node of the graph did not answer in time."""
-
-
-def fmt(v):
-    """Formats a value as the Rust csv writer does (bools lower case, floats shortest)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        if math.isfinite(v) and v == int(v) and abs(v) < 1e16:
-            return f"{v:.1f}"
-        r = repr(v)
-        if "e" in r:
-            m, e = r.split("e")
-            r = f"{m}e{int(e)}"
-        return r
-    return str(v)
 
 
 def cfcs_bin():
@@ -87,18 +66,18 @@ def load_config(path):
     return json.loads(cfcs("config", *(["--config", path] if path else [])))
 
 
-def run_progress(successes, cfg, cap):
-    """(the 1-based interval at which the paper's terminal criterion held or None, whether the
-    run is done after these intervals): Rust's `criterion_interval` and
-    `ExperimentConfig::training_done` (`cfcs criterion`), not copies of them. A run goes on past
-    the criterion until it has trained the primary measure's episodes."""
-    c = cfg["criterion"]
-    out = cfcs("criterion", "--successes", ",".join(str(s) for s in successes),
-               "--above", str(c["successes"]), "--run", str(c["run"]),
-               "--primary-episodes", str(cfg["primary"]["episodes"]),
-               "--interval-episodes", str(cfg["interval_episodes"]),
-               "--max-intervals", str(cap)).split()
-    return (None if out[0] == "none" else int(out[0])), out[1] == "stop"
+def run_files(cfg_path, records, out, cap, meta=None):
+    """Rust writes the run's files from the raw episode records (`cfcs run-files`):
+    episodes.csv and intervals.csv as `cfcs train` writes them, and with `meta` summary.json
+    and summary.md; returns what it prints: the successes per complete interval, the
+    criterion interval, whether the run is done (`ExperimentConfig::training_done`), the
+    episodes and steps, and the last interval's row. No format or aggregation is repeated
+    here."""
+    args = ["run-files", "--config", cfg_path, "--records", records, "--out", out,
+            "--max-intervals", str(cap)]
+    if meta is not None:
+        args += ["--meta", json.dumps(meta)]
+    return json.loads(cfcs(*args))
 
 
 class Orchestrator:
@@ -252,86 +231,58 @@ class Orchestrator:
         raise RuntimeError(f"episode {episode} was run {max_reruns + 1} times without ending")
 
 
-def write_csv(path, fields, rows):
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(fields)
-        for r in rows:
-            w.writerow([fmt(r[k]) for k in fields])
-
-
 def train(orch, cfg, seed, arm, out, max_intervals=None, progress=True):
-    """The training loop of `cfcs train` over ROS 2; writes CSVs and summary.json into `out`."""
+    """The training loop of `cfcs train` over ROS 2: each episode's final status and the
+    brain's answer to its end go, raw, to `records.jsonl` in `out`; Rust (`cfcs run-files`)
+    makes the CSVs, the criterion, the stopping rule and the summaries from them."""
     os.makedirs(out, exist_ok=True)
     n = cfg["interval_episodes"]
     cap = max_intervals or cfg["max_intervals"]
     episode_timeout = 30.0 + 0.5 * cfg["sim"]["episode"]["max_steps"]
-    episodes, intervals = [], []
-    crit, steps_total, t0 = None, 0, time.monotonic()
+    cfg_path = os.path.join(out, "config.json")
+    with open(cfg_path, "w") as f:
+        json.dump(cfg, f)
+    records = os.path.join(out, "records.jsonl")
+    t0 = time.monotonic()
     between0, orch.final_at = orch.between, None
     interrupted = False
-    try:  # Ctrl-C: the episodes and intervals done so far are written all the same
-        for interval in range(1, cap + 1):
-            succ, steps_sum, succ_steps, last = 0, 0, 0, None
-            for k in range(n):
-                ep = (interval - 1) * n + k + 1
-                st, e = orch.episode(seed, ep, episode_timeout)
-                success = st.outcome == EpisodeStatus.SUCCESS
-                succ += success
-                steps_sum += st.steps
-                succ_steps += st.steps if success else 0
-                episodes.append({"episode": ep, "interval": interval, "success": success,
-                                 "steps": st.steps, "reward": float(st.reward),
-                                 "collisions": st.collisions, "distinct_rules": e.distinct_rules,
-                                 "biased_decisions": e.biased_decisions,
-                                 "covered_decisions": e.covered_decisions})
-                last = e
-            steps_total += steps_sum
-            intervals.append({"interval": interval, "successes": succ, "mean_steps": steps_sum / n,
-                              "mean_success_steps": succ_steps / succ if succ else 0.0,
-                              "replacements": last.replacements, "covers": last.covers,
-                              "mean_strength": float(last.mean_strength)})
-            if progress:
-                el = time.monotonic() - (orch.first_answer or t0)
-                print(f"interval {interval}/{cap}: {succ}/{n} successes, {steps_sum / n:.0f} steps "
-                      f"per episode, {steps_total / el:.0f} steps/s", flush=True)
-            crit, done = run_progress([i["successes"] for i in intervals], cfg, cap)
-            if done:
-                break
-    except KeyboardInterrupt:
-        interrupted = True
-        steps_total = sum(e["steps"] for e in episodes)
+    with open(records, "w") as rec:
+        try:  # Ctrl-C: the episodes and intervals done so far are written all the same
+            for interval in range(1, cap + 1):
+                for k in range(n):
+                    ep = (interval - 1) * n + k + 1
+                    st, e = orch.episode(seed, ep, episode_timeout)
+                    rec.write(json.dumps({
+                        "episode": ep, "outcome": st.outcome, "steps": st.steps,
+                        "reward": float(st.reward), "collisions": st.collisions,
+                        "distinct_rules": e.distinct_rules, "biased_decisions": e.biased_decisions,
+                        "covered_decisions": e.covered_decisions, "replacements": e.replacements,
+                        "covers": e.covers, "mean_strength": float(e.mean_strength)}) + "\n")
+                    rec.flush()
+                p = run_files(cfg_path, records, out, cap)
+                if progress:
+                    el = time.monotonic() - (orch.first_answer or t0)
+                    last = p["last"]
+                    print(f"interval {interval}/{cap}: {last['successes']}/{n} successes, "
+                          f"{last['mean_steps']:.0f} steps per episode, {p['steps'] / el:.0f} steps/s",
+                          flush=True)
+                if p["done"]:
+                    break
+        except KeyboardInterrupt:
+            interrupted = True
     # The run's time counts from the graph's first answer, as a ping-pong's from its handshake;
     # the start-up before it is reported apart.
     started = orch.first_answer or t0
     now = time.monotonic()
-    seconds = now - started
     # The last episode's end counts as time between episodes too.
     between = orch.between - between0 + (now - orch.final_at if orch.final_at is not None else 0.0)
-    write_csv(os.path.join(out, "episodes.csv"), EPISODE_FIELDS, episodes)
-    write_csv(os.path.join(out, "intervals.csv"), INTERVAL_FIELDS, intervals)
-    summary = {"arm": arm, "seed": seed, "transport": "ros2",
-               "domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0") or 0), "config": cfg,
-               "run": {"seed": seed, "successes": [i["successes"] for i in intervals],
-                       "criterion_interval": crit, "episodes": len(episodes),
-                       "steps": steps_total, "seconds": seconds,
-                       "startup_seconds": started - t0, "between_episodes_seconds": between,
-                       "interrupted": interrupted}}
-    with open(os.path.join(out, "summary.json"), "w") as f:
-        json.dump(summary, f, indent=2)
-    with open(os.path.join(out, "summary.md"), "w") as f:
-        f.write(f"# {arm.upper()} over ROS 2, seed {seed}\n\n"
-                f"{'- interrupted (Ctrl-C) after %d episodes' % len(episodes) + chr(10) if interrupted else ''}"
-                f"- terminal criterion: {'held at interval %d' % crit if crit else 'not reached'}"
-                f" ({cfg['criterion']['run']} successive intervals with more than "
-                f"{cfg['criterion']['successes']} successes of {n})\n"
-                f"- episodes: {len(episodes)}, decision steps: {steps_total}\n"
-                f"- wall time: {seconds:.1f} s ({steps_total / max(seconds, 1e-9):.0f} lock-step steps/s), "
-                f"after {started - t0:.2f} s of start-up (until the first reset was answered); "
-                f"{between:.2f} s of it between episodes (from each final status to the next "
-                f"reset's answer: the end of an episode and the reset of the next)\n"
-                f"- successes per interval: {', '.join(str(i['successes']) for i in intervals)}\n")
-    return summary
+    meta = {"arm": arm, "seed": seed, "transport": "ros2",
+            "domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0") or 0),
+            "seconds": now - started, "startup_seconds": started - t0,
+            "between_episodes_seconds": between, "interrupted": interrupted}
+    run_files(cfg_path, records, out, cap, meta)
+    with open(os.path.join(out, "summary.json")) as f:
+        return json.load(f)
 
 
 def main(argv=None):

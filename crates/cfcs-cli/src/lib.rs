@@ -9,6 +9,7 @@
 //! | many paired seeds in parallel, tests, summary.json / summary.md | [`compare`] |
 //! | the ablation of the SLGA's three interactions, ablation.json / ablation.md | [`ablation`] |
 //! | CSV files | [`output`] |
+//! | a run's files from raw episode records (the ROS 2 orchestrator's) | [`records`] |
 //! | how many pairs a study needs: power by simulation | [`power`] |
 //! | medians, paired tests, Kaplan-Meier, bootstrap, Mann-Whitney U | [`stats`] |
 //! | Figs. 6-9, Kaplan-Meier curves | [`figures`] |
@@ -19,4 +20,5 @@ pub mod compare;
 pub mod figures;
 pub mod output;
 pub mod power;
+pub mod records;
 pub mod stats;

@@ -139,6 +139,33 @@ enum Cmd {
         #[arg(long)]
         config: Option<PathBuf>,
     },
+    /// A run's files from its raw episode records (the final EpisodeStatus and the
+    /// EndEpisode response of each, one JSON object a line), as the ROS 2 orchestrator hands
+    /// them over: episodes.csv and intervals.csv as `cfcs train` writes them, with `--meta`
+    /// summary.json and summary.md. Prints the successes per interval, the criterion and
+    /// whether the run is done (`training_done`) as one JSON line.
+    RunFiles {
+        /// Experiment configuration: TOML, or the JSON that `cfcs config` prints; defaults
+        /// when absent.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The records, one JSON object a line: episode, outcome, steps, reward, collisions,
+        /// distinct_rules, biased_decisions, covered_decisions, replacements, covers,
+        /// mean_strength.
+        #[arg(long)]
+        records: PathBuf,
+        /// Directory for episodes.csv and intervals.csv (and the summaries).
+        #[arg(long)]
+        out: PathBuf,
+        /// The interval cap instead of the configuration's.
+        #[arg(long)]
+        max_intervals: Option<u32>,
+        /// The run's metadata as JSON (arm, seed, transport, domain_id, seconds,
+        /// startup_seconds, between_episodes_seconds, interrupted): also writes summary.json
+        /// and summary.md.
+        #[arg(long)]
+        meta: Option<String>,
+    },
     /// The paper's terminal criterion over successes per interval: prints the interval at which
     /// it held, or `none`. With `--primary-episodes`, also whether a run with these intervals
     /// is done, as `cfcs train` decides it (`stop` or `continue` after the interval): the
@@ -214,6 +241,43 @@ fn load(config: Option<&Path>) -> Result<ExperimentConfig> {
         Some(p) => Ok(ExperimentConfig::from_file(p)?),
         None => Ok(ExperimentConfig::default()),
     }
+}
+
+/// `cfcs run-files`: a run's files from its raw episode records (`cfcs_cli::records`).
+fn cmd_run_files(
+    config: Option<PathBuf>,
+    records: PathBuf,
+    out: PathBuf,
+    max_intervals: Option<u32>,
+    meta: Option<String>,
+) -> Result<()> {
+    use cfcs_cli::records::{read_records, summary_json, summary_md, RunFiles, RunMeta};
+    let mut cfg = match &config {
+        Some(p) if p.extension().is_some_and(|e| e == "json") => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))?
+        }
+        c => load(c.as_deref())?,
+    };
+    if let Some(m) = max_intervals {
+        cfg.max_intervals = m;
+    }
+    let files = RunFiles::from_records(&cfg, &read_records(&records)?)?;
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    output::write_rows(&out.join("episodes.csv"), &files.episodes)?;
+    output::write_rows(&out.join("intervals.csv"), &files.intervals)?;
+    if let Some(m) = meta {
+        let m: RunMeta = serde_json::from_str(&m).context("parsing --meta")?;
+        let json = summary_json(&cfg, &files, &m);
+        std::fs::write(
+            out.join("summary.json"),
+            serde_json::to_string_pretty(&json)?,
+        )?;
+        std::fs::write(out.join("summary.md"), summary_md(&cfg, &files, &m))?;
+    }
+    println!("{}", serde_json::to_string(&files)?);
+    Ok(())
 }
 
 fn bar(len: u64, template: &str) -> ProgressBar {
@@ -724,5 +788,12 @@ fn main() -> Result<()> {
             episodes,
             learning,
         } => cmd_evaluate(config, state, seed, episodes, learning),
+        Cmd::RunFiles {
+            config,
+            records,
+            out,
+            max_intervals,
+            meta,
+        } => cmd_run_files(config, records, out, max_intervals, meta),
     }
 }

@@ -7,7 +7,8 @@ use serde::Serialize;
 
 use cfcs_experiment::experiment::RunResult;
 
-fn write_csv<T: Serialize>(path: &Path, rows: &[T]) -> Result<()> {
+/// Writes `rows` as a CSV file with a header (the fields' names).
+pub fn write_rows<T: Serialize>(path: &Path, rows: &[T]) -> Result<()> {
     let mut w =
         csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
     for r in rows {
@@ -27,8 +28,8 @@ pub fn write_run_csvs(dir: &Path, prefix: &str, run: &RunResult) -> Result<()> {
             dir.join(format!("{prefix}_{what}.csv"))
         }
     };
-    write_csv(&name("episodes"), &run.episodes)?;
-    write_csv(&name("intervals"), &run.intervals)?;
+    write_rows(&name("episodes"), &run.episodes)?;
+    write_rows(&name("intervals"), &run.intervals)?;
     Ok(())
 }
 

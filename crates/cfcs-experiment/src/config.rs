@@ -128,7 +128,7 @@ impl ExperimentConfig {
 
     /// Whether a run whose intervals had `successes` is done: at the cap, or once the criterion
     /// has held and the run has trained the primary measure's episodes. The in-process loop
-    /// and the ROS 2 orchestrator (`cfcs criterion --config`) both stop by it.
+    /// and the ROS 2 orchestrator (through `cfcs run-files`) both stop by it.
     pub fn training_done(&self, successes: &[u32]) -> bool {
         let intervals = successes.len() as u64;
         intervals >= self.max_intervals as u64

@@ -217,7 +217,7 @@ pub fn train_observed(
     let mut steps_total = 0u64;
     'intervals: for interval in 1..=cfg.max_intervals {
         let mut acts = Activations::new();
-        let (mut successes, mut steps_sum, mut success_steps) = (0u32, 0u64, 0u64);
+        let first = episodes.len();
         for k in 0..cfg.interval_episodes {
             let episode = (interval as u64 - 1) * cfg.interval_episodes as u64 + k as u64 + 1;
             let world_seed = episode_seed(seed, episode);
@@ -235,11 +235,6 @@ pub fn train_observed(
             let report = learner.end_episode();
             observer.ended(&sim, &learner, episode);
             let success = outcome == Outcome::Success;
-            successes += success as u32;
-            steps_sum += sim.steps() as u64;
-            if success {
-                success_steps += sim.steps() as u64;
-            }
             episodes.push(EpisodeRow {
                 episode,
                 interval,
@@ -252,20 +247,15 @@ pub fn train_observed(
                 covered_decisions: covered,
             });
         }
-        steps_total += steps_sum;
-        let row = IntervalRow {
+        let this = &episodes[first..];
+        steps_total += this.iter().map(|e| e.steps as u64).sum::<u64>();
+        let c = learner.counters();
+        let row = IntervalRow::of_episodes(
             interval,
-            successes,
-            mean_steps: steps_sum as f64 / cfg.interval_episodes as f64,
-            mean_success_steps: if successes > 0 {
-                success_steps as f64 / successes as f64
-            } else {
-                0.0
-            },
-            replacements: learner.counters().replacements,
-            covers: learner.counters().covers,
-            mean_strength: learner.rules().mean_strength(),
-        };
+            this,
+            cfg.interval_episodes,
+            (c.replacements, c.covers, learner.rules().mean_strength()),
+        );
         on_interval(&row);
         intervals.push(row);
         recent.push_back(acts);

@@ -46,6 +46,40 @@ pub struct IntervalRow {
     pub mean_strength: f64,
 }
 
+impl IntervalRow {
+    /// The row of interval `interval` from its episodes' rows (`interval_episodes` of them in a
+    /// complete interval, the mean's divisor) and the learner's counters at its end
+    /// (replacements, covers, mean strength): the one aggregation of the in-process loop and of
+    /// `cfcs run-files`.
+    pub fn of_episodes(
+        interval: u32,
+        episodes: &[EpisodeRow],
+        interval_episodes: u32,
+        (replacements, covers, mean_strength): (u64, u64, f64),
+    ) -> Self {
+        let successes = episodes.iter().filter(|e| e.success).count() as u32;
+        let steps_sum: u64 = episodes.iter().map(|e| e.steps as u64).sum();
+        let success_steps: u64 = episodes
+            .iter()
+            .filter(|e| e.success)
+            .map(|e| e.steps as u64)
+            .sum();
+        Self {
+            interval,
+            successes,
+            mean_steps: steps_sum as f64 / interval_episodes as f64,
+            mean_success_steps: if successes > 0 {
+                success_steps as f64 / successes as f64
+            } else {
+                0.0
+            },
+            replacements,
+            covers,
+            mean_strength,
+        }
+    }
+}
+
 /// Number of view-angle bins in Figs. 8 and 9 (10 degrees each over [-180, 180)).
 pub const ANGLE_BINS: usize = 36;
 
