@@ -48,4 +48,4 @@ ENV PATH=/opt/cfcs/target/release:/opt/cfcs/.venv/bin:$PATH \
     RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 VOLUME /results
 # The main job: trains one CCS robot over ROS 2 (all three processes in this container).
-CMD ["python3", "sim_py/launch.py", "--out", "/results"]
+CMD ["python3", "sim_py/cfcs_launch.py", "--out", "/results"]

@@ -4,7 +4,7 @@
 # one 60x80 Image out, one Twist back, no simulation or learning), all measured in the same run
 # (release builds, one private network namespace if possible). Prints steps per second of each
 # and their ratios. Each round runs the three unpinned, then pinned: the lock-step with
-# `launch.py --pin`, each ping-pong's two sides on the same two CPUs (taskset), so that each
+# `cfcs_launch.py --pin`, each ping-pong's two sides on the same two CPUs (taskset), so that each
 # ratio compares like with like. `./tests/bench-dds.sh [ROUNDS]` (default 3).
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
@@ -23,9 +23,9 @@ B="$ROOT/target/release"
 ROUNDS="${1:-3}"
 body() {
   export ROS_DOMAIN_ID=77 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-  # The CPUs of `launch.py --pin`'s default (the first two this script may use): the pinned
+  # The CPUs of `cfcs_launch.py --pin`'s default (the first two this script may use): the pinned
   # rounds run the simulator's side of each pair on the first, the brain's on the second.
-  read -r C0 C1 < <("$PY" -c "import sys; sys.path.insert(0, 'sim_py'); import launch, os; print(*launch.pin_cpus('auto', os.sched_getaffinity(0)))")
+  read -r C0 C1 < <("$PY" -c "import sys; sys.path.insert(0, '.'); import os; from sim_py import cfcs_launch; print(*cfcs_launch.pin_cpus('auto', os.sched_getaffinity(0)))")
   "$B/cfcs" train --config "$T/bench.toml" --seed 1 --out "$T/inproc" 2>/dev/null | tail -1 | tee "$T/inproc.txt"
   for r in $(seq "$ROUNDS"); do
     for mode in free pinned; do
@@ -36,7 +36,7 @@ body() {
       "${R[@]}" "$B/examples/pingpong" step-pong >/dev/null 2>&1 & P=$!
       "${S[@]}" "$B/examples/pingpong" step-ping 5000 | tee "$T/step.$mode.$r.txt"
       wait $P || true
-      "$PY" sim_py/launch.py --config "$T/bench.toml" --seed 1 --out "$T/ros.$mode.$r" --no-figures --bin-dir "$B" "${L[@]}" >"$T/launch.$mode.$r.txt" 2>&1
+      "$PY" sim_py/cfcs_launch.py --config "$T/bench.toml" --seed 1 --out "$T/ros.$mode.$r" --no-figures --bin-dir "$B" "${L[@]}" >"$T/launch.$mode.$r.txt" 2>&1
     done
   done
   "$PY" - "$T" "$ROUNDS" "$C0" "$C1" <<'PYEOF'

@@ -123,9 +123,9 @@ for f in episodes.csv intervals.csv; do
 done
 log "episodes.csv ($(($(wc -l <"$OUT/ros/episodes.csv") - 1)) episodes) and intervals.csv equal the in-process run"
 
-log "the one-container main job starts (launch.py, one interval)"
+log "the one-container main job starts (cfcs_launch.py, one interval)"
 "${RUN[@]}" --network none localhost/cfcs:test \
-  python3 sim_py/launch.py --config /results/run.toml --seed 3 --max-intervals 1 --out /results/main \
+  python3 sim_py/cfcs_launch.py --config /results/run.toml --seed 3 --max-intervals 1 --out /results/main \
   >"$WORK/main.log" 2>&1 || { tail -30 "$WORK/main.log" >&2; log "the main job failed"; exit 1; }
 [ -s "$OUT/main/episodes.csv" ] && [ -s "$OUT/main/fig7_trajectories.png" ] \
   || { log "the main job wrote no results"; exit 1; }

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A bounded soak (not part of CI): lock-step training over DDS (sim_py/launch.py, a criterion
+# A bounded soak (not part of CI): lock-step training over DDS (sim_py/cfcs_launch.py, a criterion
 # that never holds) for N minutes with hostile traffic mixed in (NaN and out-of-range ranges,
 # absurd stamps, malformed images, twists from a foreign publisher), printing the RSS of both
 # nodes every 30 s, then the episodes done and the refusals per reason from /diagnostics.
@@ -23,7 +23,7 @@ cargo build --release --locked -p cfcs-ros -p cfcs-cli >&2
 WORK="$(mktemp -d)"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-77}" ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 printf 'max_intervals = 100000\nfrozen_episodes = 0\n[criterion]\nsuccesses = 101\n' > "$WORK/soak.toml"
-"$PY" sim_py/launch.py --config "$WORK/soak.toml" --out "$WORK/run" --no-figures --seed 2 \
+"$PY" sim_py/cfcs_launch.py --config "$WORK/soak.toml" --out "$WORK/run" --no-figures --seed 2 \
   >"$WORK/launch.log" 2>&1 &
 LAUNCH=$!
 cat > "$WORK/hostile.py" <<'EOF'

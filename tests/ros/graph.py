@@ -17,9 +17,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 BIN = os.environ.get("CFCS_BIN_DIR", os.path.join(ROOT, "target", "debug"))
 # The orchestrator asks this `cfcs` for the resolved configuration and the criterion.
 os.environ.setdefault("CFCS_BIN", os.path.join(BIN, "cfcs"))
-sys.path.insert(0, os.path.join(ROOT, "sim_py"))
+sys.path.insert(0, ROOT)
 
-import launch  # noqa: E402  (sim_py, for the nodes' start-up wait)
+from sim_py import cfcs_launch  # noqa: E402  (for the nodes' start-up wait)
 
 _next_domain = [int(os.environ.get("CFCS_TEST_DOMAIN_BASE", "40"))]
 
@@ -80,7 +80,7 @@ class Proc:
     """A node process with its log."""
 
     def __init__(self, name, args, domain, log_dir, max_memory_mb=0):
-        """With `max_memory_mb`, under that address-space limit, as `launch.py` runs nodes."""
+        """With `max_memory_mb`, under that address-space limit, as `cfcs_launch.py` runs nodes."""
         self.name = name
         self.log_path = os.path.join(log_dir, f"{name}-{domain}-{time.monotonic_ns()}.log")
         self.log = open(self.log_path, "w")
@@ -108,7 +108,7 @@ class Proc:
     def wait_up(self, timeout=30.0):
         """Waits for the node's "up:" log line (its endpoints exist); raises with the log tail
         if it exits or is not up in `timeout` s."""
-        if not launch.wait_up(self.p, self.log_path, time.monotonic() + timeout):
+        if not cfcs_launch.wait_up(self.p, self.log_path, time.monotonic() + timeout):
             raise RuntimeError(f"{self.name} not up (exit {self.p.poll()}):\n{self.tail()}")
 
     def tail(self, n=20):
@@ -118,7 +118,7 @@ class Proc:
 
 def up(*procs):
     """Waits until every node in `procs` is up; a graph's rclpy participant is created only
-    after this, for the reason `launch.wait_up` gives (5 graphs in 620 here never matched
+    after this, for the reason `cfcs_launch.wait_up` gives (5 graphs in 620 here never matched
     when created together; none in 285 created in order)."""
     for p in procs:
         p.wait_up()

@@ -16,7 +16,7 @@ import unittest
 from graph import (ROOT, Client, Proc, fresh_domain, in_process_files, learner_state, node_env, read_run, up,
                    write_config)
 
-import orchestrator
+from sim_py import orchestrator
 from cfcs_msgs.msg import EpisodeStatus
 from cfcs_msgs.srv import StateFile
 from diagnostic_msgs.msg import DiagnosticArray
@@ -281,7 +281,7 @@ def file_text(f):
 
 
 class SupervisedRun:
-    """`launch.py` (supervising, seed 3, 20 short episodes) on a fresh domain, its nodes up, and
+    """`cfcs_launch.py` (supervising, seed 3, 20 short episodes) on a fresh domain, its nodes up, and
     a client recording `/episode_status` as (monotonic time, episode, outcome) in `seen`. A
     context manager: the run is interrupted and the client closed on the way out."""
 
@@ -296,7 +296,7 @@ class SupervisedRun:
         self.cfg = write_config(self.tmp, self.CONFIG)
         self.out = os.path.join(self.tmp, "ros")
         self.logs = {n: os.path.join(self.out, "logs", f"{n}.log") for n in ("khepera_sim", "cfcs_brain")}
-        self.run = subprocess.Popen([sys.executable, os.path.join(ROOT, "sim_py", "launch.py"), "--bin-dir", BIN,
+        self.run = subprocess.Popen([sys.executable, os.path.join(ROOT, "sim_py", "cfcs_launch.py"), "--bin-dir", BIN,
                                      "--config", self.cfg, "--seed", "3", "--out", self.out, "--no-figures",
                                      *launch_args], env=node_env(self.d),
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -356,7 +356,7 @@ class SupervisedRun:
 
 class DatagramTest(unittest.TestCase):
     """RustDDS 0.15.1's DATA_FRAG bug (docs/UPSTREAM.md): one datagram claiming a 4 GiB sample
-    kills both nodes (under launch.py's address-space limit, at once). The supervising launcher
+    kills both nodes (under cfcs_launch.py's address-space limit, at once). The supervising launcher
     restarts the graph, the brain resumes from its checkpoint, the orchestrator runs the
     interrupted episode again: the run's CSVs equal the in-process run, nothing lost, nothing
     learned twice."""
@@ -382,18 +382,18 @@ class DatagramTest(unittest.TestCase):
 
 
 class PinTest(unittest.TestCase):
-    """`launch.py --pin SIM,BRAIN` runs each node on its CPU, the threads RustDDS starts in it
+    """`cfcs_launch.py --pin SIM,BRAIN` runs each node on its CPU, the threads RustDDS starts in it
     included, and so does the graph its supervisor restarts; the run equals the in-process
     one. `--pin` alone takes the first two CPUs the launcher may use; a CPU outside them is
     refused before anything starts."""
 
     def test_pinned_nodes_stay_pinned_through_a_restart(self):
-        import launch
+        from sim_py import cfcs_launch as launcher
         allowed = sorted(os.sched_getaffinity(0))
-        self.assertEqual(launch.pin_cpus("auto", {3}), (3, 3))
-        self.assertEqual(launch.pin_cpus("auto", {5, 1, 3}), (1, 3))
-        self.assertRaises(ValueError, launch.pin_cpus, f"{allowed[0]},{max(allowed) + 1}", set(allowed))
-        self.assertRaises(ValueError, launch.pin_cpus, "0", set(allowed))
+        self.assertEqual(launcher.pin_cpus("auto", {3}), (3, 3))
+        self.assertEqual(launcher.pin_cpus("auto", {5, 1, 3}), (1, 3))
+        self.assertRaises(ValueError, launcher.pin_cpus, f"{allowed[0]},{max(allowed) + 1}", set(allowed))
+        self.assertRaises(ValueError, launcher.pin_cpus, "0", set(allowed))
         # The reverse of --pin's default where there are two CPUs: the spec is what counts.
         want = {"khepera_sim": allowed[-1], "cfcs_brain": allowed[0]}
         spec = f"{want['khepera_sim']},{want['cfcs_brain']}"
@@ -422,7 +422,7 @@ class PinTest(unittest.TestCase):
                           f"{want['cfcs_brain']}", err)
             print(f"\n  pin: simulator on CPU {want['khepera_sim']}, brain on CPU {want['cfcs_brain']} "
                   f"({len(tids)} threads), before and after a restart; the run's CSVs equal the in-process run")
-        bad = subprocess.run([sys.executable, os.path.join(ROOT, "sim_py", "launch.py"), "--pin",
+        bad = subprocess.run([sys.executable, os.path.join(ROOT, "sim_py", "cfcs_launch.py"), "--pin",
                               f"{allowed[0]},{max(allowed) + 1}", "--out", tempfile.mkdtemp(prefix="cfcs-pin-bad-")],
                              capture_output=True, text=True, timeout=60)
         self.assertEqual(bad.returncode, 2)

@@ -252,7 +252,7 @@ class EquivalenceTest(Graph):
     brain_params = ["-p", "seed:=3"]
 
     def test_same_outcomes_and_learner_as_in_process(self):
-        import orchestrator
+        from sim_py import orchestrator
         out_ros = os.path.join(self.tmp, "ros")
         orch = orchestrator.Orchestrator(self.c.node, executor=self.c.executor)
         orch.wait_for_nodes(20)
@@ -291,7 +291,7 @@ class NamespacedGraphTest(Graph):
         return ["--params-file", params]
 
     def test_names_params_loop_and_sim_time(self):
-        import orchestrator
+        from sim_py import orchestrator
         node = self.c.node
         want = {"/robot1/ir0": "sensor_msgs/msg/Range", "/robot1/cam": "sensor_msgs/msg/Image",
                 "/robot1/cmd_vel": "geometry_msgs/msg/Twist", "/robot1/cfcs/rules": "cfcs_msgs/msg/RuleBase",
@@ -394,7 +394,7 @@ class LockStepMemoryTest(Graph):
                    "[sim.episode]\nmax_steps = 100\n")
 
     def test_sim_memory_does_not_follow_the_image_rate(self):
-        import orchestrator
+        from sim_py import orchestrator
         orch = orchestrator.Orchestrator(self.c.node, executor=self.c.executor)
         orch.wait_for_nodes(20)
         pid = self.sim.p.pid

@@ -1,6 +1,6 @@
 """MCAP recordings read back with an independent reader (mcap-ros2-support from PyPI, which
 decodes with the schemas in the file): `cfcs train --record`, and the recording of a run over
-DDS (`launch.py --record`). Every decoded message is checked against what the run did."""
+DDS (`cfcs_launch.py --record`). Every decoded message is checked against what the run did."""
 
 import csv
 import json
@@ -142,7 +142,7 @@ class DdsRecordTest(unittest.TestCase, RecordingChecks):
         config = write_config(tmp, LEARNING)
         out = os.path.join(tmp, "ros")
         path = os.path.join(tmp, "ros.mcap")
-        r = subprocess.run([sys.executable, os.path.join(ROOT, "sim_py", "launch.py"), "--bin-dir", BIN,
+        r = subprocess.run([sys.executable, os.path.join(ROOT, "sim_py", "cfcs_launch.py"), "--bin-dir", BIN,
                             "--config", config, "--seed", "3", "--out", out, "--record", path,
                             "--no-figures"], env=node_env(fresh_domain()), capture_output=True,
                            text=True, timeout=600)

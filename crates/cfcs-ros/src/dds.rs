@@ -68,7 +68,7 @@ pub fn context() -> Result<Context, NodeError> {
 /// Without the first the node runs on deaf and mute; without the second it no longer announces
 /// itself or learns of new or restarted peers (`docs/UPSTREAM.md`). A node that checks the
 /// watch exits instead ([`NodeError::EventLoopStopped`]), so that a supervisor restarts it
-/// (`sim_py/launch.py` restarts the graph, the brain from its checkpoint). Linux only
+/// (`sim_py/cfcs_launch.py` restarts the graph, the brain from its checkpoint). Linux only
 /// (`/proc/self/task`); where no such thread is found, it watches nothing.
 #[derive(Clone, Debug)]
 pub struct EventLoopWatch {

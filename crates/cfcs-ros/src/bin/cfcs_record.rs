@@ -2,7 +2,7 @@
 //! eight ranges, the camera image, `cmd_vel`, `odom`, `/clock`, `/cfcs/rules` and
 //! `episode_status`, each message re-serialised exactly as our writers serialise it, logged at
 //! simulated time (its header stamp; `/clock` its value; `cmd_vel`, which has no header, the
-//! latest clock). SIGINT or SIGTERM ends the file. `sim_py/launch.py --record FILE` runs it.
+//! latest clock). SIGINT or SIGTERM ends the file. `sim_py/cfcs_launch.py --record FILE` runs it.
 
 use std::process::ExitCode;
 

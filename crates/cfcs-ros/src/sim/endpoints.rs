@@ -131,7 +131,7 @@ impl SimPublishers {
         }
         let _ = self.image.publish(s.image);
         // The perception is whole: let RustDDS's event loop send it now. Pinned to one CPU
-        // with this thread (`launch.py --pin`), it would otherwise wait until this thread
+        // with this thread (`cfcs_launch.py --pin`), it would otherwise wait until this thread
         // blocks, after odometry, the clock and the loop's bookkeeping (+4.7 and +6.6 % of
         // lock-step steps/s in two interleaved runs; unpinned, where it runs on the other
         // CPU, 1.006). A yield after every write costs a context switch each (0.73).
