@@ -27,10 +27,10 @@ impl std::str::FromStr for Arm {
 
     /// `fcs`, `ccs`, `ccs-no-extraction`, `ccs-no-regulation` or `ccs-no-bias`.
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        Arm::ALL.into_iter().find(|a| a.name() == s).ok_or_else(|| {
-            let names: Vec<&str> = Arm::ALL.iter().map(|a| a.name()).collect();
-            format!("{s:?} is not one of {}", names.join(", "))
-        })
+        Arm::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| format!("{s:?} is not one of {}", Arm::NAMES.join(", ")))
     }
 }
 

@@ -21,6 +21,9 @@ use crate::error::NodeError;
 use crate::msg::{RosService, RosType, Time};
 use crate::params::ParamTable;
 
+/// A message as a subscription's stream yields it.
+pub type Read<M> = ros2_client::error::ReadResult<(M, ros2_client::MessageInfo)>;
+
 /// A parameter change ros2-client accepted and stored: name and new value.
 pub type ParamChange = (String, Value);
 

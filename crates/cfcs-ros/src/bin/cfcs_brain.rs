@@ -18,13 +18,11 @@ use cfcs_ros::dds::{domain_id, SENSOR_DEPTH};
 use cfcs_ros::msg::Range;
 use cfcs_ros::params::{NodeParams, ParamTable};
 use cfcs_ros::run::{node_main, period_timer, shutdown_signal};
-use cfcs_ros::shell::{indexed, Shell};
+use cfcs_ros::shell::{indexed, Read, Shell};
 use futures::future::LocalBoxFuture;
 use futures::stream::FuturesOrdered;
 use futures::{FutureExt, StreamExt};
 use ros2_client::ros2::LogLevel::Info;
-
-type Read<M> = ros2_client::error::ReadResult<(M, ros2_client::MessageInfo)>;
 
 fn undecodable(topic: &'static str, e: impl std::fmt::Debug) -> BrainEvent {
     BrainEvent::Undecodable {

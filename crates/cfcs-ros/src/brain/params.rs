@@ -115,14 +115,15 @@ impl NodeParams for BrainParams {
         let config = t.string("config_file")?;
         Self {
             seed: t.u64("seed")?,
-            arm: t
-                .string("arm")?
-                .parse()
-                .map_err(|e: std::string::String| ParamError::Domain {
-                    name: "arm".into(),
-                    value: e.clone(),
-                    domain: e,
-                })?,
+            arm: {
+                let s = t.string("arm")?;
+                s.parse()
+                    .map_err(|e: std::string::String| ParamError::Domain {
+                        name: "arm".into(),
+                        value: format!("{s:?}"),
+                        domain: e,
+                    })?
+            },
             config_file: t.string("config_file")?,
             learning: t.bool("learning")?,
             state_file: t.string("state_file")?,

@@ -15,16 +15,13 @@ use crate::msg::{
     Clock, DiagnosticArray, EpisodeStatus, Image, Odometry, Range, ResetEpisode,
     ResetEpisodeResponse, Twist,
 };
-use crate::shell::{Service, Shell};
+use crate::shell::{Read, Service, Shell};
 use crate::throttle::RateLimit;
 
 use super::{Sensors, SimEvent, SimOutputs, SimPublish};
 
 /// The history depth of the command readers.
 pub const CMD_DEPTH: usize = 5;
-
-/// A message as a subscription's stream yields it.
-pub type Read<M> = ros2_client::error::ReadResult<(M, ros2_client::MessageInfo)>;
 
 /// A command, or its lock-step repeat, as an event (with its writer, for the pairing).
 pub fn command(m: Read<Twist>, repeated: bool) -> SimEvent {
